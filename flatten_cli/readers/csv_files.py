@@ -1,0 +1,198 @@
+"""Grids stored as CSV rows `i,j,x,y,z` (i = row along v, j = column along u, rows in any order).
+
+The header decides the kind of table: `i,j,x,y,z` is a grid; `section,x,y,z` (scanned
+cross-sections) is recognised but not supported yet.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+
+import numpy as np
+
+from ..errors import InputError
+from .base import GridInput, read_bytes, validate_grid
+
+__all__ = ["read_csv", "GRID_HEADER", "SECTION_HEADER"]
+
+GRID_HEADER: tuple[str, ...] = ("i", "j", "x", "y", "z")
+SECTION_HEADER: tuple[str, ...] = ("section", "x", "y", "z")
+
+# Indices above this are surely a mistake, and keep i * nu + j far from int64 overflow.
+_MAX_INDEX = 2**31 - 1
+_TRAILING_BLANKS = re.compile(r"[ \t]+$", re.MULTILINE)
+
+
+def read_csv(path: str | os.PathLike[str]) -> GridInput:
+    """Read a CSV table; a grid for the header `i,j,x,y,z`.
+
+    Every (i, j) of the rectangle 0 <= i < nv, 0 <= j < nu must be present exactly once.
+    Errors name the line (1-based, the header included) and the column.
+    """
+    lines = _lines(path, read_bytes(path))
+    # The header is the first non-empty line (only a few leading blank lines are ever looped over).
+    h = next((k for k, line in enumerate(lines) if line), None)
+    if h is None:
+        raise InputError(path, "file holds only blank lines; expected the header i,j,x,y,z")
+    columns = tuple(c.strip().lower() for c in lines[h].split(","))
+    if columns == GRID_HEADER:
+        return _read_grid_rows(path, lines, h + 1)
+    if columns == SECTION_HEADER:
+        raise InputError(
+            path,
+            "cross-section CSV (header section,x,y,z) is not supported yet; give a grid with the "
+            "header i,j,x,y,z",
+        )
+    found = ",".join(c[:20] for c in columns[:8]) + (",..." if len(columns) > 8 else "")
+    hint = " (no header line?)" if _all_numbers(columns) else ""
+    raise InputError(path, f"line {h + 1}: expected the header i,j,x,y,z, found the columns {found}{hint}")
+
+
+def _lines(path: str | os.PathLike[str], data: bytes) -> list[str]:
+    """The file's lines, line k + 1 at index k, with trailing blanks removed (so blank lines are '')."""
+    try:
+        text = data.decode("utf-8-sig")  # -sig: drop the byte-order mark spreadsheets write
+    except UnicodeDecodeError as exc:
+        bad = data[exc.start]
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise InputError(
+            path, f"line {line}: not UTF-8 text (byte 0x{bad:02x} at offset {exc.start}); expected CSV"
+        ) from None
+    text = text.replace("\r\n", "\n").replace("\r", "\n")
+    return _TRAILING_BLANKS.sub("", text).split("\n")
+
+
+def _all_numbers(fields: tuple[str, ...]) -> bool:
+    try:
+        for f in fields:
+            float(f)
+    except ValueError:
+        return False
+    return True
+
+
+def _parse(rows: list[str]) -> np.ndarray:
+    """(n, k) float64 table; numpy skips the empty strings. Raises ValueError on any bad field."""
+    return np.loadtxt(rows, delimiter=",", comments=None, dtype=np.float64, ndmin=2)
+
+
+def _parses(rows: list[str]) -> bool:
+    try:
+        _parse(rows)
+    except ValueError:
+        return False
+    return True
+
+
+def _bad_line(path: str | os.PathLike[str], body: list[str], first: int, start: int) -> InputError:
+    """The error for the first line of `body` that numpy refused (slow path, only after a failure).
+
+    body  : the lines after the header, '' for blank ones
+    first : index in body of the first data line, known to have 5 fields
+    start : line number of body[0]
+    """
+    # Bisect on the length of the prefix that still parses: a failing prefix stays failing.
+    lo, hi = first, len(body)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if _parses(body[:mid]):
+            lo = mid
+        else:
+            hi = mid
+    k = hi - 1
+    line_no = start + k
+    fields = body[k].split(",")
+    if len(fields) != len(GRID_HEADER):
+        return InputError(
+            path,
+            f"line {line_no}: expected {len(GRID_HEADER)} comma-separated fields i,j,x,y,z, "
+            f"got {len(fields)}",
+        )
+    for name, field in zip(GRID_HEADER, fields, strict=True):
+        if not field.strip():
+            return InputError(path, f"line {line_no}, column {name}: empty field, expected a number")
+        if not _parses([field]):
+            shown = field.strip()
+            shown = shown if len(shown) <= 40 else shown[:37] + "..."
+            return InputError(path, f"line {line_no}, column {name}: {shown!r} is not a number")
+    return InputError(path, f"line {line_no}: cannot be read as the numbers i,j,x,y,z")
+
+
+def _read_grid_rows(path: str | os.PathLike[str], lines: list[str], start: int) -> GridInput:
+    """Assemble the (nv, nu, 3) grid from the data lines lines[start:]."""
+    body = lines[start:]
+    # Line number of each table row: numpy skips exactly the empty lines.
+    lengths = np.fromiter(map(len, body), dtype=np.int64, count=len(body))
+    data_at = np.flatnonzero(lengths > 0)
+    if data_at.size == 0:
+        raise InputError(path, "no data rows after the header i,j,x,y,z")
+    line_of = data_at + start + 1  # 1-based line number of table row r
+    first = int(data_at[0])
+    n_fields = body[first].count(",") + 1
+    if n_fields != len(GRID_HEADER):
+        raise InputError(
+            path,
+            f"line {line_of[0]}: expected {len(GRID_HEADER)} comma-separated fields i,j,x,y,z, "
+            f"got {n_fields}",
+        )
+    try:
+        table = _parse(body)
+    except ValueError:
+        raise _bad_line(path, body, first, start + 1) from None
+    if table.shape != (data_at.size, len(GRID_HEADER)):  # numpy skipped other lines than we did
+        raise InputError(path, "cannot be read as a table of the numbers i,j,x,y,z")
+
+    ij, xyz = table[:, :2], table[:, 2:]
+    bad = ~np.isfinite(ij) | (ij != np.round(ij)) | (ij < 0) | (ij > _MAX_INDEX)
+    if bad.any():
+        r = int(np.flatnonzero(bad.any(axis=1))[0])
+        raise InputError(
+            path,
+            f"line {line_of[r]}: i and j must be whole numbers from 0 to {_MAX_INDEX}, "
+            f"got i = {ij[r, 0]:g}, j = {ij[r, 1]:g}",
+        )
+    bad = ~np.isfinite(xyz)
+    if bad.any():
+        r, c = (int(k) for k in np.argwhere(bad)[0])
+        raise InputError(path, f"line {line_of[r]}, column {'xyz'[c]}: {xyz[r, c]} is not a finite number")
+
+    i = ij[:, 0].astype(np.int64)
+    j = ij[:, 1].astype(np.int64)
+    if i.min() != 0 or j.min() != 0:
+        raise InputError(
+            path,
+            f"grid indices must start at 0, but the smallest i is {i.min()} and the smallest j is {j.min()}",
+        )
+    nv, nu = int(i.max()) + 1, int(j.max()) + 1
+    cell = i * nu + j
+    order = np.argsort(cell, kind="stable")
+    sorted_cell = cell[order]
+    dup = np.flatnonzero(sorted_cell[1:] == sorted_cell[:-1])
+    if dup.size:
+        a, b = order[dup[0]], order[dup[0] + 1]  # stable sort: a comes first in the file
+        raise InputError(
+            path,
+            f"duplicate cell (i, j) = ({i[a]}, {j[a]}) on lines {line_of[a]} and {line_of[b]}; "
+            "every (i, j) must appear exactly once",
+        )
+    n_cells = nv * nu
+    if sorted_cell.size != n_cells:
+        # Gaps between consecutive present cells give the missing ones without a (nv, nu) mask.
+        bounds = np.concatenate(([-1], sorted_cell, [n_cells]))
+        gap_at = np.flatnonzero(np.diff(bounds) > 1)[:5]
+        missing: list[str] = []
+        for g in gap_at:
+            for c in range(int(bounds[g]) + 1, min(int(bounds[g + 1]), int(bounds[g]) + 6)):
+                missing.append(f"({c // nu}, {c % nu})")
+        shown = ", ".join(missing[:5])
+        count = n_cells - sorted_cell.size
+        raise InputError(
+            path,
+            f"grid has holes: (i, j) missing {shown}{', ...' if count > 5 else ''} ({count} of the "
+            f"{nv} x {nu} = {n_cells} cells); every (i, j) with 0 <= i <= {nv - 1}, 0 <= j <= {nu - 1} "
+            "must be present",
+        )
+    points = np.empty((n_cells, 3), dtype=np.float64)
+    points[cell] = xyz
+    return validate_grid(path, points.reshape(nv, nu, 3))
