@@ -124,8 +124,10 @@ def layout_rows(
             f"{width:.6g} wide (with a gap of {gap:g} at each border) in either orientation"
         )
 
-    # first-fit decreasing height; ties by input order keep the layout deterministic
-    order = sorted(range(len(pieces)), key=lambda k: (-sizes[k, 1], k))
+    # first-fit decreasing height; heights equal up to rounding noise keep the input order
+    unit = float(sizes.max()) if sizes.size else 1.0
+    rounded = np.round(sizes[:, 1] / max(unit, 1e-300), 9)
+    order = sorted(range(len(pieces)), key=lambda k: (-rounded[k], k))
     shelves: list[list[float]] = []  # [y of the shelf bottom, shelf height, next free x]
     origin = np.zeros((len(pieces), 2))
     for k in order:
