@@ -11,13 +11,18 @@ import math
 
 import numpy as np
 import shapely
+from shapely.geometry.polygon import orient
 
 from .errors import LayoutError, OptionsError
 from .model import FlatPiece
 
-__all__ = ["DEFAULT_SHEET_WIDTH", "layout_rows", "upright_rotation", "rotate"]
+__all__ = [
+    "DEFAULT_SHEET_WIDTH", "MITRE_LIMIT", "layout_rows", "upright_rotation", "rotate", "offset_outline",
+    "valid_polygon",
+]
 
 DEFAULT_SHEET_WIDTH = 1000.0  # input units, when no --sheet-width is given
+MITRE_LIMIT = 4.0  # sharp corners of a cut line are clipped beyond 4 x the seam allowance
 _FIT_SLACK = 1e-9  # relative: a piece exactly as wide as the sheet still fits
 
 
@@ -60,9 +65,45 @@ def upright_rotation(outline: np.ndarray) -> float:
     return angle
 
 
-def _extent(points: np.ndarray) -> np.ndarray:
-    """Width and height of the axis-aligned box of points (n, 2); returns (2,) float."""
-    return points.max(axis=0) - points.min(axis=0)
+def valid_polygon(loop: np.ndarray) -> shapely.Polygon:
+    """A valid polygon of a loop (k, 2); a self-touching loop is repaired to its largest part."""
+    poly = shapely.Polygon(loop)
+    if not poly.is_valid:
+        fixed = shapely.make_valid(poly)
+        parts = [g for g in getattr(fixed, "geoms", [fixed]) if isinstance(g, shapely.Polygon)]
+        if parts:
+            poly = max(parts, key=lambda g: g.area)
+    return poly
+
+
+def offset_outline(outline: np.ndarray, allowance: float) -> np.ndarray:
+    """The cut line: the outline offset outward by the seam allowance, mitred corners.
+
+    outline   : (k, 2) float  counter-clockwise boundary loop
+    allowance : seam allowance, input units; 0 gives the outline itself
+    returns (m, 2) float, counter-clockwise, without a repeated first point
+    """
+    if allowance <= 0 or len(outline) < 3:
+        return np.asarray(outline, dtype=float)
+    grown = valid_polygon(outline).buffer(allowance, join_style="mitre", mitre_limit=MITRE_LIMIT)
+    if isinstance(grown, shapely.MultiPolygon):
+        grown = max(grown.geoms, key=lambda g: g.area)
+    # only the exterior is cut: an outward offset can close a narrow notch into a hole
+    ring = np.asarray(orient(shapely.Polygon(grown.exterior), 1.0).exterior.coords)
+    return ring[:-1]
+
+
+def _footprint(piece: FlatPiece, flat: np.ndarray, allowance: float) -> np.ndarray:
+    """Lower-left and upper-right corner (2, 2) of what the piece takes on the sheet.
+
+    flat : (n, 2) float  the piece's vertices in their current (turned) frame
+    With a seam allowance that is the box of the cut line, so cut lines keep the gap.
+    """
+    if len(flat) == 0:
+        return np.zeros((2, 2))
+    if allowance > 0 and len(piece.outline) >= 3:
+        flat = offset_outline(flat[np.asarray(piece.outline, dtype=int)], allowance)
+    return np.stack([flat.min(axis=0), flat.max(axis=0)])
 
 
 def layout_rows(
@@ -70,6 +111,7 @@ def layout_rows(
     gap: float,
     sheet_width: float | None,
     sheet_length: float | None,
+    seam_allowance: float = 0.0,
 ) -> tuple[list[FlatPiece], np.ndarray]:
     """Turn every piece upright and place the pieces in shelves (rows) on the sheet.
 
@@ -82,6 +124,8 @@ def layout_rows(
     gap          : clearance between pieces and to the sheet border, input units
     sheet_width  : width of the material (x), or None for max(1000, widest piece + 2 gaps)
     sheet_length : length available (y), or None for unlimited
+    seam_allowance : how far the cut line lies outside the outline; the gap is kept between
+                   cut lines (outlines are then gap + 2 x allowance apart)
     returns the moved pieces (new objects, in the input order) and the sheet size
     (width, used length) as a (2,) float array.
 
@@ -93,6 +137,8 @@ def layout_rows(
     for name, value in (("sheet width", sheet_width), ("sheet length", sheet_length)):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise OptionsError(f"the {name} must be a number > 0, got {value}")
+    if not (math.isfinite(seam_allowance) and seam_allowance >= 0):
+        raise OptionsError(f"the seam allowance must be a number >= 0, got {seam_allowance}")
 
     flats = [np.asarray(piece.flat, dtype=float).reshape(-1, 2) for piece in pieces]
     angles = np.zeros(len(pieces))
@@ -101,7 +147,9 @@ def layout_rows(
             outline = flat[np.asarray(piece.outline, dtype=int)] if len(piece.outline) else flat
             angles[k] = upright_rotation(outline)
     turned = [rotate(flat, angle) for flat, angle in zip(flats, angles, strict=True)]
-    sizes = np.array([_extent(f) if len(f) else (0.0, 0.0) for f in turned]).reshape(-1, 2)
+    boxes = np.array([_footprint(p, f, seam_allowance) for p, f in zip(pieces, turned, strict=True)])
+    boxes = boxes.reshape(-1, 2, 2)
+    sizes = boxes[:, 1] - boxes[:, 0]  # (pieces, 2): width, height
 
     if sheet_width is None:
         widest = float(sizes[:, 0].max()) if len(sizes) else 0.0
@@ -117,7 +165,8 @@ def layout_rows(
         if h <= room + slack:  # long side along y: a quarter turn counter-clockwise
             angles[k] += math.pi / 2
             turned[k] = rotate(flats[k], angles[k])
-            sizes[k] = (h, w)
+            boxes[k] = _footprint(pieces[k], turned[k], seam_allowance)
+            sizes[k] = boxes[k, 1] - boxes[k, 0]
             continue
         raise LayoutError(
             f"piece {pieces[k].id} is {w:.6g} x {h:.6g} units and does not fit on a sheet "
@@ -151,7 +200,7 @@ def layout_rows(
 
     placed = []
     for k, piece in enumerate(pieces):
-        shift = origin[k] - turned[k].min(axis=0) if len(turned[k]) else origin[k]
+        shift = origin[k] - boxes[k, 0]
         placed.append(_moved(piece, angles[k], shift))
     return placed, np.array([width, used], dtype=float)
 

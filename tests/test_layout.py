@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from flatten_cli.errors import LayoutError, OptionsError
-from flatten_cli.layout import DEFAULT_SHEET_WIDTH, layout_rows, rotate, upright_rotation
+from flatten_cli.layout import DEFAULT_SHEET_WIDTH, layout_rows, offset_outline, rotate, upright_rotation
 from flatten_cli.model import FlatPiece, PieceStats
 
 STATS = PieceStats(
@@ -169,6 +169,28 @@ def test_bad_numbers_are_options_errors(kwargs):
     args = {"gap": 5.0, "sheet_width": None, "sheet_length": None, **kwargs}
     with pytest.raises(OptionsError):
         layout_rows([rectangle("S01", 10.0, 5.0)], **args)
+
+
+@pytest.mark.parametrize("allowance", [1.0, 10.0])
+def test_seam_allowance_keeps_the_gap_between_cut_lines(allowance):
+    pieces = [rectangle(f"S{k}", 200.0, 30.0, angle=0.2 * k) for k in range(6)]
+    pieces.append(sector("C1", 40.0, 30.0, 2.5))
+    placed, sheet = layout_rows(pieces, 5.0, 500.0, None, seam_allowance=allowance)
+    cuts = [shapely.Polygon(offset_outline(p.flat[p.outline], allowance)) for p in placed]
+    for i in range(len(cuts)):
+        x0, y0, x1, y1 = cuts[i].bounds
+        assert x0 >= 5.0 - 1e-9 and y0 >= 5.0 - 1e-9
+        assert x1 <= sheet[0] - 5.0 + 1e-9 and y1 <= sheet[1] - 5.0 + 1e-9
+        for j in range(i + 1, len(cuts)):
+            assert cuts[i].distance(cuts[j]) >= 5.0 - 1e-9
+    assert_valid_layout(pieces, placed, sheet, 5.0 + allowance)
+
+
+def test_offset_outline_of_a_square():
+    square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    np.testing.assert_array_equal(offset_outline(square, 0.0), square)
+    cut = offset_outline(square, 0.5)
+    assert signed_area(cut) == pytest.approx(4.0)  # mitred: a 2 x 2 square, counter-clockwise
 
 
 def test_notches_move_with_their_piece():

@@ -193,6 +193,7 @@ def test_dxf_units_layers_and_outlines(tmp_path, units, code):
     assert doc.header["$INSUNITS"] == code
     assert doc.header["$MEASUREMENT"] == (0 if units is Units.inch else 1)
     assert len(doc.audit().errors) == 0
+    assert tuple(doc.header["$EXTMAX"])[:2] == pytest.approx(tuple(pattern.sheet))
     colours = {name: doc.layers.get(name).color for name in LAYERS}
     assert len(set(colours.values())) == len(LAYERS)
     polys = outlines(doc, "OUTLINE")

@@ -9,10 +9,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import shapely
-from shapely.geometry.polygon import orient
 from shapely.ops import polylabel
 
+from ..layout import MITRE_LIMIT, offset_outline, valid_polygon
 from ..model import FlatPiece
 from ..options import UNIT_MM, Units
 
@@ -26,7 +25,6 @@ __all__ = [
     "notch_segments",
 ]
 
-MITRE_LIMIT = 4.0  # sharp corners of the cut line are clipped beyond 4 x the seam allowance
 MAX_LABEL_MM = 10.0  # labels are never taller than this, whatever the piece size
 LABEL_FRACTION = 0.25  # of the diameter of the largest circle inside the piece
 
@@ -36,32 +34,7 @@ def outline_points(piece: FlatPiece) -> np.ndarray:
     return np.asarray(piece.flat, dtype=float)[np.asarray(piece.outline, dtype=int)]
 
 
-def _polygon(points: np.ndarray) -> shapely.Polygon:
-    """A valid polygon of a loop (k, 2); a self-touching loop is repaired to its largest part."""
-    poly = shapely.Polygon(points)
-    if not poly.is_valid:
-        fixed = shapely.make_valid(poly)
-        parts = [g for g in getattr(fixed, "geoms", [fixed]) if isinstance(g, shapely.Polygon)]
-        if parts:
-            poly = max(parts, key=lambda g: g.area)
-    return poly
-
-
-def cut_points(outline: np.ndarray, allowance: float) -> np.ndarray:
-    """The cut line: the outline offset outward by the seam allowance.
-
-    outline   : (k, 2) float  counter-clockwise boundary loop
-    allowance : seam allowance, input units; 0 gives the outline itself
-    returns (m, 2) float, counter-clockwise, without a repeated first point
-    """
-    if allowance <= 0 or len(outline) < 3:
-        return np.asarray(outline, dtype=float)
-    grown = _polygon(outline).buffer(allowance, join_style="mitre", mitre_limit=MITRE_LIMIT)
-    if isinstance(grown, shapely.MultiPolygon):
-        grown = max(grown.geoms, key=lambda g: g.area)
-    # only the exterior is cut: an outward offset can close a narrow notch into a hole
-    ring = np.asarray(orient(shapely.Polygon(grown.exterior), 1.0).exterior.coords)
-    return ring[:-1]
+cut_points = offset_outline  # the cut line is the outline offset by the seam allowance
 
 
 def label_anchor(outline: np.ndarray, units: Units) -> tuple[np.ndarray, float]:
@@ -71,7 +44,7 @@ def label_anchor(outline: np.ndarray, units: Units) -> tuple[np.ndarray, float]:
     returns the text centre (2,) float and the text height in input units:
     min(10 mm, 0.25 x the diameter of the largest inscribed circle).
     """
-    poly = _polygon(outline)
+    poly = valid_polygon(outline)
     if poly.is_empty or poly.area <= 0:
         centre = np.asarray(outline, dtype=float).mean(axis=0)
         return centre, MAX_LABEL_MM / UNIT_MM[units] * 0.1

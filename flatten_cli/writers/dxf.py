@@ -81,9 +81,12 @@ def build_dxf(pattern: Pattern, options: Options) -> Drawing:
         text = msp.add_text(piece.id, height=height, dxfattribs={"layer": "LABELS"})
         text.set_placement(tuple(centre.tolist()), align=TextEntityAlignment.MIDDLE_CENTER)
     if len(pattern.pieces):
-        sheet = np.asarray(pattern.sheet, dtype=float).reshape(2)
+        # the sheet is the extent a viewer should zoom to; ezdxf copies the layout's extents
+        # into the header only when they are not (0, 0, 0), so set both
+        width, length = np.asarray(pattern.sheet, dtype=float).reshape(2).tolist()
+        msp.reset_extents((0.0, 0.0, 0.0), (width, length, 0.0))
         doc.header["$EXTMIN"] = (0.0, 0.0, 0.0)
-        doc.header["$EXTMAX"] = (float(sheet[0]), float(sheet[1]), 0.0)
+        doc.header["$EXTMAX"] = (width, length, 0.0)
     return doc
 
 
