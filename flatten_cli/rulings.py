@@ -1,0 +1,154 @@
+"""Developable rulings between two directrices, found globally by dynamic programming.
+
+A monotone correspondence between the samples of two curves is a path through the grid of
+candidate rulings (i, j), moving (i+1, j) or (i, j+1); every step is one triangle of a boundary
+triangulation (Wang & Tang 2005). Every such path visits m + n - 1 rulings, so the summed cost is
+a fair comparison, and the shortest path is the best non-crossing set of rulings.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .surface import Directrix
+
+__all__ = ["Correspondence", "developability_sine", "optimal_correspondence", "parameter_correspondence"]
+
+
+@dataclass(frozen=True)
+class Correspondence:
+    """A monotone path of rulings between directrices c1 (index i) and c2 (index j).
+
+    path    : (k, 2) int   from (0, 0) to (m-1, n-1), each step advancing i or j by one
+    sine    : (k,) float   developability residual of each path edge
+    ruling  : (k,) bool    the path edges that are rulings; the others are quadrangle diagonals
+    """
+
+    path: np.ndarray
+    sine: np.ndarray
+    ruling: np.ndarray
+    fallback: bool
+
+    @property
+    def developability(self) -> float:
+        s = self.sine[self.ruling]
+        return float(s.max()) if len(s) else 0.0
+
+
+def developability_sine(p1: np.ndarray, t1: np.ndarray, p2: np.ndarray, t2: np.ndarray) -> np.ndarray:
+    """Sine of the angle between the tangent planes at both ends of the rulings p1 -> p2.
+
+    p1, t1, p2, t2 : (..., 3) float  end points and unit tangents of the two directrices
+    returns        : (...,) float    |n1^ x n2^| with n1 = t1 x r, n2 = t2 x r (Eq. 3, unit normals)
+    """
+    r = p2 - p1
+    n1 = np.cross(t1, r)
+    n2 = np.cross(t2, r)
+    l1 = np.linalg.norm(n1, axis=-1)
+    l2 = np.linalg.norm(n2, axis=-1)
+    tiny = 1e-12 * np.maximum(np.linalg.norm(r, axis=-1), 1e-300)
+    ok = (l1 > tiny) & (l2 > tiny)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.linalg.norm(np.cross(n1, n2), axis=-1) / (l1 * l2)
+    # A ruling along a tangent has no tangent plane of its own; a zero-length one is no ruling.
+    zero = np.linalg.norm(r, axis=-1) <= 1e-300
+    return np.where(ok, np.clip(s, 0.0, 1.0), np.where(zero, 0.0, 1.0))
+
+
+def _cost_rows(c1: Directrix, c2: Directrix, length_weight: float, rows: slice) -> tuple[np.ndarray, np.ndarray]:
+    p1, t1 = c1.points[rows], c1.tangents()[rows]
+    p2, t2 = c2.points, c2.tangents()
+    sine = developability_sine(p1[:, None, :], t1[:, None, :], p2[None, :, :], t2[None, :, :])
+    length = np.linalg.norm(p2[None, :, :] - p1[:, None, :], axis=-1)
+    return sine, length
+
+
+def _shortest_path(cost: np.ndarray) -> np.ndarray:
+    """Monotone path of least summed node cost from (0, 0) to (m-1, n-1).
+
+    cost : (m, n) float ; returns (m + n - 1, 2) int.
+    Row by row, D[i, j] = S[i, j] + min_{k <= j} (D[i-1, k] - S[i, k-1]) with S the running
+    sum of row i: a prefix minimum, so each row is one vectorised pass.
+    """
+    m, n = cost.shape
+    arange = np.arange(n)
+    came_from = np.zeros((m, n), dtype=np.int32)  # column k at which row i was entered
+    d = np.cumsum(cost[0])
+    for i in range(1, m):
+        s = np.cumsum(cost[i])
+        a = d - (s - cost[i])
+        run = np.minimum.accumulate(a)
+        came_from[i] = np.maximum.accumulate(np.where(a <= run, arange, 0))
+        d = s + run
+    nodes = []
+    j = n - 1
+    for i in range(m - 1, 0, -1):
+        k = came_from[i, j]
+        nodes.append(np.column_stack([np.full(j - k + 1, i), np.arange(j, k - 1, -1)]))
+        j = k
+    nodes.append(np.column_stack([np.zeros(j + 1, dtype=int), np.arange(j, -1, -1)]))
+    return np.vstack(nodes)[::-1].astype(np.int64)
+
+
+def _ruling_mask(path: np.ndarray, sine: np.ndarray) -> np.ndarray:
+    """Per sample of either curve, the path edge of least residual is its ruling."""
+    mask = np.zeros(len(path), dtype=bool)
+    for axis in (0, 1):
+        key = path[:, axis]
+        order = np.lexsort((sine, key))  # by sample, then by residual
+        first = np.ones(len(order), dtype=bool)
+        first[1:] = key[order][1:] != key[order][:-1]
+        mask[order[first]] = True
+    return mask
+
+
+def _finish(c1: Directrix, c2: Directrix, path: np.ndarray, fallback: bool) -> Correspondence:
+    t1, t2 = c1.tangents(), c2.tangents()
+    i, j = path[:, 0], path[:, 1]
+    if c1.is_point or c2.is_point:
+        sine = np.zeros(len(path))  # a fan from a point is a cone: developable
+    else:
+        sine = developability_sine(c1.points[i], t1[i], c2.points[j], t2[j])
+    return Correspondence(path, sine, _ruling_mask(path, sine), fallback)
+
+
+def parameter_correspondence(c1: Directrix, c2: Directrix) -> Correspondence:
+    """The plain ruled surface u' = u: samples matched by their surface parameter."""
+    m, n = len(c1.points), len(c2.points)
+    # Merge the two parameter sequences; each merged event advances one curve.
+    events = np.concatenate([c1.params[1:], c2.params[1:]])
+    which = np.concatenate([np.zeros(m - 1, dtype=int), np.ones(n - 1, dtype=int)])
+    order = np.argsort(events, kind="stable")
+    steps = which[order]
+    i = np.concatenate([[0], np.cumsum(steps == 0)])
+    j = np.concatenate([[0], np.cumsum(steps == 1)])
+    return _finish(c1, c2, np.column_stack([i, j]), fallback=True)
+
+
+def optimal_correspondence(c1: Directrix, c2: Directrix, length_weight: float,
+                           max_sine: float, chunk_rows: int = 256) -> Correspondence:
+    """The monotone rulings of least summed developability residual (plus a small length term).
+
+    Falls back to the ruled surface u' = u (the paper's choice) when even the best rulings have a
+    mean residual above max_sine, i.e. no near-developable stripe joins the two curves.
+    """
+    m, n = len(c1.points), len(c2.points)
+    if m == 1 or n == 1:
+        path = np.column_stack([np.arange(max(m, n)) * (m > 1), np.arange(max(m, n)) * (n > 1)])
+        return _finish(c1, c2, path, fallback=False)
+    cost = np.empty((m, n))
+    scale = 0.0
+    rows_sine = []
+    for start in range(0, m, chunk_rows):
+        sine, length = _cost_rows(c1, c2, length_weight, slice(start, start + chunk_rows))
+        rows_sine.append((start, sine, length))
+        scale = max(scale, float(length.min(axis=1).mean()))
+    scale = max(scale, 1e-300)
+    for start, sine, length in rows_sine:
+        cost[start : start + len(sine)] = sine + length_weight * length / scale
+    best = _finish(c1, c2, _shortest_path(cost), fallback=False)
+    if float(best.sine[best.ruling].mean()) > max_sine:
+        return parameter_correspondence(c1, c2)
+    return best

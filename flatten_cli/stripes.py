@@ -1,0 +1,205 @@
+"""The stripe approximation: developable stripes between iso-curves, their true deviation from
+the surface, and the splitting of the parameter range (adaptive or the paper's bisection)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .distance import points_to_triangles
+from .options import Metric, Split, StripeSettings
+from .rulings import Correspondence, optimal_correspondence, parameter_correspondence
+from .surface import Directrix, GridSurface
+from .unroll import strip_triangles
+
+__all__ = ["Stripe", "StripeBuilder", "approximate"]
+
+
+@dataclass(eq=False)
+class Stripe:
+    """A developable stripe between two directrices, with its measured deviation."""
+
+    lower: Directrix
+    upper: Directrix
+    rulings: Correspondence
+    max_deviation: float
+    mean_deviation: float
+
+    @property
+    def v_range(self) -> tuple[float, float]:
+        return self.lower.level, self.upper.level
+
+    def triangles_3d(self) -> np.ndarray:
+        """(t, 3, 3) float corners of the stripe's triangles."""
+        tri, _ = strip_triangles(self.rulings.path, len(self.lower.points))
+        return np.vstack([self.lower.points, self.upper.points])[tri]
+
+
+class StripeBuilder:
+    """Builds and measures stripes of one surface, sharing each directrix between neighbours."""
+
+    def __init__(self, surface: GridSurface, tolerance: float, settings: StripeSettings):
+        self.surface = surface
+        self.tolerance = tolerance
+        self.settings = settings
+        v0, v1 = surface.v_range
+        probe = np.linspace(v0, v1, 33)
+        chord = settings.chord_fraction * tolerance
+        self.count = max(9, surface.required_count(probe, chord))
+        longest = max(float(np.linalg.norm(np.diff(surface.dense_curve(float(v))[1], axis=0), axis=1).sum())
+                      for v in probe)
+        # Surface samples for the deviation: twice as dense as the directrices, in arc length.
+        self.sample_spacing = max(longest, 1e-300) / (2 * (self.count - 1))
+        self._directrices: dict[float, Directrix] = {}
+        self.builds = 0
+
+    def directrix(self, level: float) -> Directrix:
+        v0, v1 = self.surface.v_range
+        if self.surface.closed_v and abs(level - v1) <= 1e-12 * (v1 - v0):
+            level = v0  # the closing level is the first one: one curve, one set of vertices
+        found = self._directrices.get(level)
+        if found is None:
+            found = self.surface.directrix(level, self.count)
+            self._directrices[level] = found
+        return found
+
+    def build(self, vb: float, ve: float) -> Stripe:
+        self.builds += 1
+        lower, upper = self.directrix(vb), self.directrix(ve)
+        s = self.settings
+        rulings = optimal_correspondence(lower, upper, s.length_weight, s.max_developability_sine)
+        stripe = Stripe(lower, upper, rulings, 0.0, 0.0)
+        stripe.max_deviation, stripe.mean_deviation = self.deviation(stripe)
+        return stripe
+
+    def deviation(self, stripe: Stripe) -> tuple[float, float]:
+        """(max, mean) distance between the surface and the stripe over the stripe's range.
+
+        max is taken both ways: dense surface samples to the stripe's triangles, and points on the
+        stripe's rulings and triangles to the triangulated surface samples (exact point-triangle).
+        mean is over the surface samples (the paper's Eq. 4 as a distance).
+        """
+        vb, ve = stripe.v_range
+        levels = [self._sample_curve(float(v)) for v in np.linspace(vb, ve, self.settings.deviation_levels)]
+        samples = np.vstack([c.points for c in levels])
+        tri = stripe.triangles_3d()
+        to_stripe = points_to_triangles(samples, tri)
+        # Points on the stripe: along every path edge and at the triangle centroids.
+        path = stripe.rulings.path
+        a, b = stripe.lower.points[path[:, 0]], stripe.upper.points[path[:, 1]]
+        t = np.linspace(0.0, 1.0, 9)[1:-1]
+        on_rulings = (a[:, None, :] * (1 - t)[None, :, None] + b[:, None, :] * t[None, :, None]).reshape(-1, 3)
+        on_stripe = np.vstack([on_rulings, tri.mean(axis=1)])
+        surface_tri = np.concatenate([_band_triangles(c1, c2) for c1, c2 in zip(levels[:-1], levels[1:])])
+        to_surface = points_to_triangles(on_stripe, surface_tri)
+        return float(max(to_stripe.max(), to_surface.max())), float(to_stripe.mean())
+
+    def _sample_curve(self, level: float) -> Directrix:
+        """An iso-curve sampled at the deviation spacing (its point count follows its length)."""
+        _, dense = self.surface.dense_curve(level)
+        length = float(np.linalg.norm(np.diff(dense, axis=0), axis=1).sum())
+        count = max(5, int(np.ceil(length / self.sample_spacing)) + 1)
+        return self.surface.directrix(level, count)
+
+
+def _band_triangles(c1: Directrix, c2: Directrix) -> np.ndarray:
+    """(t, 3, 3) triangles joining two sampled iso-curves by their surface parameter."""
+    path = parameter_correspondence(c1, c2).path
+    tri, _ = strip_triangles(path, len(c1.points))
+    return np.vstack([c1.points, c2.points])[tri]
+
+
+class TooManyStripes(Exception):
+    """Raised internally when a direction already needs more stripes than the best so far."""
+
+
+def _measure(stripe: Stripe, metric: Metric) -> float:
+    return stripe.max_deviation if metric == Metric.max else stripe.mean_deviation
+
+
+def _adaptive(builder: StripeBuilder, metric: Metric, cap: int | None) -> list[Stripe]:
+    """From one end, the widest stripe within tolerance, then the next: the fewest stripes when
+    the deviation grows with the width. The deviation grows about with the square of the width,
+    which predicts the width; every prediction is confirmed by measuring."""
+    s = builder.settings
+    tol = builder.tolerance
+    v0, v_end = builder.surface.v_range
+    span = v_end - v0
+    min_width = span * 1e-5
+    stripes: list[Stripe] = []
+    v = v0
+    guess = span / 32
+    while v < v_end - 1e-12 * span:
+        room = v_end - v
+        w = min(guess, room)
+        ok_w, ok = 0.0, None
+        bad_w = np.inf
+        last = None
+        for _ in range(30):
+            ve = v_end if w >= room * (1 - 1e-12) else v + w
+            stripe = builder.build(v, ve)
+            last = stripe
+            d = _measure(stripe, metric)
+            if d <= tol:
+                ok_w, ok = w, stripe
+                if ve == v_end or d >= s.accept_fraction * tol:
+                    break
+            else:
+                bad_w = w
+                if w <= min_width:
+                    break
+            if np.isfinite(bad_w) and bad_w - ok_w <= s.width_precision * bad_w:
+                break
+            target = tol * (1 + s.accept_fraction) / 2
+            w_next = w * np.sqrt(target / d) if d > 0 else 4 * w
+            w_next = min(w_next, room)
+            if w_next >= bad_w or w_next <= ok_w:
+                w_next = 0.5 * (ok_w + bad_w) if np.isfinite(bad_w) else 2 * w
+            w = max(min(w_next, room), min_width)
+        if ok is None:
+            ok = last  # the tolerance is below what this surface allows here: keep, marked outside
+            assert ok is not None
+            ok_w = ok.v_range[1] - v
+        stripes.append(ok)
+        if cap is not None and len(stripes) > cap:
+            raise TooManyStripes
+        v = ok.v_range[1] if ok.v_range[1] != v0 else v_end
+        guess = ok_w
+    return stripes
+
+
+def _midpoint(builder: StripeBuilder, metric: Metric, cap: int | None) -> list[Stripe]:
+    """The paper's Eq. 5: bisect every stripe outside tolerance."""
+    v0, v1 = builder.surface.v_range
+    min_width = (v1 - v0) * 1e-5
+    done: list[Stripe] = []
+    todo = [(v0, v1)]
+    while todo:
+        vb, ve = todo.pop()
+        stripe = builder.build(vb, ve)
+        if _measure(stripe, metric) <= builder.tolerance or ve - vb <= min_width:
+            done.append(stripe)
+            if cap is not None and len(done) > cap:
+                raise TooManyStripes
+        else:
+            vm = 0.5 * (vb + ve)
+            todo += [(vm, ve), (vb, vm)]
+    return sorted(done, key=lambda st: st.v_range[0])
+
+
+SPLITTERS: dict[Split, Callable[[StripeBuilder, Metric, int | None], list[Stripe]]] = {
+    Split.adaptive: _adaptive,
+    Split.midpoint: _midpoint,
+}
+
+
+def approximate(surface: GridSurface, tolerance: float, metric: Metric, split: Split,
+                settings: StripeSettings, cap: int | None = None) -> list[Stripe] | None:
+    """Stripes covering the surface along v; None if more than `cap` stripes would be needed."""
+    builder = StripeBuilder(surface, tolerance, settings)
+    try:
+        return SPLITTERS[split](builder, metric, cap)
+    except TooManyStripes:
+        return None

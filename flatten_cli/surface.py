@@ -1,0 +1,171 @@
+"""The Surface model: a smooth interpolant of a grid, from which iso-curves are taken at any
+parameter value, sampled by arc length.
+
+Grid convention: points[i, j] with i along v (rows) and j along u (columns). Directrices are
+iso-v curves s(u, v0); stripes are stacked along v.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline, make_interp_spline
+
+__all__ = ["Directrix", "GridSurface"]
+
+# Closed directions and poles are detected at this fraction of the bounding-box diagonal.
+COINCIDENT = 1e-9
+
+
+@dataclass(eq=False)
+class Directrix:
+    """An iso-curve sampled by arc length.
+
+    points : (n, 3) float  for a closed curve the last point repeats the first; a curve that
+                           collapsed to a point (a pole) has n == 1
+    params : (n,) float    the surface parameter u of each point
+    """
+
+    level: float
+    points: np.ndarray
+    params: np.ndarray
+    closed: bool
+
+    @property
+    def is_point(self) -> bool:
+        return len(self.points) == 1
+
+    @property
+    def length(self) -> float:
+        return float(np.linalg.norm(np.diff(self.points, axis=0), axis=1).sum())
+
+    def tangents(self) -> np.ndarray:
+        """(n, 3) unit tangents by central differences (periodic on a closed curve)."""
+        p = self.points
+        if len(p) < 2:
+            return np.zeros_like(p)
+        if self.closed:
+            ring = p[:-1]
+            t = np.roll(ring, -1, axis=0) - np.roll(ring, 1, axis=0)
+            t = np.vstack([t, t[:1]])
+        else:
+            t = np.empty_like(p)
+            t[1:-1] = p[2:] - p[:-2]
+            t[0] = p[1] - p[0]
+            t[-1] = p[-1] - p[-2]
+        n = np.linalg.norm(t, axis=1, keepdims=True)
+        return t / np.where(n > 0, n, 1.0)
+
+
+def _spline(x: np.ndarray, y: np.ndarray, periodic: bool):
+    """Interpolating spline along axis 0: cubic where there are enough points, else lower degree."""
+    if len(x) >= 4:
+        return CubicSpline(x, y, axis=0, bc_type="periodic" if periodic else "not-a-knot")
+    return make_interp_spline(x, y, k=min(len(x) - 1, 3), axis=0)
+
+
+def _chord_parameters(points: np.ndarray, axis: int) -> np.ndarray:
+    """Average chord-length parameter along one grid axis, normalised to [0, 1]."""
+    steps = np.linalg.norm(np.diff(points, axis=axis), axis=2).mean(axis=1 - axis)
+    if steps.sum() <= 0:
+        return np.linspace(0.0, 1.0, points.shape[axis])
+    t = np.concatenate([[0.0], np.cumsum(np.maximum(steps, 1e-12 * steps.sum()))])
+    return t / t[-1]
+
+
+class GridSurface:
+    """A bicubic interpolant of a (nv, nu, 3) grid, periodic in a closed direction.
+
+    points : (nv, nu, 3) float
+    u      : (nu,) float, v : (nv,) float  strictly increasing parameters (chord length if None)
+    """
+
+    def __init__(self, points: np.ndarray, u: np.ndarray | None = None, v: np.ndarray | None = None):
+        points = np.asarray(points, float)
+        self.points = points
+        nv, nu, _ = points.shape
+        self.size = float(np.linalg.norm(np.ptp(points.reshape(-1, 3), axis=0))) if points.size else 0.0
+        eps = COINCIDENT * max(self.size, 1e-300)
+        self.closed_u = nu > 3 and bool(np.all(np.linalg.norm(points[:, 0] - points[:, -1], axis=1) <= eps))
+        self.closed_v = nv > 3 and bool(np.all(np.linalg.norm(points[0] - points[-1], axis=1) <= eps))
+        spread = np.linalg.norm(points - points.mean(axis=1, keepdims=True), axis=2).max(axis=1)
+        self.poles = spread <= eps  # (nv,) rows collapsed to a point
+        self.u = np.asarray(u, float) if u is not None else _chord_parameters(points, axis=1)
+        self.v = np.asarray(v, float) if v is not None else _chord_parameters(points, axis=0)
+        pts = points.copy()
+        if self.closed_u:
+            pts[:, -1] = pts[:, 0]
+        if self.closed_v:
+            pts[-1] = pts[0]
+        self._pts = pts
+        self._along_v = _spline(self.v, pts.reshape(nv, nu * 3), self.closed_v)
+
+    @property
+    def v_range(self) -> tuple[float, float]:
+        return float(self.v[0]), float(self.v[-1])
+
+    def transposed(self) -> GridSurface:
+        """The same surface with the roles of u and v exchanged."""
+        return GridSurface(self.points.transpose(1, 0, 2), self.v, self.u)
+
+    def rows(self, levels: np.ndarray) -> np.ndarray:
+        """(k, nu, 3) grid-column points of the iso-curves at the given v levels."""
+        levels = np.atleast_1d(np.asarray(levels, float))
+        nu = self.points.shape[1]
+        return np.asarray(self._along_v(levels)).reshape(len(levels), nu, 3)
+
+    def _row_points(self, level: float) -> np.ndarray:
+        hit = np.flatnonzero(np.isclose(self.v, level, rtol=0.0, atol=1e-12 * (self.v[-1] - self.v[0])))
+        if len(hit):
+            return self._pts[hit[0]]
+        return self.rows(np.array([level]))[0]
+
+    def _row_spline(self, level: float):
+        return _spline(self.u, self._row_points(level), self.closed_u)
+
+    def dense_curve(self, level: float, per_interval: int = 6, spline=None) -> tuple[np.ndarray, np.ndarray]:
+        """The iso-curve at v = level, evaluated densely: (params (d,), points (d, 3))."""
+        spline = spline or self._row_spline(level)
+        nu = len(self.u)
+        count = int(min(max(per_interval * (nu - 1) + 1, 64), 20001))
+        t = np.linspace(self.u[0], self.u[-1], count)
+        pts = np.asarray(spline(t))
+        if self.closed_u:
+            pts[-1] = pts[0]
+        return t, pts
+
+    def required_count(self, levels: np.ndarray, chord_error: float) -> int:
+        """Fewest points, equally spaced in arc length, that keep the chord error of every
+        iso-curve at the given levels under chord_error."""
+        need = 2
+        for level in levels:
+            _, pts = self.dense_curve(float(level))
+            seg = np.diff(pts, axis=0)
+            length = np.linalg.norm(seg, axis=1)
+            total = float(length.sum())
+            good = length > 1e-12 * max(self.size, 1e-300)
+            if good.sum() < 3:
+                continue
+            unit = seg[good] / length[good, None]
+            turn = np.arccos(np.clip(np.einsum("ij,ij->i", unit[1:], unit[:-1]), -1.0, 1.0))
+            kappa = turn / (0.5 * (length[good][1:] + length[good][:-1]))
+            kappa_max = float(np.percentile(kappa, 99.5)) if len(kappa) > 200 else float(kappa.max())
+            # chord error of an arc of curvature k over spacing h is about k h^2 / 8
+            need = max(need, int(np.ceil(total * np.sqrt(kappa_max / (8.0 * chord_error)))) + 1)
+        return need
+
+    def directrix(self, level: float, count: int) -> Directrix:
+        """The iso-curve at v = level resampled to `count` points equally spaced in arc length."""
+        spline = self._row_spline(level)
+        t, pts = self.dense_curve(level, spline=spline)
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        if s[-1] <= COINCIDENT * 1e3 * max(self.size, 1e-300):
+            return Directrix(level, pts[:1].copy(), t[:1].copy(), closed=False)
+        target = np.linspace(0.0, s[-1], count)
+        params = np.interp(target, s, t)
+        out = np.asarray(spline(params))
+        if self.closed_u:
+            out[-1] = out[0]
+        return Directrix(level, out, params, closed=self.closed_u)
