@@ -65,7 +65,7 @@ class Options:
     method: Method = Method.dc
     split: Split = Split.adaptive
     direction: Direction = Direction.auto
-    units: Units = Units.mm
+    units: Units | None = None  # None: what the file says, else mm
     formats: tuple[str, ...] = ("dxf", "svg")
     strict: bool = False
     seam_allowance: float = 0.0

@@ -1,0 +1,169 @@
+"""The one path from an input file to its output files:
+reader -> GridSurface -> stripes -> flat pieces -> layout -> writers."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .layout import layout_rows
+from .model import FlatPiece, Pattern
+from .options import Direction, Metric, Options, Units
+from .pieces import StripPiece, stripe_pieces
+from .readers import read_input
+from .stripes import Stripe, approximate
+from .surface import Directrix, GridSurface
+
+__all__ = ["RunResult", "flatten_file", "flatten_surface", "grid_area"]
+
+
+@dataclass
+class RunResult:
+    pattern: Pattern
+    outputs: list[Path]
+
+    @property
+    def within_tolerance(self) -> bool:
+        return bool(self.pattern.report["summary"]["within_tolerance"])
+
+
+def grid_area(points: np.ndarray) -> float:
+    """Area of the grid's triangulation; points (nv, nu, 3)."""
+    a, b, c, d = points[:-1, :-1], points[:-1, 1:], points[1:, :-1], points[1:, 1:]
+    t1 = np.linalg.norm(np.cross(b - a, d - a), axis=-1)
+    t2 = np.linalg.norm(np.cross(d - a, c - a), axis=-1)
+    return float(0.5 * (t1.sum() + t2.sum()))
+
+
+def flatten_surface(surface: GridSurface, options: Options) -> tuple[list[Stripe], str]:
+    """Stripes over the surface in the chosen direction; with auto, the direction that needs
+    fewer stripes (then less total deviation). Returns (stripes, "u" | "v")."""
+    candidates = {"v": lambda: surface, "u": surface.transposed}
+    order = ["v", "u"] if options.direction == Direction.auto else [options.direction.value]
+    best: tuple[list[Stripe], str] | None = None
+    for name in order:
+        cap = len(best[0]) if best else None
+        stripes = approximate(candidates[name](), options.tolerance, options.metric, options.split,
+                              options.stripes, cap=cap)
+        if stripes is None:
+            continue
+        if best is None or len(stripes) < len(best[0]) or (
+            len(stripes) == len(best[0])
+            and sum(s.max_deviation for s in stripes) < sum(s.max_deviation for s in best[0])
+        ):
+            best = (stripes, name)
+    assert best is not None
+    return best
+
+
+def _piece_ids(pieces_per_stripe: list[list[StripPiece]]) -> list[str]:
+    width = max(2, len(str(len(pieces_per_stripe))))
+    ids = []
+    for n, group in enumerate(pieces_per_stripe, start=1):
+        base = f"S{n:0{width}d}"
+        ids += [base] if len(group) == 1 else [base + chr(ord("a") + k) for k in range(len(group))]
+    return ids
+
+
+def _assemble(stripes: list[Stripe], options: Options) -> tuple[np.ndarray, list[FlatPiece]]:
+    """Flat pieces with vertex ids into one 3D vertex table, shared along common directrices."""
+    groups = [stripe_pieces(s, options.tolerance, options.metric == Metric.max) for s in stripes]
+    offsets: dict[int, int] = {}
+    tables: list[np.ndarray] = []
+    total = 0
+
+    def offset(d: Directrix) -> int:
+        nonlocal total
+        if id(d) not in offsets:
+            offsets[id(d)] = total
+            tables.append(d.points[:-1] if d.closed else d.points)
+            total += len(tables[-1])
+        return offsets[id(d)]
+
+    pieces = []
+    for piece_id, sp in zip(_piece_ids(groups), [p for g in groups for p in g], strict=True):
+        ends = (sp.stripe.lower, sp.stripe.upper)
+        ids = np.empty(len(sp.source), dtype=np.int64)
+        for side, d in enumerate(ends):
+            sel = sp.source[:, 0] == side
+            idx = sp.source[sel, 1]
+            if d.closed:
+                idx = idx % (len(d.points) - 1)  # the closing sample is the first one
+            ids[sel] = offset(d) + idx
+        pieces.append(FlatPiece(piece_id, ids, sp.flat, sp.triangles, sp.outline, sp.rulings, sp.stats))
+    return np.vstack(tables), pieces
+
+
+def _stripe_entry(piece: FlatPiece) -> dict[str, Any]:
+    s = piece.stats
+    return {
+        "id": piece.id, "v_range": list(s.v_range), "max_deviation": s.max_deviation,
+        "mean_deviation": s.mean_deviation, "area_3d": s.area_3d, "area_flat": s.area_flat,
+        "max_edge_strain": s.max_edge_strain, "developability": s.developability,
+        "diagonal_strain": s.diagonal_strain, "within_tolerance": s.within_tolerance,
+        "rulings": s.rulings, "ruled_fallback": s.ruled_fallback,
+    }
+
+
+def _report(path: Path, options: Options, units: Units, kind: str, surface: GridSurface, direction: str,
+            pieces: list[FlatPiece], stripes: list[Stripe], sheet: np.ndarray, seconds: float) -> dict[str, Any]:
+    pts = surface.points.reshape(-1, 3)
+    entries = [_stripe_entry(p) for p in pieces]
+    area_3d = sum(p.stats.area_3d for p in pieces)
+    area_flat = sum(p.stats.area_flat for p in pieces)
+    # The mean over the whole surface weights each stripe by its area.
+    weights = np.array([s.lower.length + s.upper.length for s in stripes]) + 1e-300
+    return {
+        "input": str(path), "units": units.value, "method": options.method.value,
+        "split": options.split.value, "direction": direction, "tolerance": options.tolerance,
+        "metric": options.metric.value,
+        "surface": {
+            "kind": kind, "area": grid_area(surface.points), "bbox": [pts.min(0).tolist(), pts.max(0).tolist()],
+            "closed_u": surface.closed_u, "closed_v": surface.closed_v, "grid": list(surface.points.shape[:2]),
+            "poles": int(surface.poles.sum()),
+        },
+        "stripes": entries,
+        "summary": {
+            "stripe_count": len(pieces),
+            "strip_count": len(stripes),
+            "max_deviation": max(s.max_deviation for s in stripes),
+            "mean_deviation": float(np.average([s.mean_deviation for s in stripes], weights=weights)),
+            "area_3d": area_3d, "area_flat": area_flat,
+            "max_edge_strain": max(p.stats.max_edge_strain for p in pieces),
+            "max_diagonal_strain": max(p.stats.diagonal_strain for p in pieces),
+            "developability": max(p.stats.developability for p in pieces),
+            "ruled_fallbacks": sum(1 for s in stripes if s.rulings.fallback),
+            "within_tolerance": all(p.stats.within_tolerance for p in pieces),
+            "sheet": sheet.tolist(),
+            "utilisation": area_flat / float(sheet[0] * sheet[1]) if sheet.prod() > 0 else 0.0,
+            "seconds": seconds,
+        },
+    }
+
+
+def flatten_file(path: Path, out_dir: Path, options: Options) -> RunResult:
+    """Flatten one input file and write its pattern files into out_dir."""
+    started = time.perf_counter()
+    grid = read_input(path)
+    units = options.units or Units(grid.units or "mm")
+    options = dataclasses.replace(options, units=units)
+    surface = GridSurface(grid.points, grid.u, grid.v)
+    stripes, direction = flatten_surface(surface, options)
+    points_3d, pieces = _assemble(stripes, options)
+    placed, sheet = layout_rows(pieces, options.gap, options.sheet_width, options.sheet_length,
+                                seam_allowance=options.seam_allowance)
+    name = Path(path).stem
+    # The surface reported is the input grid in its own orientation.
+    report = _report(Path(path), options, units, grid.kind, surface, direction, placed, stripes, sheet,
+                     time.perf_counter() - started)
+    pattern = Pattern(name, str(path), points_3d, placed, sheet, report)
+    from .writers import write_pattern
+
+    outputs = write_pattern(pattern, out_dir, options)
+    report["summary"]["seconds"] = time.perf_counter() - started
+    return RunResult(pattern, outputs)
