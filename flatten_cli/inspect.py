@@ -1,0 +1,71 @@
+"""`flatten info`: what was read, and what flattening it will take."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .options import Options
+from .readers import read_input
+from .surface import GridSurface
+
+__all__ = ["curvatures", "describe"]
+
+
+def curvatures(surface: GridSurface) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Gaussian curvature and the normal curvatures along u and v at the grid points,
+    from finite differences of the grid: each (nv, nu)."""
+    p = surface.points
+    su = np.gradient(p, surface.u, axis=1)
+    sv = np.gradient(p, surface.v, axis=0)
+    suu = np.gradient(su, surface.u, axis=1)
+    suv = np.gradient(su, surface.v, axis=0)
+    svv = np.gradient(sv, surface.v, axis=0)
+    n = np.cross(su, sv)
+    norm = np.linalg.norm(n, axis=-1, keepdims=True)
+    n = n / np.where(norm > 0, norm, 1.0)
+    E, F, G = (np.einsum("...i,...i", a, b) for a, b in ((su, su), (su, sv), (sv, sv)))
+    L, M, N = (np.einsum("...i,...i", a, n) for a in (suu, suv, svv))
+    det = E * G - F * F
+    with np.errstate(divide="ignore", invalid="ignore"):
+        K = np.where(det > 0, (L * N - M * M) / det, np.nan)
+        k_u = np.where(E > 0, L / E, np.nan)
+        k_v = np.where(G > 0, N / G, np.nan)
+    return K, k_u, k_v
+
+
+def describe(path: Path) -> list[str]:
+    grid = read_input(path)
+    surface = GridSurface(grid.points, grid.u, grid.v)
+    pts = grid.points.reshape(-1, 3)
+    size = np.ptp(pts, axis=0)
+    K, k_u, k_v = curvatures(surface)
+    # Edge rows and poles have one-sided differences: judge curvature on the interior.
+    inner = K[1:-1, 1:-1] if min(K.shape) > 2 else K
+    finite = inner[np.isfinite(inner)]
+    k_lo, k_hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 0.0)
+    typical = 1.0 / max(float(np.linalg.norm(size)), 1e-300) ** 2
+    developable = max(abs(k_lo), abs(k_hi)) < 1e-3 * typical
+    tol = Options().tolerance
+    estimates = {}
+    for name, kn, axis in (("v", k_v, 0), ("u", k_u, 1)):
+        steps = np.linalg.norm(np.diff(grid.points, axis=axis), axis=-1)
+        length = float(steps.sum(axis=axis).max())
+        kmax = float(np.nanmax(np.abs(kn[1:-1, 1:-1]))) if min(kn.shape) > 2 else 0.0
+        # a band of width w deviates by about k w^2 / 8
+        estimates[name] = max(1, int(np.ceil(length * np.sqrt(kmax / (8 * tol))))) if kmax > 0 else 1
+    units = grid.units or "not stated (mm assumed)"
+    return [
+        f"file: {path}",
+        f"kind: {grid.kind}, {grid.nv} x {grid.nu} points (rows along v x columns along u)",
+        f"units: {units}",
+        f"bounding box: [{', '.join(f'{x:.6g}' for x in pts.min(0))}] .. [{', '.join(f'{x:.6g}' for x in pts.max(0))}]"
+        f" (size {' x '.join(f'{x:.6g}' for x in size)})",
+        f"closed in u: {'yes' if surface.closed_u else 'no'}, closed in v: {'yes' if surface.closed_v else 'no'},"
+        f" poles: {int(surface.poles.sum())}",
+        f"Gaussian curvature: {k_lo:.4g} .. {k_hi:.4g}",
+        f"developable: {'yes' if developable else 'no'}",
+        f"estimated stripes at tolerance {tol:g}: about {min(estimates.values())}"
+        f" (along v: {estimates['v']}, along u: {estimates['u']})",
+    ]
