@@ -10,12 +10,14 @@ import contextlib
 import os
 import warnings
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..errors import InputError
-from .base import GridInput, check_file, one_line, validate_grid
+from .base import GridInput, one_line, read_bytes, validate_grid
+from .vts_layout import check_vts_layout
 
 __all__ = ["read_vts"]
 
@@ -32,7 +34,9 @@ def _quiet_vtk(pv: Any) -> Iterator[None]:
 
 def read_vts(path: str | os.PathLike[str]) -> GridInput:
     """Read a grid from a VTK structured grid file with dimensions (nu, nv, 1)."""
-    p = check_file(path)
+    p = Path(path)
+    # VTK aborts the process on sizes it cannot allocate: check them all before it reads.
+    check_vts_layout(p, read_bytes(p))
     import pyvista as pv  # lazy: importing VTK takes a second and only this format needs it
 
     with _quiet_vtk(pv):

@@ -1,0 +1,200 @@
+"""Write the sample surfaces into sample_surfaces/ (deterministic: the same bytes every run).
+
+    .venv/bin/python scripts/make_samples.py [OUT_DIR]
+
+Grid convention: points[i, j] with i along v (rows) and j along u (columns). Along a closed
+direction the last column (or row) repeats the first one exactly, bit for bit.
+Units are millimetres throughout.
+"""
+
+from __future__ import annotations
+
+import io
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "sphere",
+    "torus",
+    "cylinder",
+    "cone_frustum",
+    "saddle",
+    "fender",
+    "vase",
+    "write_npz",
+    "write_grid_csv",
+    "write_vts",
+    "main",
+]
+
+Grid = tuple[np.ndarray, np.ndarray, np.ndarray]  # points (nv, nu, 3), u (nu,), v (nv,)
+
+
+def _close_u(points: np.ndarray) -> np.ndarray:
+    """Make the last column repeat the first exactly (cos/sin of 2 pi are not exactly 1 and 0)."""
+    points[:, -1] = points[:, 0]
+    return points
+
+
+def _revolve(radius: np.ndarray, height: np.ndarray, nu: int) -> tuple[np.ndarray, np.ndarray]:
+    """Surface of revolution about z, closed in u: points (nv, nu, 3) and u (nu,) in radians.
+
+    radius, height : (nv,) the meridian, row by row
+    """
+    u = np.linspace(0.0, 2.0 * np.pi, nu)
+    points = np.empty((len(radius), nu, 3))
+    points[..., 0] = radius[:, None] * np.cos(u)[None, :]
+    points[..., 1] = radius[:, None] * np.sin(u)[None, :]
+    points[..., 2] = height[:, None]
+    return _close_u(points), u
+
+
+def sphere(radius: float = 100.0, nu: int = 361, nv: int = 181) -> Grid:
+    """Longitude 0..360 deg along u (closed), latitude -90..90 deg along v; the first and last
+    rows are the poles, each one point. u, v in radians."""
+    u = np.linspace(0.0, 2.0 * np.pi, nu)
+    v = np.linspace(-0.5 * np.pi, 0.5 * np.pi, nv)
+    cv = np.cos(v)
+    cv[[0, -1]] = 0.0  # cos(+-pi/2) is 6e-17, not 0: collapse the poles exactly
+    points = np.empty((nv, nu, 3))
+    points[..., 0] = radius * cv[:, None] * np.cos(u)[None, :]
+    points[..., 1] = radius * cv[:, None] * np.sin(u)[None, :]
+    points[..., 2] = radius * np.sin(v)[:, None]
+    points[0] = (0.0, 0.0, -radius)
+    points[-1] = (0.0, 0.0, radius)
+    return _close_u(points), u, v
+
+
+def torus(major: float = 100.0, minor: float = 30.0, nu: int = 361, nv: int = 181) -> Grid:
+    """u around the z axis (closed), v around the tube (closed, starting on the outer equator);
+    each row (iso-v curve) is a circle about z. u, v in radians."""
+    u = np.linspace(0.0, 2.0 * np.pi, nu)
+    v = np.linspace(0.0, 2.0 * np.pi, nv)
+    ring = major + minor * np.cos(v)
+    points = np.empty((nv, nu, 3))
+    points[..., 0] = ring[:, None] * np.cos(u)[None, :]
+    points[..., 1] = ring[:, None] * np.sin(u)[None, :]
+    points[..., 2] = (minor * np.sin(v))[:, None]
+    points[-1] = points[0]
+    return _close_u(points), u, v
+
+
+def cylinder(radius: float = 50.0, height: float = 200.0, nu: int = 181, nv: int = 41) -> Grid:
+    """u around (closed, radians), v along the height z = 0..height (v = z)."""
+    z = np.linspace(0.0, height, nv)
+    points, u = _revolve(np.full(nv, radius), z, nu)
+    return points, u, z
+
+
+def cone_frustum(
+    half_angle_deg: float = 30.0, r_bottom: float = 80.0, r_top: float = 30.0, nu: int = 121, nv: int = 41
+) -> Grid:
+    """Frustum about z from radius r_bottom at z = 0 up to r_top; rows run along the slant.
+
+    Slant distances from the apex are s = r / sin(alpha) (160 and 60 for the defaults), so it
+    unrolls to an annular sector of angle 2 pi sin(alpha) with radii 60 and 160.
+    v is the slant distance from the bottom circle, 0..100.
+    """
+    alpha = np.radians(half_angle_deg)
+    s = np.linspace(r_bottom / np.sin(alpha), r_top / np.sin(alpha), nv)
+    z = (s[0] - s) * np.cos(alpha)
+    points, u = _revolve(s * np.sin(alpha), z, nu)
+    return points, u, s[0] - s
+
+
+def saddle(half_width: float = 100.0, n: int = 101) -> Grid:
+    """Hyperbolic paraboloid z = (x^2 - y^2) / 200 over [-100, 100]^2; x along u, y along v."""
+    x = np.linspace(-half_width, half_width, n)
+    y = np.linspace(-half_width, half_width, n)
+    points = np.empty((n, n, 3))
+    points[..., 0] = x[None, :]
+    points[..., 1] = y[:, None]
+    points[..., 2] = (x[None, :] ** 2 - y[:, None] ** 2) / 200.0
+    return points, x, y
+
+
+def fender(nu: int = 121, nv: int = 81) -> Grid:
+    """An open doubly curved panel about 400 x 250 mm: an off-centre patch of the ellipsoid
+    x^2/450^2 + y^2/300^2 + z^2/160^2 = 1 (z > 0), so its curvature varies across the patch.
+    x along u (columns), y along v (rows); u = x, v = y."""
+    a, b, c = 450.0, 300.0, 160.0
+    x = np.linspace(-120.0, 280.0, nu)
+    y = np.linspace(-125.0, 125.0, nv)
+    xx, yy = np.meshgrid(x, y)  # (nv, nu)
+    zz = c * np.sqrt(1.0 - (xx / a) ** 2 - (yy / b) ** 2)  # the radicand stays above 0.43
+    return np.stack([xx, yy, zz], axis=-1), x, y
+
+
+def vase(nu: int = 241, nv: int = 121, height: float = 220.0) -> Grid:
+    """Surface of revolution, radius 40 + 15 sin(2.5 pi z / height - pi / 2): foot 25, belly 55,
+    neck 25, lip 40. Closed in u, open at both ends (no poles); v = z."""
+    z = np.linspace(0.0, height, nv)
+    r = 40.0 + 15.0 * np.sin(2.5 * np.pi * z / height - 0.5 * np.pi)
+    points, u = _revolve(r, z, nu)
+    return points, u, z
+
+
+def write_npz(path: Path, **arrays: np.ndarray | str) -> None:
+    """Like np.savez_compressed, but with fixed zip timestamps so the bytes never change."""
+    with zipfile.ZipFile(path, "w") as zf:
+        for name, value in arrays.items():
+            buf = io.BytesIO()
+            np.lib.format.write_array(buf, np.asarray(value), allow_pickle=False)
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            zf.writestr(info, buf.getvalue(), compresslevel=9)
+
+
+def write_grid_csv(path: Path, points: np.ndarray) -> None:
+    """Rows `i,j,x,y,z`, i major; %.17g keeps every float64 exact.
+
+    points : (nv, nu, 3) float
+    """
+    nv, nu = points.shape[:2]
+    i, j = np.divmod(np.arange(nv * nu), nu)
+    with open(path, "w", newline="\n") as f:
+        f.write("i,j,x,y,z\n")
+        table = np.column_stack([i, j, points.reshape(-1, 3)])
+        np.savetxt(f, table, fmt=["%d", "%d", "%.17g", "%.17g", "%.17g"], delimiter=",")
+
+
+def write_vts(path: Path, points: np.ndarray, units: str | None = "mm") -> None:
+    """VTK structured grid with dimensions (nu, nv, 1), x (the u index) fastest.
+
+    points : (nv, nu, 3) float
+    """
+    import pyvista as pv
+
+    nv, nu = points.shape[:2]
+    grid = pv.StructuredGrid()
+    grid.points = np.ascontiguousarray(points.reshape(-1, 3), dtype=np.float64)
+    grid.dimensions = (nu, nv, 1)
+    if units:
+        grid.field_data["units"] = np.array([units])
+    grid.save(str(path), binary=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    out = Path(args[0]) if args else Path(__file__).resolve().parent.parent / "sample_surfaces"
+    out.mkdir(parents=True, exist_ok=True)
+    for name, (points, u, v) in {
+        "sphere": sphere(),
+        "torus": torus(),
+        "cylinder": cylinder(),
+        "fender": fender(),
+        "vase": vase(),
+    }.items():
+        write_npz(out / f"{name}.npz", points=points, u=u, v=v, units="mm")
+    write_grid_csv(out / "cone.csv", cone_frustum()[0])
+    write_vts(out / "saddle.vts", saddle()[0], units="mm")
+    for f in sorted(out.iterdir()):
+        print(f"{f.name:14s} {f.stat().st_size / 1e6:6.3f} MB")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
