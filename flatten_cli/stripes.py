@@ -23,13 +23,10 @@ class Stripe:
 
     lower: Directrix
     upper: Directrix
+    v_range: tuple[float, float]  # on a closed surface the last upper level is the first curve
     rulings: Correspondence
     max_deviation: float
     mean_deviation: float
-
-    @property
-    def v_range(self) -> tuple[float, float]:
-        return self.lower.level, self.upper.level
 
     def triangles_3d(self) -> np.ndarray:
         """(t, 3, 3) float corners of the stripe's triangles."""
@@ -70,7 +67,7 @@ class StripeBuilder:
         lower, upper = self.directrix(vb), self.directrix(ve)
         s = self.settings
         rulings = optimal_correspondence(lower, upper, s.length_weight, s.max_developability_sine)
-        stripe = Stripe(lower, upper, rulings, 0.0, 0.0)
+        stripe = Stripe(lower, upper, (vb, ve), rulings, 0.0, 0.0)
         stripe.max_deviation, stripe.mean_deviation = self.deviation(stripe)
         return stripe
 
@@ -165,7 +162,7 @@ def _adaptive(builder: StripeBuilder, metric: Metric, cap: int | None) -> list[S
         stripes.append(ok)
         if cap is not None and len(stripes) > cap:
             raise TooManyStripes
-        v = ok.v_range[1] if ok.v_range[1] != v0 else v_end
+        v = ok.v_range[1]
         guess = ok_w
     return stripes
 
