@@ -48,17 +48,20 @@ def read_vts(path: str | os.PathLike[str]) -> GridInput:
                 reader = pv.XMLStructuredGridReader(str(p))
                 reader.reader.Update()
                 data = pv.wrap(reader.reader.GetOutputDataObject(0))
+            if not isinstance(data, pv.StructuredGrid):
+                raise TypeError(f"the file holds a {type(data).__name__}")
+            points = np.array(data.points, dtype=np.float64)
+            dims = tuple(int(d) for d in data.dimensions)
+            fields = data.field_data
+            units = np.array(fields["units"]) if "units" in fields.keys() else None
         except Exception as exc:
-            # VTK and pyvista report damaged files with many error types; all mean "bad bytes".
+            # VTK and pyvista report damaged files with many error types (and turn damaged
+            # strings into UnicodeDecodeError); all of them mean "bad bytes".
             raise InputError(p, f"cannot be read as a VTK structured grid ({one_line(exc)})") from None
     if catcher.error_events:
         alert = " ".join(str(catcher.error_events[0].alert).split())[:200]
         raise InputError(p, f"cannot be read as a VTK structured grid (.vts): {alert}")
-    if not isinstance(data, pv.StructuredGrid):
-        raise InputError(p, f"expected a VTK structured grid, got {type(data).__name__}")
 
-    points = np.asarray(data.points)
-    dims = tuple(int(d) for d in data.dimensions)
     if points.size == 0:
         raise InputError(p, "the structured grid holds no points")
     if points.shape != (int(np.prod(dims)), 3):
@@ -75,5 +78,4 @@ def read_vts(path: str | os.PathLike[str]) -> GridInput:
         raise InputError(
             p, f"a volume grid with dimensions {dims}; expected a surface with dimensions (nu, nv, 1)"
         )
-    units = data.field_data["units"] if "units" in data.field_data.keys() else None
     return validate_grid(p, grid, units=units)
