@@ -40,16 +40,17 @@ def grid_area(points: np.ndarray) -> float:
     return float(0.5 * (t1.sum() + t2.sum()))
 
 
-def flatten_surface(surface: GridSurface, options: Options) -> tuple[list[Stripe], str]:
+def flatten_surface(surface: GridSurface, options: Options, margin: float = 0.0) -> tuple[list[Stripe], str]:
     """Stripes over the surface in the chosen direction; with auto, the direction that needs
-    fewer stripes (then less total deviation). Returns (stripes, "u" | "v")."""
+    fewer stripes (then less total deviation). Returns (stripes, "u" | "v").
+    margin: deviation kept in reserve for the grid's own interpolation error."""
     candidates = {"v": lambda: surface, "u": surface.transposed}
     order = ["v", "u"] if options.direction == Direction.auto else [options.direction.value]
     best: tuple[list[Stripe], str] | None = None
     for name in order:
         cap = len(best[0]) if best else None
         stripes = approximate(candidates[name](), options.tolerance, options.metric, options.split,
-                              options.stripes, cap=cap)
+                              options.stripes, cap=cap, margin=margin)
         if stripes is None:
             continue
         if best is None or len(stripes) < len(best[0]) or (
@@ -111,7 +112,8 @@ def _stripe_entry(piece: FlatPiece) -> dict[str, Any]:
 
 
 def _report(path: Path, options: Options, units: Units, kind: str, surface: GridSurface, direction: str,
-            pieces: list[FlatPiece], stripes: list[Stripe], sheet: np.ndarray, seconds: float) -> dict[str, Any]:
+            pieces: list[FlatPiece], stripes: list[Stripe], sheet: np.ndarray, seconds: float,
+            gap: float) -> dict[str, Any]:
     pts = surface.points.reshape(-1, 3)
     entries = [_stripe_entry(p) for p in pieces]
     area_3d = sum(p.stats.area_3d for p in pieces)
@@ -125,7 +127,7 @@ def _report(path: Path, options: Options, units: Units, kind: str, surface: Grid
         "surface": {
             "kind": kind, "area": grid_area(surface.points), "bbox": [pts.min(0).tolist(), pts.max(0).tolist()],
             "closed_u": surface.closed_u, "closed_v": surface.closed_v, "grid": list(surface.points.shape[:2]),
-            "poles": int(surface.poles.sum()),
+            "poles": int(surface.poles.sum()), "interpolation_gap": gap,
         },
         "stripes": entries,
         "summary": {
@@ -153,14 +155,15 @@ def flatten_file(path: Path, out_dir: Path, options: Options) -> RunResult:
     units = options.units or Units(grid.units or "mm")
     options = dataclasses.replace(options, units=units)
     surface = GridSurface(grid.points, grid.u, grid.v)
-    stripes, direction = flatten_surface(surface, options)
+    gap = surface.interpolation_gap()
+    stripes, direction = flatten_surface(surface, options, margin=gap)
     points_3d, pieces = _assemble(stripes, options)
     placed, sheet = layout_rows(pieces, options.gap, options.sheet_width, options.sheet_length,
                                 seam_allowance=options.seam_allowance)
     name = Path(path).stem
     # The surface reported is the input grid in its own orientation.
     report = _report(Path(path), options, units, grid.kind, surface, direction, placed, stripes, sheet,
-                     time.perf_counter() - started)
+                     time.perf_counter() - started, gap)
     pattern = Pattern(name, str(path), points_3d, placed, sheet, report)
     from .writers import write_pattern
 

@@ -37,9 +37,12 @@ class Stripe:
 class StripeBuilder:
     """Builds and measures stripes of one surface, sharing each directrix between neighbours."""
 
-    def __init__(self, surface: GridSurface, tolerance: float, settings: StripeSettings):
+    def __init__(self, surface: GridSurface, tolerance: float, settings: StripeSettings, margin: float = 0.0):
         self.surface = surface
         self.tolerance = tolerance
+        # Widths are chosen within tolerance - margin, leaving room for the grid's own
+        # interpolation error, so the stripes are within tolerance of the spline and of the grid.
+        self.budget = tolerance - margin if margin < 0.5 * tolerance else tolerance
         self.settings = settings
         v0, v1 = surface.v_range
         probe = np.linspace(v0, v1, 33)
@@ -121,7 +124,7 @@ def _adaptive(builder: StripeBuilder, metric: Metric, cap: int | None) -> list[S
     the deviation grows with the width. The deviation grows about with the square of the width,
     which predicts the width; every prediction is confirmed by measuring."""
     s = builder.settings
-    tol = builder.tolerance
+    tol = builder.budget
     v0, v_end = builder.surface.v_range
     span = v_end - v0
     min_width = span * 1e-5
@@ -176,7 +179,7 @@ def _midpoint(builder: StripeBuilder, metric: Metric, cap: int | None) -> list[S
     while todo:
         vb, ve = todo.pop()
         stripe = builder.build(vb, ve)
-        if _measure(stripe, metric) <= builder.tolerance or ve - vb <= min_width:
+        if _measure(stripe, metric) <= builder.budget or ve - vb <= min_width:
             done.append(stripe)
             if cap is not None and len(done) > cap:
                 raise TooManyStripes
@@ -193,9 +196,9 @@ SPLITTERS: dict[Split, Callable[[StripeBuilder, Metric, int | None], list[Stripe
 
 
 def approximate(surface: GridSurface, tolerance: float, metric: Metric, split: Split,
-                settings: StripeSettings, cap: int | None = None) -> list[Stripe] | None:
+                settings: StripeSettings, cap: int | None = None, margin: float = 0.0) -> list[Stripe] | None:
     """Stripes covering the surface along v; None if more than `cap` stripes would be needed."""
-    builder = StripeBuilder(surface, tolerance, settings)
+    builder = StripeBuilder(surface, tolerance, settings, margin if metric == Metric.max else 0.0)
     try:
         return SPLITTERS[split](builder, metric, cap)
     except TooManyStripes:

@@ -101,6 +101,33 @@ class GridSurface:
         self._pts = pts
         self._along_v = _spline(self.v, pts.reshape(nv, nu * 3), self.closed_v)
 
+    def interpolation_gap(self) -> float:
+        """Largest distance between the spline and the grid's own triangulation (each cell split
+        a-b-d / a-d-c), at the cell centres and edge midpoints: how much the smooth surface and
+        the piecewise-flat grid can disagree, which a deviation budget must leave room for."""
+        from .distance import closest_points_on_triangles
+
+        nv, nu, _ = self.points.shape
+        um, vm = 0.5 * (self.u[:-1] + self.u[1:]), 0.5 * (self.v[:-1] + self.v[1:])
+        p = self._pts
+        a, b, c, d = p[:-1, :-1], p[:-1, 1:], p[1:, :-1], p[1:, 1:]
+        worst = 0.0
+        for start in range(0, nv - 1, 64):
+            rows = slice(start, min(start + 64, nv - 1))
+            centre = np.stack([np.asarray(_spline(self.u, r, self.closed_u)(um)) for r in self.rows(vm[rows])])
+            flat = [x[rows].reshape(-1, 3) for x in (a, b, c, d)]
+            q = centre.reshape(-1, 3)
+            d1 = np.linalg.norm(q - closest_points_on_triangles(q, flat[0], flat[1], flat[3]), axis=1)
+            d2 = np.linalg.norm(q - closest_points_on_triangles(q, flat[0], flat[3], flat[2]), axis=1)
+            worst = max(worst, float(np.minimum(d1, d2).max()))
+        # midpoints of the grid lines along u (the directrices between rows lie on the spline)
+        for start in range(0, nv, 256):
+            rows = p[start : start + 256]
+            mid = np.stack([np.asarray(_spline(self.u, r, self.closed_u)(um)) for r in rows])
+            chord = 0.5 * (rows[:, :-1] + rows[:, 1:])
+            worst = max(worst, float(np.linalg.norm(mid - chord, axis=-1).max()))
+        return worst
+
     @property
     def v_range(self) -> tuple[float, float]:
         return float(self.v[0]), float(self.v[-1])
