@@ -90,7 +90,7 @@ def cylinder(radius: float = 50.0, height: float = 200.0, nu: int = 181, nv: int
 
 
 def cone_frustum(
-    half_angle_deg: float = 30.0, r_bottom: float = 80.0, r_top: float = 30.0, nu: int = 121, nv: int = 41
+    half_angle_deg: float = 30.0, r_bottom: float = 80.0, r_top: float = 30.0, nu: int = 361, nv: int = 21
 ) -> Grid:
     """Frustum about z from radius r_bottom at z = 0 up to r_top; rows run along the slant.
 

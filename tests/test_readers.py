@@ -165,7 +165,7 @@ SAMPLE_SHAPES = {
     "sphere.npz": ((181, 361, 3), True, False),
     "torus.npz": ((181, 361, 3), True, True),
     "cylinder.npz": ((41, 181, 3), True, False),
-    "cone.csv": ((41, 121, 3), True, False),
+    "cone.csv": ((21, 361, 3), True, False),
     "saddle.vts": ((101, 101, 3), False, False),
     "fender.npz": ((81, 121, 3), False, False),
     "vase.npz": ((121, 241, 3), True, False),

@@ -1,0 +1,116 @@
+"""Benchmarks: wall time, peak memory and stripe count of `flatten run`, beside libigl's LSCM
+(one distorted piece) on the same grids. Prints a table and writes bench.json.
+
+usage: python scripts/bench.py [--quick]
+Each case runs in its own process, so its peak memory is its own (ru_maxrss of that child).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def sphere_grid(nu: int, nv: int, radius: float = 100.0) -> np.ndarray:
+    lon = np.linspace(0, 2 * np.pi, nu)
+    lat = np.linspace(-np.pi / 2, np.pi / 2, nv)
+    lo, la = np.meshgrid(lon, lat)
+    return radius * np.stack([np.cos(la) * np.cos(lo), np.cos(la) * np.sin(lo), np.sin(la)], axis=-1)
+
+
+def child_lscm(path: Path) -> dict:
+    """LSCM of the grid as one open sheet (pole rows left out: they are single points)."""
+    import igl
+
+    pts = np.load(path)
+    pts = pts["points"] if path.suffix == ".npz" else pts
+    spread = np.linalg.norm(pts - pts.mean(axis=1, keepdims=True), axis=2).max(axis=1)
+    pts = pts[spread > 1e-9 * np.ptp(pts.reshape(-1, 3), axis=0).max()]
+    nv, nu, _ = pts.shape
+    started = time.perf_counter()
+    idx = np.arange(nv * nu).reshape(nv, nu)
+    a, b, c, d = idx[:-1, :-1], idx[:-1, 1:], idx[1:, :-1], idx[1:, 1:]
+    faces = np.vstack([np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)])
+    verts = pts.reshape(-1, 3).astype(np.float64)
+    loop = igl.boundary_loop(faces)
+    fixed = np.array([loop[0], loop[len(loop) // 2]], dtype=np.int64)
+    uv, _ = igl.lscm(verts, faces, fixed, np.array([[0.0, 0.0], [1.0, 0.0]]))
+    seconds = time.perf_counter() - started
+    e = np.vstack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    l3 = np.linalg.norm(verts[e[:, 0]] - verts[e[:, 1]], axis=1)
+    l2 = np.linalg.norm(uv[e[:, 0]] - uv[e[:, 1]], axis=1)
+    scale = float((l2 * l3).sum() / (l2 * l2).sum())  # best uniform scale, in favour of LSCM
+    strain = np.abs(scale * l2 - l3) / l3
+    return {"seconds": seconds, "triangles": len(faces), "pieces": 1, "max_edge_strain": float(strain.max()),
+            "p95_edge_strain": float(np.percentile(strain, 95))}
+
+
+def child_flatten(path: Path, tolerance: float) -> dict:
+    from flatten_cli.options import Options
+    from flatten_cli.pipeline import flatten_file
+
+    with tempfile.TemporaryDirectory() as out:
+        started = time.perf_counter()
+        result = flatten_file(path, Path(out) / path.stem, Options(tolerance=tolerance))
+        seconds = time.perf_counter() - started
+    s = result.pattern.report["summary"]
+    return {"seconds": seconds, "pieces": s["stripe_count"], "max_deviation": s["max_deviation"],
+            "max_edge_strain": s["max_edge_strain"], "max_diagonal_strain": s["max_diagonal_strain"]}
+
+
+def run_child(*args: str) -> dict:
+    started = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, __file__, "--child", *args], stdout=subprocess.PIPE, text=True)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - started
+    out = proc.stdout.read() if proc.stdout else ""
+    if status != 0:
+        raise SystemExit(f"benchmark child {args} failed")
+    result = json.loads(out.strip().splitlines()[-1])
+    result["process_seconds"] = wall
+    result["peak_mb"] = usage.ru_maxrss / 1024.0
+    return result
+
+
+def main() -> None:
+    if "--child" in sys.argv:
+        kind, path = sys.argv[2], Path(sys.argv[3])
+        result = child_lscm(path) if kind == "lscm" else child_flatten(path, float(sys.argv[4]))
+        print(json.dumps(result))
+        return
+    quick = "--quick" in sys.argv
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        cases = [("sphere 361x181 (sample)", ROOT / "sample_surfaces" / "sphere.npz")]
+        if not quick:
+            big = Path(tmp) / "sphere1000.npy"
+            np.save(big, sphere_grid(1000, 1000))
+            cases.append(("sphere 1000x1000", big))
+        for name, path in cases:
+            ours = run_child("flatten", str(path), "0.1")
+            peer = run_child("lscm", str(path))
+            rows.append({"case": name, "tolerance": 0.1, "flatten": ours, "lscm": peer,
+                         "time_ratio": ours["seconds"] / peer["seconds"]})
+            print(f"{name}: done", file=sys.stderr, flush=True)
+    header = (f"{'case':<26}{'ours s':>9}{'peak MB':>9}{'pieces':>8}{'max dev':>9}{'edge strain':>13}"
+              f"{'LSCM s':>9}{'peak MB':>9}{'LSCM strain':>13}{'ours/LSCM':>11}")
+    print(header)
+    for r in rows:
+        f, p = r["flatten"], r["lscm"]
+        print(f"{r['case']:<26}{f['seconds']:>9.2f}{f['peak_mb']:>9.0f}{f['pieces']:>8d}{f['max_deviation']:>9.4f}"
+              f"{f['max_edge_strain']:>13.2e}{p['seconds']:>9.2f}{p['peak_mb']:>9.0f}{p['max_edge_strain']:>13.3f}"
+              f"{r['time_ratio']:>11.2f}")
+    (ROOT / "bench.json").write_text(json.dumps(rows, indent=2))
+
+
+if __name__ == "__main__":
+    main()
