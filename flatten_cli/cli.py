@@ -92,7 +92,7 @@ def run(
     missing = [p for p in paths if not p.exists()]
     inputs = _inputs([p for p in paths if p.exists()])
     worst = EXIT_OK
-    rows = []
+    rows: list[dict[str, object]] = []
     for p in missing:
         _error_line(f"{p}: no such file or directory")
         rows.append({"path": str(p), "status": "error", "message": "no such file or directory"})
@@ -122,7 +122,7 @@ def run(
     raise typer.Exit(worst)
 
 
-def _write_batch_report(out: Path, rows: list[dict]) -> None:
+def _write_batch_report(out: Path, rows: list[dict[str, object]]) -> None:
     from .writers.atomic import atomic_write_text
 
     counts = {s: sum(1 for r in rows if r["status"] == s) for s in ("ok", "error", "out_of_tolerance")}

@@ -74,3 +74,8 @@ class Options:
     sheet_width: float | None = None
     sheet_length: float | None = None
     stripes: StripeSettings = field(default_factory=StripeSettings)
+
+    @property
+    def length_units(self) -> Units:
+        """The units drawn into the pattern files (mm when neither the user nor the file said)."""
+        return Units(self.units) if self.units is not None else Units.mm

@@ -92,7 +92,7 @@ class StripeBuilder:
         t = np.linspace(0.0, 1.0, 9)[1:-1]
         on_rulings = (a[:, None, :] * (1 - t)[None, :, None] + b[:, None, :] * t[None, :, None]).reshape(-1, 3)
         on_stripe = np.vstack([on_rulings, tri.mean(axis=1)])
-        surface_tri = np.concatenate([_band_triangles(c1, c2) for c1, c2 in zip(levels[:-1], levels[1:])])
+        surface_tri = np.concatenate([_band_triangles(c1, c2) for c1, c2 in zip(levels[:-1], levels[1:], strict=True)])
         to_surface = points_to_triangles(on_stripe, surface_tri)
         return float(max(to_stripe.max(), to_surface.max())), float(to_stripe.mean())
 

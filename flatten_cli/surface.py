@@ -122,9 +122,9 @@ class GridSurface:
             worst = max(worst, float(np.minimum(d1, d2).max()))
         # midpoints of the grid lines along u (the directrices between rows lie on the spline)
         for start in range(0, nv, 256):
-            rows = p[start : start + 256]
-            mid = np.stack([np.asarray(_spline(self.u, r, self.closed_u)(um)) for r in rows])
-            chord = 0.5 * (rows[:, :-1] + rows[:, 1:])
+            block = p[start : start + 256]
+            mid = np.stack([np.asarray(_spline(self.u, r, self.closed_u)(um)) for r in block])
+            chord = 0.5 * (block[:, :-1] + block[:, 1:])
             worst = max(worst, float(np.linalg.norm(mid - chord, axis=-1).max()))
         return worst
 

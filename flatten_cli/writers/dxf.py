@@ -63,7 +63,7 @@ def build_dxf(pattern: Pattern, options: Options) -> Drawing:
         raise OptionsError(
             f"DXF flavour {flavor!r} is not supported; expected one of {', '.join(DXF_FLAVORS)}"
         )
-    units = Units(options.units)
+    units = options.length_units
     # R12 has no $INSUNITS (ezdxf warns and drops it); the report states the units
     doc = ezdxf.new(dxfversion=DXF_FLAVORS[flavor], units=UNIT_INSUNITS[units])
     doc.header["$MEASUREMENT"] = 0 if units is Units.inch else 1

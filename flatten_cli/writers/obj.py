@@ -39,7 +39,7 @@ def write_obj(pattern: Pattern, path: Path, options: Options | None = None) -> N
     """Write the stripes of ``pattern`` as a Wavefront OBJ with one group per piece."""
     points = np.asarray(pattern.points_3d, dtype=float).reshape(-1, 3)
     out = io.StringIO()
-    units = options.units.value if options is not None else "input units"
+    units = options.length_units.value if options is not None else "input units"
     out.write(f"# {pattern.name}: {len(pattern.pieces)} stripes, v = 3D, vt = flat sheet ({units})\n")
     out.write(format_rows(f"v {_REAL} {_REAL} {_REAL}\n", points))
     vt_base = 0

@@ -14,7 +14,7 @@ import numpy as np
 import svgwrite
 
 from ..model import Pattern
-from ..options import UNIT_MM, Options, Units
+from ..options import UNIT_MM, Options
 from .atomic import atomic_write_text
 from .drawing import cut_points, label_anchor, notch_segments, outline_points, ruling_segments
 from .obj import format_rows
@@ -40,7 +40,7 @@ def _segments_path(segments: np.ndarray) -> str:
 
 def build_svg(pattern: Pattern, options: Options) -> svgwrite.Drawing:
     """The SVG drawing of a pattern (not yet written)."""
-    units = Units(options.units)
+    units = options.length_units
     mm_per_unit = UNIT_MM[units]
     width, height = (float(x) for x in np.asarray(pattern.sheet, dtype=float).reshape(2))
     stroke = HAIRLINE_MM / mm_per_unit  # in user units = input units

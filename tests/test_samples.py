@@ -1,0 +1,44 @@
+"""Every sample surface, at 0.5 and 0.1, passes the independent acceptance check."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flatten_cli.readers import read_input
+
+ROOT = Path(__file__).resolve().parents[1]
+CHECKER = ROOT.parent / "shared" / "tools" / "check_pattern.py"
+SAMPLES = sorted((ROOT / "sample_surfaces").glob("*.*"))
+# Done-criteria stripe counts at 0.1 (R=100 sphere: optimum 36 latitude bands; torus R=100, r=30:
+# optimum 39 bands between parallels) and the directrices that must win with --direction auto.
+COUNTS_AT_0_1 = {"sphere": (36, 40, "v"), "torus": (39, 44, "v")}
+
+
+@pytest.mark.skipif(not CHECKER.exists(), reason="shared acceptance checker absent")
+@pytest.mark.parametrize("tolerance", [0.5, 0.1])
+@pytest.mark.parametrize("sample", SAMPLES, ids=[p.name for p in SAMPLES])
+def test_sample_passes_the_acceptance_check(sample: Path, tolerance: float, tmp_path: Path):
+    out = tmp_path / "out"
+    run = subprocess.run([sys.executable, "-m", "flatten_cli", "run", str(sample), "-o", str(out),
+                          "-t", str(tolerance), "--quiet"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    surface = sample
+    if sample.suffix not in (".npz", ".npy"):  # the checker reads grids only as numpy files
+        surface = tmp_path / "surface.npz"
+        np.savez(surface, points=read_input(sample).points)
+    check = subprocess.run([sys.executable, str(CHECKER), str(out / sample.stem), "--surface", str(surface),
+                            "--tolerance", str(tolerance), "--samples", "60000"], capture_output=True, text=True)
+    assert check.returncode == 0, check.stdout
+    report = json.loads((out / sample.stem / f"{sample.stem}.report.json").read_text())
+    assert report["summary"]["within_tolerance"] is True
+    if tolerance == 0.1 and sample.stem in COUNTS_AT_0_1:
+        low, high, direction = COUNTS_AT_0_1[sample.stem]
+        assert low <= report["summary"]["strip_count"] <= high
+        assert report["direction"] == direction
+
