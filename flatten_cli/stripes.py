@@ -92,7 +92,10 @@ class StripeBuilder:
         t = np.linspace(0.0, 1.0, 9)[1:-1]
         on_rulings = (a[:, None, :] * (1 - t)[None, :, None] + b[:, None, :] * t[None, :, None]).reshape(-1, 3)
         on_stripe = np.vstack([on_rulings, tri.mean(axis=1)])
-        surface_tri = np.concatenate([_band_triangles(c1, c2) for c1, c2 in zip(levels[:-1], levels[1:], strict=True)])
+        # Every other level is enough for the surface's triangulation: its chord error across the
+        # stripe stays far below the spacing-limited error along it.
+        coarse = levels[::2] if len(levels) % 2 else levels
+        surface_tri = np.concatenate([_band_triangles(c1, c2) for c1, c2 in zip(coarse[:-1], coarse[1:], strict=True)])
         to_surface = points_to_triangles(on_stripe, surface_tri)
         return float(max(to_stripe.max(), to_surface.max())), float(to_stripe.mean())
 
@@ -163,8 +166,12 @@ def _adaptive(builder: StripeBuilder, metric: Metric, cap: int | None) -> list[S
             assert ok is not None
             ok_w = ok.v_range[1] - v
         stripes.append(ok)
-        if cap is not None and len(stripes) > cap:
-            raise TooManyStripes
+        if cap is not None:
+            # Another direction already needs `cap` stripes: give up as soon as this one is sure
+            # to need more, judged from the share of the range the first stripes covered.
+            covered = (ok.v_range[1] - v0) / span if ok.v_range[1] != v0 else 1.0
+            if len(stripes) > cap or (len(stripes) >= 3 and len(stripes) / max(covered, 1e-12) > 1.5 * cap):
+                raise TooManyStripes
         v = ok.v_range[1]
         guess = ok_w
     return stripes

@@ -50,7 +50,7 @@ def label_anchor(outline: np.ndarray, units: Units) -> tuple[np.ndarray, float]:
         return centre, MAX_LABEL_MM / UNIT_MM[units] * 0.1
     size = math.sqrt(poly.area)
     try:
-        point = polylabel(poly, tolerance=max(size * 1e-3, 1e-12))
+        point = polylabel(poly, tolerance=max(size * 2e-2, 1e-12))  # a label needs no more
     except Exception:  # polylabel rejects some degenerate rings; any interior point will do
         point = poly.point_on_surface()
     radius = poly.exterior.distance(point)
