@@ -75,7 +75,7 @@ def run(
     quiet: Annotated[bool, typer.Option(help="No progress output.")] = False,
 ) -> None:
     """Flatten each input into OUT/NAME/: DXF, SVG, report and 3D stripes."""
-    from .errors import FlattenError
+    from .errors import FlattenError, InputError
     from .options import Options
     from .pipeline import flatten_file
 
@@ -101,8 +101,9 @@ def run(
         try:
             result = flatten_file(path, out / sub, options)
         except FlattenError as exc:
-            _error_line(str(exc))
-            rows.append({"path": str(path), "status": "error", "message": str(exc)})
+            message = str(exc) if isinstance(exc, InputError) else f"{path}: {exc}"
+            _error_line(message)
+            rows.append({"path": str(path), "status": "error", "message": message})
             worst = max(worst, exc.exit_code)
             continue
         summary = result.pattern.report["summary"]

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .distance import points_to_triangles
+from .errors import OptionsError
 from .options import Metric, Split, StripeSettings
 from .rulings import Correspondence, optimal_correspondence, parameter_correspondence
 from .surface import Directrix, GridSurface
@@ -166,6 +167,9 @@ def _adaptive(builder: StripeBuilder, metric: Metric, cap: int | None) -> list[S
             assert ok is not None
             ok_w = ok.v_range[1] - v
         stripes.append(ok)
+        if len(stripes) > s.max_stripes:
+            raise OptionsError(f"a tolerance of {builder.tolerance:g} needs more than {s.max_stripes} stripes "
+                               "on this surface; choose a larger tolerance")
         if cap is not None:
             # Another direction already needs `cap` stripes: give up as soon as this one is sure
             # to need more, judged from the share of the range the first stripes covered.

@@ -113,3 +113,17 @@ def test_info_describes_the_grid(sphere_file: Path):
     assert result.exit_code == 0
     assert "closed in u: yes" in result.output and "poles: 2" in result.output
     assert "developable: no" in result.output
+
+
+
+def test_a_tolerance_needing_too_many_stripes_is_a_clear_error(tmp_path: Path):
+    from flatten_cli.errors import OptionsError
+    from flatten_cli.options import Direction, Options, StripeSettings
+    from flatten_cli.pipeline import flatten_file
+
+    ball = tmp_path / "ball.npy"
+    np.save(ball, sphere(100.0, nu=91, nv=46)[0])
+    options = Options(tolerance=0.5, direction=Direction.v, stripes=StripeSettings(max_stripes=3))
+    with pytest.raises(OptionsError, match="needs more than 3 stripes"):
+        flatten_file(ball, tmp_path / "out", options)
+    assert not (tmp_path / "out").exists()
