@@ -38,8 +38,10 @@ class Stripe:
 class StripeBuilder:
     """Builds and measures stripes of one surface, sharing each directrix between neighbours."""
 
-    def __init__(self, surface: GridSurface, tolerance: float, settings: StripeSettings, margin: float = 0.0):
+    def __init__(self, surface: GridSurface, tolerance: float, settings: StripeSettings, margin: float = 0.0,
+                 ruled: bool = False):
         self.surface = surface
+        self.ruled = ruled  # True: plain ruled stripes u' = u (Elber), no developability search
         self.tolerance = tolerance
         # Widths are chosen within tolerance - margin, leaving room for the grid's own
         # interpolation error, so the stripes are within tolerance of the spline and of the grid.
@@ -70,7 +72,10 @@ class StripeBuilder:
         self.builds += 1
         lower, upper = self.directrix(vb), self.directrix(ve)
         s = self.settings
-        rulings = optimal_correspondence(lower, upper, s.length_weight, s.max_developability_sine)
+        if self.ruled:
+            rulings = parameter_correspondence(lower, upper)
+        else:
+            rulings = optimal_correspondence(lower, upper, s.length_weight, s.max_developability_sine)
         stripe = Stripe(lower, upper, (vb, ve), rulings, 0.0, 0.0)
         stripe.max_deviation, stripe.mean_deviation = self.deviation(stripe)
         return stripe
