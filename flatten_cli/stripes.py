@@ -51,8 +51,7 @@ class StripeBuilder:
         probe = np.linspace(v0, v1, 33)
         chord = settings.chord_fraction * tolerance
         self.count = max(9, surface.required_count(probe, chord))
-        longest = max(float(np.linalg.norm(np.diff(surface.dense_curve(float(v))[1], axis=0), axis=1).sum())
-                      for v in probe)
+        longest = max(c.length for c in surface.curves(probe, counts=np.full(len(probe), 64)))
         # Surface samples for the deviation: twice as dense as the directrices, in arc length.
         self.sample_spacing = max(longest, 1e-300) / (2 * (self.count - 1))
         self._directrices: dict[float, Directrix] = {}
@@ -88,7 +87,7 @@ class StripeBuilder:
         mean is over the surface samples (the paper's Eq. 4 as a distance).
         """
         vb, ve = stripe.v_range
-        levels = [self._sample_curve(float(v)) for v in np.linspace(vb, ve, self.settings.deviation_levels)]
+        levels = self.surface.curves(np.linspace(vb, ve, self.settings.deviation_levels), spacing=self.sample_spacing)
         samples = np.vstack([c.points for c in levels])
         tri = stripe.triangles_3d()
         to_stripe = points_to_triangles(samples, tri)
@@ -104,13 +103,6 @@ class StripeBuilder:
         surface_tri = np.concatenate([_band_triangles(c1, c2) for c1, c2 in zip(coarse[:-1], coarse[1:], strict=True)])
         to_surface = points_to_triangles(on_stripe, surface_tri)
         return float(max(to_stripe.max(), to_surface.max())), float(to_stripe.mean())
-
-    def _sample_curve(self, level: float) -> Directrix:
-        """An iso-curve sampled at the deviation spacing (its point count follows its length)."""
-        _, dense = self.surface.dense_curve(level)
-        length = float(np.linalg.norm(np.diff(dense, axis=0), axis=1).sum())
-        count = max(5, int(np.ceil(length / self.sample_spacing)) + 1)
-        return self.surface.directrix(level, count)
 
 
 def _band_triangles(c1: Directrix, c2: Directrix) -> np.ndarray:
@@ -182,7 +174,10 @@ def _adaptive(builder: StripeBuilder, metric: Metric, cap: int | None) -> list[S
             if len(stripes) > cap or (len(stripes) >= 3 and len(stripes) / max(covered, 1e-12) > 1.5 * cap):
                 raise TooManyStripes
         v = ok.v_range[1]
-        guess = ok_w
+        # The next stripe starts from this one's width, corrected by how close it came to the target.
+        d_ok = _measure(ok, metric)
+        target = tol * (1 + s.accept_fraction) / 2
+        guess = ok_w * float(np.clip(np.sqrt(target / d_ok), 0.8, 1.25)) if d_ok > 0 else 2 * ok_w
     return stripes
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline, make_interp_spline
+from scipy.interpolate import CubicSpline, PPoly
 
 __all__ = ["Directrix", "GridSurface"]
 
@@ -58,11 +58,9 @@ class Directrix:
         return t / np.where(n > 0, n, 1.0)
 
 
-def _spline(x: np.ndarray, y: np.ndarray, periodic: bool):
-    """Interpolating spline along axis 0: cubic where there are enough points, else lower degree."""
-    if len(x) >= 4:
-        return CubicSpline(x, y, axis=0, bc_type="periodic" if periodic else "not-a-knot")
-    return make_interp_spline(x, y, k=min(len(x) - 1, 3), axis=0)
+def _spline(x: np.ndarray, y: np.ndarray, periodic: bool) -> CubicSpline:
+    """Interpolating cubic spline along axis 0 (with 2 or 3 points: the line or parabola)."""
+    return CubicSpline(x, y, axis=0, bc_type="periodic" if periodic and len(x) > 2 else "not-a-knot")
 
 
 def _chord_parameters(points: np.ndarray, axis: int) -> np.ndarray:
@@ -142,32 +140,63 @@ class GridSurface:
         nu = self.points.shape[1]
         return np.asarray(self._along_v(levels)).reshape(len(levels), nu, 3)
 
-    def _row_points(self, level: float) -> np.ndarray:
-        hit = np.flatnonzero(np.isclose(self.v, level, rtol=0.0, atol=1e-12 * (self.v[-1] - self.v[0])))
-        if len(hit):
-            return self._pts[hit[0]]
-        return self.rows(np.array([level]))[0]
+    def _rows_exact(self, levels: np.ndarray) -> np.ndarray:
+        """(k, nu, 3) rows at the levels; a level on a grid row gives that row's own points."""
+        rows = self.rows(levels)
+        span = self.v[-1] - self.v[0]
+        at = np.searchsorted(self.v, levels).clip(0, len(self.v) - 1)
+        hit = np.abs(self.v[at] - levels) <= 1e-12 * span
+        rows[hit] = self._pts[at[hit]]
+        return rows
 
-    def _row_spline(self, level: float):
-        return _spline(self.u, self._row_points(level), self.closed_u)
-
-    def dense_curve(self, level: float, per_interval: int = 6, spline=None) -> tuple[np.ndarray, np.ndarray]:
-        """The iso-curve at v = level, evaluated densely: (params (d,), points (d, 3))."""
-        spline = spline or self._row_spline(level)
+    def _dense(self, levels: np.ndarray, per_interval: int = 6):
+        """One spline through all the rows at once: (spline, params (d,), points (d, k, 3))."""
+        rows = self._rows_exact(np.atleast_1d(np.asarray(levels, float)))
+        spline = _spline(self.u, rows.transpose(1, 0, 2), self.closed_u)
         nu = len(self.u)
         count = int(min(max(per_interval * (nu - 1) + 1, 64), 20001))
         t = np.linspace(self.u[0], self.u[-1], count)
         pts = np.asarray(spline(t))
         if self.closed_u:
             pts[-1] = pts[0]
-        return t, pts
+        return spline, t, pts
+
+    def dense_curve(self, level: float, per_interval: int = 6) -> tuple[np.ndarray, np.ndarray]:
+        """The iso-curve at v = level, evaluated densely: (params (d,), points (d, 3))."""
+        _, t, pts = self._dense(np.array([level]), per_interval)
+        return t, pts[:, 0]
+
+    def curves(self, levels: np.ndarray, counts: np.ndarray | None = None,
+               spacing: float | None = None) -> list[Directrix]:
+        """Iso-curves at the levels, each resampled equally in arc length, to counts[k] points or
+        to the fewest points no farther apart than `spacing` (at least 5)."""
+        levels = np.atleast_1d(np.asarray(levels, float))
+        spline, t, pts = self._dense(levels)
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=2)  # (d-1, k)
+        s = np.vstack([np.zeros((1, len(levels))), np.cumsum(seg, axis=0)])
+        out = []
+        for k, level in enumerate(levels):
+            length = s[-1, k]
+            if length <= COINCIDENT * 1e3 * max(self.size, 1e-300):
+                out.append(Directrix(float(level), pts[:1, k].copy(), t[:1].copy(), closed=False))
+                continue
+            n = int(counts[k]) if counts is not None else max(5, int(np.ceil(length / spacing)) + 1)
+            params = np.interp(np.linspace(0.0, length, n), s[:, k], t)
+            # The level's own piece of the batch spline: its coefficients, no new solve.
+            one = PPoly.construct_fast(spline.c[:, :, k, :], spline.x)
+            curve = np.asarray(one(params))
+            if self.closed_u:
+                curve[-1] = curve[0]
+            out.append(Directrix(float(level), curve, params, closed=self.closed_u))
+        return out
 
     def required_count(self, levels: np.ndarray, chord_error: float) -> int:
         """Fewest points, equally spaced in arc length, that keep the chord error of every
         iso-curve at the given levels under chord_error."""
         need = 2
-        for level in levels:
-            _, pts = self.dense_curve(float(level))
+        _, _, dense = self._dense(np.asarray(levels, float))
+        for k in range(dense.shape[1]):
+            pts = dense[:, k]
             seg = np.diff(pts, axis=0)
             length = np.linalg.norm(seg, axis=1)
             total = float(length.sum())
@@ -184,15 +213,4 @@ class GridSurface:
 
     def directrix(self, level: float, count: int) -> Directrix:
         """The iso-curve at v = level resampled to `count` points equally spaced in arc length."""
-        spline = self._row_spline(level)
-        t, pts = self.dense_curve(level, spline=spline)
-        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-        s = np.concatenate([[0.0], np.cumsum(seg)])
-        if s[-1] <= COINCIDENT * 1e3 * max(self.size, 1e-300):
-            return Directrix(level, pts[:1].copy(), t[:1].copy(), closed=False)
-        target = np.linspace(0.0, s[-1], count)
-        params = np.interp(target, s, t)
-        out = np.asarray(spline(params))
-        if self.closed_u:
-            out[-1] = out[0]
-        return Directrix(level, out, params, closed=self.closed_u)
+        return self.curves(np.array([level]), counts=np.array([count]))[0]
