@@ -7,6 +7,7 @@ from enum import Enum
 
 __all__ = [
     "Metric", "Method", "Split", "Direction", "Units", "Options", "StripeSettings", "UNIT_INSUNITS", "UNIT_MM",
+    "Layout", "DxfFlavor", "PatternSettings", "NestSettings", "parse_grain",
 ]
 
 
@@ -40,6 +41,37 @@ class Units(str, Enum):
     inch = "in"
 
 
+class Layout(str, Enum):
+    rows = "rows"  # shelves, tallest first: fast, predictable
+    nest = "nest"  # spyrrow (sparrow) strip packing: free rotations, much less waste
+
+
+class DxfFlavor(str, Enum):
+    r2010 = "r2010"  # LWPOLYLINE, named layers
+    r12 = "r12"  # POLYLINE, no splines: laser and CNC software
+    astm = "astm"  # ASTM D6673 / AAMA numbered layers, one BLOCK per piece, 7-bit ASCII
+
+
+def parse_grain(text: str) -> tuple[float, float, float]:
+    """A 3D grain direction from ``x``, ``y``, ``z`` (an axis, sign allowed) or ``X,Y,Z``.
+
+    Raises ValueError saying what was expected.
+    """
+    axes = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+    word = text.strip().lower()
+    sign = -1.0 if word.startswith("-") else 1.0
+    if word.lstrip("+-") in axes:
+        x, y, z = (sign * c + 0.0 for c in axes[word.lstrip("+-")])  # + 0.0: no negative zeros
+        return (x, y, z)
+    try:
+        values = tuple(float(v) for v in word.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not all(abs(v) < float("inf") for v in values) or not any(values):
+        raise ValueError(f"expected x, y, z or three numbers X,Y,Z (not all zero), got {text!r}")
+    return (values[0], values[1], values[2])
+
+
 # DXF $INSUNITS codes and the size of one unit in millimetres.
 UNIT_INSUNITS = {Units.mm: 4, Units.cm: 5, Units.m: 6, Units.inch: 1}
 UNIT_MM = {Units.mm: 1.0, Units.cm: 10.0, Units.m: 1000.0, Units.inch: 25.4}
@@ -59,6 +91,29 @@ class StripeSettings:
 
 
 @dataclass(frozen=True)
+class PatternSettings:
+    """Sizes of the marks on the cutting pattern (not user options), in millimetres."""
+
+    notch_depth_mm: float = 3.0  # how far a notch reaches into the allowance
+    notch_allowance_fraction: float = 0.6  # ... but never more than this share of the allowance
+    neighbour_label_mm: float = 4.0  # height of the neighbour's id along a shared edge
+    grain_fraction: float = 0.6  # the grain line spans this share of the piece across it
+    seam_rel_limit: float = 5e-4  # shared edges agree within 0.1 mm or 0.05 %
+    seam_abs_limit_mm: float = 0.1
+
+
+@dataclass(frozen=True)
+class NestSettings:
+    """The nesting search (spyrrow): a fixed seed and an evaluation budget make it reproducible."""
+
+    seed: int = 7
+    max_evaluations: int = 2_000_000
+    time_limit_s: int = 600  # a safety net only: the budget ends the search long before
+    workers: int = 1  # one thread: the same result on every machine, and polite to neighbours
+    simplify_mm: float = 0.05  # outlines handed to the solver are simplified this much, outward
+
+
+@dataclass(frozen=True)
 class Options:
     tolerance: float = 0.5
     metric: Metric = Metric.max
@@ -73,7 +128,13 @@ class Options:
     gap: float = 5.0
     sheet_width: float | None = None
     sheet_length: float | None = None
+    layout: Layout = Layout.rows
+    dxf_flavor: DxfFlavor = DxfFlavor.r2010
+    grain: tuple[float, float, float] | None = None  # 3D grain direction; None: a ruling
+    max_piece_length: float | None = None  # cut longer pieces along rulings (better nesting)
     stripes: StripeSettings = field(default_factory=StripeSettings)
+    marks: PatternSettings = field(default_factory=PatternSettings)
+    nest: NestSettings = field(default_factory=NestSettings)
 
     @property
     def length_units(self) -> Units:
