@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["PieceStats", "FlatPiece", "Pattern", "SurfaceInfo"]
+__all__ = ["PieceStats", "FlatPiece", "Pattern", "SurfaceInfo", "Label"]
 
 
 @dataclass(frozen=True)
@@ -29,6 +29,19 @@ class PieceStats:
     within_tolerance: bool
     rulings: int
     ruled_fallback: bool = False  # True where no near-developable ruling existed (u' = u)
+
+
+@dataclass(frozen=True)
+class Label:
+    """A text on the sheet: ``at`` (2,) its centre, ``angle`` the baseline direction in radians
+    (counter-clockwise from x), ``height`` the text height, input units; ``kind`` is "id",
+    "name" or "neighbour"."""
+
+    text: str
+    at: tuple[float, float]
+    angle: float
+    height: float
+    kind: str = "id"
 
 
 @dataclass
@@ -50,7 +63,10 @@ class FlatPiece:
     outline: np.ndarray
     rulings: np.ndarray
     stats: PieceStats
-    edges: dict[str, Any] = field(default_factory=dict)  # shared-edge data for match marks
+    # what the pattern stage adds for cutting, in the same frame as ``flat`` (the layout moves it):
+    # "cut" (m, 2) the cut line; "notches" and "grain" (q, 2, 2) segments; "labels" list[Label];
+    # "neighbours" list[str] the ids of the pieces it shares an edge with
+    edges: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
