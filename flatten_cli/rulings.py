@@ -57,14 +57,6 @@ def developability_sine(p1: np.ndarray, t1: np.ndarray, p2: np.ndarray, t2: np.n
     return np.where(ok, np.clip(s, 0.0, 1.0), np.where(zero, 0.0, 1.0))
 
 
-def _cost_rows(c1: Directrix, c2: Directrix, length_weight: float, rows: slice) -> tuple[np.ndarray, np.ndarray]:
-    p1, t1 = c1.points[rows], c1.tangents()[rows]
-    p2, t2 = c2.points, c2.tangents()
-    sine = developability_sine(p1[:, None, :], t1[:, None, :], p2[None, :, :], t2[None, :, :])
-    length = np.linalg.norm(p2[None, :, :] - p1[:, None, :], axis=-1)
-    return sine, length
-
-
 def _shortest_path(cost: np.ndarray) -> np.ndarray:
     """Monotone path of least summed node cost from (0, 0) to (m-1, n-1).
 
@@ -127,8 +119,37 @@ def parameter_correspondence(c1: Directrix, c2: Directrix) -> Correspondence:
     return _finish(c1, c2, np.column_stack([i, j]), fallback=True)
 
 
+def _banded_path(c1: Directrix, c2: Directrix, length_weight: float, half: int) -> np.ndarray | None:
+    """Shortest path with rulings (i, j) restricted to |j - i (n-1)/(m-1)| <= half; None when the
+    restriction decided the result (the path touches the band's edge)."""
+    m, n = len(c1.points), len(c2.points)
+    centre = np.rint(np.arange(m) * (n - 1) / max(m - 1, 1)).astype(np.int64)
+    offsets = np.arange(-half, half + 1)
+    jj = centre[:, None] + offsets[None, :]
+    inside = (jj >= 0) & (jj < n)
+    ii = np.broadcast_to(np.arange(m)[:, None], jj.shape)[inside]
+    jj = jj[inside]
+    t1, t2 = c1.tangents(), c2.tangents()
+    sine = developability_sine(c1.points[ii], t1[ii], c2.points[jj], t2[jj])
+    length = np.linalg.norm(c2.points[jj] - c1.points[ii], axis=1)
+    row_min = np.full(m, np.inf)
+    np.minimum.at(row_min, ii, length)
+    scale = max(float(row_min.mean()), 1e-300)
+    # Outside the band a finite penalty above any ruling's cost: every path has m + n - 1 nodes,
+    # so it never pays to leave the band, and the prefix sums stay exact (no inf - inf).
+    cost = np.full((m, n), 10.0 + 2.0 * length_weight * float(length.max()) / scale)
+    cost[ii, jj] = sine + length_weight * length / scale
+    path = _shortest_path(cost)
+    if half < n:
+        off = path[:, 1] - centre[path[:, 0]]
+        at_edge = (np.abs(off) >= half) & (path[:, 1] > 0) & (path[:, 1] < n - 1)
+        if at_edge.any():
+            return None
+    return path
+
+
 def optimal_correspondence(c1: Directrix, c2: Directrix, length_weight: float,
-                           max_sine: float, chunk_rows: int = 256) -> Correspondence:
+                           max_sine: float) -> Correspondence:
     """The monotone rulings of least summed developability residual (plus a small length term).
 
     Falls back to the ruled surface u' = u (the paper's choice) when even the best rulings have a
@@ -138,17 +159,14 @@ def optimal_correspondence(c1: Directrix, c2: Directrix, length_weight: float,
     if m == 1 or n == 1:
         path = np.column_stack([np.arange(max(m, n)) * (m > 1), np.arange(max(m, n)) * (n > 1)])
         return _finish(c1, c2, path, fallback=False)
-    cost = np.empty((m, n))
-    scale = 0.0
-    rows_sine = []
-    for start in range(0, m, chunk_rows):
-        sine, length = _cost_rows(c1, c2, length_weight, slice(start, start + chunk_rows))
-        rows_sine.append((start, sine, length))
-        scale = max(scale, float(length.min(axis=1).mean()))
-    scale = max(scale, 1e-300)
-    for start, sine, length in rows_sine:
-        cost[start : start + len(sine)] = sine + length_weight * length / scale
-    best = _finish(c1, c2, _shortest_path(cost), fallback=False)
+    # Rulings rarely stray far from the arc-length-proportional match: search a band around it
+    # first, and the whole grid only if the best path runs along the band's edge.
+    half = max(8, int(0.12 * n))
+    path = _banded_path(c1, c2, length_weight, half) if 2 * half + 1 < n else None
+    if path is None:
+        path = _banded_path(c1, c2, length_weight, n)
+    assert path is not None
+    best = _finish(c1, c2, path, fallback=False)
     if float(best.sine[best.ruling].mean()) > max_sine:
         return parameter_correspondence(c1, c2)
     return best

@@ -52,8 +52,8 @@ class StripeBuilder:
         chord = settings.chord_fraction * tolerance
         self.count = max(9, surface.required_count(probe, chord))
         longest = max(c.length for c in surface.curves(probe, counts=np.full(len(probe), 64)))
-        # Surface samples for the deviation: twice as dense as the directrices, in arc length.
-        self.sample_spacing = max(longest, 1e-300) / (2 * (self.count - 1))
+        # Surface samples for the deviation, denser than the directrices, in arc length.
+        self.sample_spacing = max(longest, 1e-300) / (settings.sample_density * (self.count - 1))
         self._directrices: dict[float, Directrix] = {}
         self.builds = 0
 
