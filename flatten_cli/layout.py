@@ -14,11 +14,12 @@ import shapely
 from shapely.geometry.polygon import orient
 
 from .errors import LayoutError, OptionsError
-from .model import FlatPiece
+from .model import FlatPiece, Label
+from .options import Layout, NestSettings, Options
 
 __all__ = [
-    "DEFAULT_SHEET_WIDTH", "MITRE_LIMIT", "layout_rows", "upright_rotation", "rotate", "offset_outline",
-    "valid_polygon",
+    "DEFAULT_SHEET_WIDTH", "MITRE_LIMIT", "layout_rows", "layout_nest", "layout_pieces", "upright_rotation",
+    "rotate", "offset_outline", "valid_polygon",
 ]
 
 DEFAULT_SHEET_WIDTH = 1000.0  # input units, when no --sheet-width is given
@@ -205,14 +206,152 @@ def layout_rows(
     return placed, np.array([width, used], dtype=float)
 
 
+def _check_numbers(gap: float, sheet_width: float | None, sheet_length: float | None, seam_allowance: float) -> None:
+    if not (math.isfinite(gap) and gap >= 0):
+        raise OptionsError(f"the gap between pieces must be a number >= 0, got {gap}")
+    for name, value in (("sheet width", sheet_width), ("sheet length", sheet_length)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise OptionsError(f"the {name} must be a number > 0, got {value}")
+    if not (math.isfinite(seam_allowance) and seam_allowance >= 0):
+        raise OptionsError(f"the seam allowance must be a number >= 0, got {seam_allowance}")
+
+
+def _cut_loop(piece: FlatPiece, allowance: float) -> np.ndarray:
+    """The piece's cut line (m, 2) in its own frame: the stored one, else the outline offset."""
+    cut = piece.edges.get("cut") if isinstance(piece.edges, dict) else None
+    if cut is not None and len(cut) >= 3:
+        return np.asarray(cut, dtype=float)
+    flat = np.asarray(piece.flat, dtype=float).reshape(-1, 2)
+    outline = flat[np.asarray(piece.outline, dtype=int)] if len(piece.outline) else flat
+    return offset_outline(outline, allowance)
+
+
+def layout_nest(
+    pieces: list[FlatPiece],
+    gap: float,
+    sheet_width: float | None,
+    sheet_length: float | None,
+    seam_allowance: float = 0.0,
+    grain: bool = False,
+    settings: NestSettings | None = None,
+) -> tuple[list[FlatPiece], np.ndarray]:
+    """Nest the pieces on a roll ``sheet_width`` wide with spyrrow (sparrow strip packing).
+
+    The cut lines are packed, ``gap`` apart from each other and from the sheet border, so that the
+    used length of the roll is as short as the search finds. Pieces turn freely; with ``grain``
+    each piece keeps its ``edges["grain_angle"]`` along the roll (y), either way round. A fixed
+    seed and an evaluation budget (``settings``) make the result the same on every run.
+    Returns the moved pieces (input order) and the sheet (width, used length) as (2,) float.
+
+    Raises LayoutError when a piece is wider than the sheet in every allowed orientation, or the
+    pieces need more than ``sheet_length``; OptionsError when spyrrow is not installed.
+    """
+    _check_numbers(gap, sheet_width, sheet_length, seam_allowance)
+    settings = settings or NestSettings()
+    try:
+        import spyrrow
+    except ImportError:
+        raise OptionsError(
+            "--layout nest needs the spyrrow package: pip install 'flatten_cli[nest]'"
+        ) from None
+    if not pieces:
+        return [], np.array([float(sheet_width or DEFAULT_SHEET_WIDTH), 0.0])
+
+    # Each piece enters the solver turned by ``pre`` (its grain along the solver's x = the roll).
+    loops = [_cut_loop(p, seam_allowance) for p in pieces]
+    pre = np.zeros(len(pieces))
+    if grain:
+        for k, piece in enumerate(pieces):
+            angle = piece.edges.get("grain_angle") if isinstance(piece.edges, dict) else None
+            pre[k] = -float(angle) if angle is not None else 0.0
+    shapes = [rotate(loop, a) for loop, a in zip(loops, pre, strict=True)]
+    # how wide each piece is across the roll at its narrowest allowed orientation
+    if grain:
+        across = np.array([np.ptp(shape[:, 1]) for shape in shapes])
+    else:
+        across = np.array([_narrowest(shape) for shape in shapes])
+    width = float(sheet_width) if sheet_width is not None else max(DEFAULT_SHEET_WIDTH, float(across.max()) + 2 * gap)
+    room = width - 2 * gap
+    slack = _FIT_SLACK * max(width, 1.0)
+    for bad in np.flatnonzero(across > room + slack):
+        raise LayoutError(
+            f"piece {pieces[bad].id} is {across[bad]:.6g} units across at its narrowest"
+            + (" with the grain along the roll" if grain else "")
+            + f" and does not fit on a sheet {width:.6g} wide (with a gap of {gap:g} at each border)"
+        )
+
+    items = []
+    for piece, shape in zip(pieces, shapes, strict=True):
+        ring = np.asarray(orient(valid_polygon(shape), 1.0).exterior.coords)[:-1]
+        items.append(spyrrow.Item(piece.id, [(float(x), float(y)) for x, y in ring.tolist()], demand=1,
+                                  allowed_orientations=[0.0, 180.0] if grain else None))
+    # the solver keeps ``gap`` between pieces; the border gap is kept by a narrower strip
+    instance = spyrrow.StripPackingInstance("pattern", strip_height=max(room, 1e-9), items=items)
+    config = spyrrow.StripPackingConfig(
+        seed=settings.seed, max_evaluations=settings.max_evaluations,
+        total_computation_time=settings.time_limit_s, num_workers=settings.workers,
+        min_items_separation=gap if gap > 0 else None,
+    )
+    solution = instance.solve(config)
+    placed_by_id = {item.id: item for item in solution.placed_items}
+    length = float(solution.width) + 2 * gap
+    if sheet_length is not None and length > sheet_length + _FIT_SLACK * max(sheet_length, 1.0):
+        raise LayoutError(
+            f"the {len(pieces)} pieces need a sheet {width:.6g} x {length:.6g} units, "
+            f"longer than the sheet length {sheet_length:.6g}"
+        )
+    # The solver's strip runs along its x with the fixed height across; on our sheet the roll runs
+    # along y. A quarter turn (x, y) -> (-y, x), never a mirror, then the border gap.
+    corner = np.array([gap + room, gap])
+    placed = []
+    for k, piece in enumerate(pieces):
+        item = placed_by_id[piece.id]
+        turn = math.radians(float(item.rotation))
+        shift = rotate(np.asarray(item.translation, dtype=float)[None], math.pi / 2)[0] + corner
+        placed.append(_moved(piece, pre[k] + turn + math.pi / 2, shift))
+    return placed, np.array([width, length], dtype=float)
+
+
+def _narrowest(shape: np.ndarray) -> float:
+    """The shorter side of the minimum-area bounding rectangle of points (n, 2)."""
+    rect = shapely.minimum_rotated_rectangle(shapely.MultiPoint(shape))
+    if not isinstance(rect, shapely.Polygon):
+        return 0.0
+    corners = np.asarray(rect.exterior.coords)[:3]
+    return float(np.min(np.linalg.norm(np.diff(corners, axis=0), axis=1)))
+
+
+def layout_pieces(pieces: list[FlatPiece], options: Options) -> tuple[list[FlatPiece], np.ndarray]:
+    """Place the pieces as ``options.layout`` says (rows or nest)."""
+    if Layout(options.layout) is Layout.nest:
+        return layout_nest(pieces, options.gap, options.sheet_width, options.sheet_length,
+                           seam_allowance=options.seam_allowance, grain=options.grain is not None,
+                           settings=options.nest)
+    return layout_rows(pieces, options.gap, options.sheet_width, options.sheet_length,
+                       seam_allowance=options.seam_allowance)
+
+
 def _moved(piece: FlatPiece, angle: float, shift: np.ndarray) -> FlatPiece:
     """A copy of the piece turned by ``angle`` about the origin, then shifted by ``shift`` (2,).
 
-    Match marks stored as flat segments in ``edges["notches"]`` (m, 2, 2) move with the piece.
+    What the pattern stage stored in ``edges`` moves with the piece: the cut line "cut" (m, 2),
+    the segments "notches" and "grain" (q, 2, 2), the "labels" and the "grain_angle".
     """
     flat = rotate(np.asarray(piece.flat, dtype=float).reshape(-1, 2), angle) + shift
-    edges = piece.edges
-    if isinstance(edges, dict) and edges.get("notches") is not None:
-        notches = np.asarray(edges["notches"], dtype=float).reshape(-1, 2)
-        edges = {**edges, "notches": (rotate(notches, angle) + shift).reshape(-1, 2, 2)}
+    edges = dict(piece.edges) if isinstance(piece.edges, dict) else {}
+    for key in ("notches", "grain"):
+        if edges.get(key) is not None:
+            segments = np.asarray(edges[key], dtype=float).reshape(-1, 2)
+            edges[key] = (rotate(segments, angle) + shift).reshape(-1, 2, 2)
+    if edges.get("cut") is not None:
+        edges["cut"] = rotate(np.asarray(edges["cut"], dtype=float).reshape(-1, 2), angle) + shift
+    if edges.get("labels"):
+        edges["labels"] = [_moved_label(label, angle, shift) for label in edges["labels"]]
+    if edges.get("grain_angle") is not None:
+        edges["grain_angle"] = float(edges["grain_angle"]) + angle
     return dataclasses.replace(piece, flat=flat, edges=edges)
+
+
+def _moved_label(label: Label, angle: float, shift: np.ndarray) -> Label:
+    at = rotate(np.asarray(label.at, dtype=float)[None], angle)[0] + shift
+    return dataclasses.replace(label, at=(float(at[0]), float(at[1])), angle=label.angle + angle)
