@@ -5,21 +5,25 @@ The library knows nothing of this module; user errors become one line and exit c
 
 from __future__ import annotations
 
-import json
+import dataclasses
+import os
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from . import __version__
+from .batch import EXIT_BAD_INPUT, EXIT_OK, EXIT_OUT_OF_TOLERANCE, INPUT_SUFFIXES, Executor
 from .options import Direction, Method, Metric, Split, Units
+
+if TYPE_CHECKING:
+    from .batch import BatchItem, BatchResult
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Flatten curved 3D surfaces into flat cutting patterns of developable stripes.")
 
-EXIT_OK, EXIT_OUT_OF_TOLERANCE, EXIT_BAD_INPUT = 0, 1, 3
-INPUT_SUFFIXES = (".npz", ".npy", ".csv", ".vts", ".obj", ".stl", ".ply", ".vtp", ".step", ".stp")
+__all__ = ["app", "main", "EXIT_OK", "EXIT_OUT_OF_TOLERANCE", "EXIT_BAD_INPUT", "INPUT_SUFFIXES"]
 
 
 def _version(value: bool) -> None:
@@ -34,18 +38,6 @@ def _root(
                                           help="Print the version and exit.")] = False,
 ) -> None:
     """Flatten curved 3D surfaces into flat cutting patterns of developable stripes."""
-
-
-def _inputs(paths: list[Path]) -> list[tuple[Path, Path]]:
-    """(input file, output sub-folder) pairs; files inside a directory mirror their path below it."""
-    found: list[tuple[Path, Path]] = []
-    for p in paths:
-        if p.is_dir():
-            for f in sorted(q for q in p.rglob("*") if q.is_file() and q.suffix.lower() in INPUT_SUFFIXES):
-                found.append((f, f.relative_to(p).parent / f.stem))
-        else:
-            found.append((p, Path(p.stem)))
-    return found
 
 
 def _error_line(message: str) -> None:
@@ -72,12 +64,23 @@ def run(
     sheet_width: Annotated[float | None, typer.Option(help="Width of the material [default: 1000 or wider].")]
     = None,
     sheet_length: Annotated[float | None, typer.Option(help="Length of the sheet (leave out for a roll).")] = None,
-    quiet: Annotated[bool, typer.Option(help="No progress output.")] = False,
+    quiet: Annotated[bool, typer.Option(help="No progress bar, no lines per input, no summary table.")] = False,
+    jobs: Annotated[int, typer.Option("-j", "--jobs", min=1, help="Worker processes for several inputs.")] = 1,
+    executor: Annotated[Executor, typer.Option(help="Where the inputs run: local processes or a Dask cluster.")]
+    = Executor.local,
+    scheduler: Annotated[str | None, typer.Option(
+        help="With --executor dask: the scheduler's address (tcp://host:8786), or 'local' for a LocalCluster"
+             " of --jobs workers.")] = None,
+    skip_existing: Annotated[bool, typer.Option(
+        help="Skip inputs whose file and options are unchanged since the last run into OUT"
+             " (sha256 recorded in OUT/batch-report.json).")] = False,
+    preview: Annotated[bool, typer.Option(
+        help="Also write NAME.preview.png (3D, deviation), NAME.pattern.png and NAME.report.html.")] = False,
 ) -> None:
     """Flatten each input into OUT/NAME/: DXF, SVG, report and 3D stripes."""
-    from .errors import FlattenError, InputError
+    from .batch import find_inputs, read_batch_report, run_batch, write_batch_report
+    from .errors import SchedulerError
     from .options import Options
-    from .pipeline import flatten_file
 
     wanted = tuple(f.strip().lower() for f in formats.split(",") if f.strip())
     unknown = [f for f in wanted if f not in ("dxf", "svg")]
@@ -88,48 +91,92 @@ def run(
         raise typer.Exit(2)
     options = Options(tolerance=tolerance, metric=metric, method=method, split=split, direction=direction,
                       units=units, formats=wanted, strict=strict, seam_allowance=seam_allowance, gap=gap,
-                      sheet_width=sheet_width, sheet_length=sheet_length)
-    missing = [p for p in paths if not p.exists()]
-    inputs = _inputs([p for p in paths if p.exists()])
-    worst = EXIT_OK
-    rows: list[dict[str, object]] = []
-    for p in missing:
-        _error_line(f"{p}: no such file or directory")
-        rows.append({"path": str(p), "status": "error", "message": "no such file or directory"})
-        worst = EXIT_BAD_INPUT
-    for path, sub in inputs:
-        try:
-            result = flatten_file(path, out / sub, options)
-        except FlattenError as exc:
-            message = str(exc) if isinstance(exc, InputError) else f"{path}: {exc}"
-            _error_line(message)
-            rows.append({"path": str(path), "status": "error", "message": message})
-            worst = max(worst, exc.exit_code)
-            continue
-        summary = result.pattern.report["summary"]
-        ok = result.within_tolerance
-        status = "ok" if ok else "out_of_tolerance"
-        if not ok and strict:
-            worst = max(worst, EXIT_OUT_OF_TOLERANCE)
-        rows.append({"path": str(path), "status": status, "message": "", "stripes": summary["stripe_count"],
-                     "max_deviation": summary["max_deviation"], "seconds": summary["seconds"],
-                     "outputs": [str(o) for o in result.outputs]})
-        if not quiet:
-            typer.echo(f"{path}: {summary['stripe_count']} pieces, max deviation {summary['max_deviation']:.4g}"
-                       f" (tolerance {tolerance:g}), {'within' if ok else 'OUTSIDE'} tolerance"
-                       f" -> {out / sub}")
-    if len(inputs) + len(missing) > 1 or any(p.is_dir() for p in paths):
-        _write_batch_report(out, rows)
-    raise typer.Exit(worst)
+                      sheet_width=sheet_width, sheet_length=sheet_length, preview=preview)
+    if scheduler is not None and executor != Executor.dask:
+        executor = Executor.dask  # an address (or 'local') only makes sense for Dask
+    items, problems = find_inputs(paths, out)
+    for row in problems:
+        _error_line(row["message"])
+    show = _Show(quiet, len(items), tolerance)
+    try:
+        with show:
+            result = run_batch(items, options, jobs=jobs, executor=executor, scheduler=scheduler,
+                               skip_existing=skip_existing, previous=read_batch_report(out) if skip_existing else None,
+                               done=lambda i, row: show.done(items[i], row))
+    except SchedulerError as exc:
+        _error_line(str(exc))
+        raise typer.Exit(exc.exit_code) from None
+    result = dataclasses.replace(result, rows=problems + result.rows)
+    if len(items) + len(problems) > 1 or any(p.is_dir() for p in paths) or skip_existing:
+        write_batch_report(out, result)
+        show.table(result)
+    raise typer.Exit(result.exit_code)
 
 
-def _write_batch_report(out: Path, rows: list[dict[str, object]]) -> None:
-    from .writers.atomic import atomic_write_text
+def _progress_wanted(quiet: bool) -> bool:
+    """A progress bar only for a person at a terminal: not with --quiet, in CI, or into a file."""
+    return not quiet and not os.environ.get("CI") and sys.stderr.isatty()
 
-    counts = {s: sum(1 for r in rows if r["status"] == s) for s in ("ok", "error", "out_of_tolerance")}
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "batch-report.json",
-                      json.dumps({"inputs": rows, "summary": {"inputs": len(rows), **counts}}, indent=2))
+
+class _Show:
+    """What `run` prints: a rich progress bar on a terminal, one line per input, a summary table."""
+
+    def __init__(self, quiet: bool, total: int, tolerance: float) -> None:
+        self.quiet, self.total, self.tolerance = quiet, total, tolerance
+        self.progress: Any = None
+        self.task: Any = None
+
+    def __enter__(self) -> _Show:
+        if self.total > 1 and _progress_wanted(self.quiet):
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self.progress = Progress(TextColumn("[bold]flatten"), BarColumn(), MofNCompleteColumn(),
+                                     TimeElapsedColumn(), TextColumn("{task.description}"),
+                                     console=Console(stderr=True), transient=True)
+            self.progress.start()
+            self.task = self.progress.add_task("", total=self.total)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.progress is not None:
+            self.progress.stop()
+
+    def done(self, item: BatchItem, row: dict[str, Any]) -> None:
+        if row["status"] == "error":
+            _error_line(row["message"])
+            if row.get("traceback"):
+                typer.echo(row["traceback"].rstrip(), err=True)
+        elif not self.quiet:
+            within = "within" if row["status"] == "ok" else "OUTSIDE"
+            skipped = " (unchanged, skipped)" if row.get("skipped") else ""
+            typer.echo(f"{item.path}: {row['stripes']} pieces, max deviation {row['max_deviation']:.4g}"
+                       f" (tolerance {self.tolerance:g}), {within} tolerance -> {item.out_dir}{skipped}")
+        if self.progress is not None:
+            self.progress.update(self.task, advance=1, description=item.path.name)
+
+    def table(self, result: BatchResult) -> None:
+        """The summary table of a batch (rich; plain text when not on a terminal)."""
+        if self.quiet:
+            return
+        from rich.console import Console
+        from rich.table import Table
+
+        table = Table(title="flatten: batch summary", title_justify="left")
+        for name, justify in (("input", "left"), ("status", "left"), ("stripes", "right"),
+                              ("max dev", "right"), ("seconds", "right")):
+            table.add_column(name, justify=justify)  # type: ignore[arg-type]
+        colour = {"ok": "green", "out_of_tolerance": "yellow", "error": "red"}
+        for row in result.rows:
+            status = row["status"] + (" (skipped)" if row.get("skipped") else "")
+            dev = row.get("max_deviation")
+            table.add_row(row["path"], f"[{colour[row['status']]}]{status}[/]", str(row.get("stripes") or "–"),
+                          "–" if dev is None else f"{dev:.4g}", f"{row.get('seconds') or 0.0:.2f}")
+        Console(soft_wrap=False).print(table)
+        s = result.summary
+        typer.echo(f"{s['inputs']} inputs: {s['ok']} ok, {s['out_of_tolerance']} out of tolerance, {s['error']} failed,"
+                   f" {s['skipped']} skipped; {s['seconds']:.1f} s ({s['executor']}, {s['jobs']}"
+                   f" job{'s' if s['jobs'] != 1 else ''}); exit code {s['exit_code']}")
 
 
 @app.command()

@@ -3,7 +3,7 @@ one line and an exit code, everything else is a bug and keeps its traceback."""
 
 from __future__ import annotations
 
-__all__ = ["FlattenError", "InputError", "OptionsError", "LayoutError"]
+__all__ = ["FlattenError", "InputError", "OptionsError", "LayoutError", "SchedulerError"]
 
 
 class FlattenError(Exception):
@@ -30,3 +30,9 @@ class OptionsError(FlattenError, ValueError):
 
 class LayoutError(FlattenError, ValueError):
     """The pieces cannot be placed on the material (a piece wider than the sheet)."""
+
+
+class SchedulerError(OptionsError):
+    """--executor dask cannot run: dask.distributed is missing or the scheduler cannot be reached."""
+
+    exit_code = 2

@@ -135,6 +135,7 @@ class Options:
     dxf_flavor: DxfFlavor = DxfFlavor.r2010
     grain: tuple[float, float, float] | None = None  # 3D grain direction; None: a ruling
     max_piece_length: float | None = None  # cut longer pieces along rulings (better nesting)
+    preview: bool = False  # also NAME.preview.png (3D, deviation), NAME.pattern.png and NAME.report.html
     stripes: StripeSettings = field(default_factory=StripeSettings)
     marks: PatternSettings = field(default_factory=PatternSettings)
     nest: NestSettings = field(default_factory=NestSettings)
