@@ -36,6 +36,7 @@ __all__ = [
     "seam_summary",
     "label_anchor",
     "cut_area",
+    "cutting_report",
     "MAX_LABEL_MM",
 ]
 
@@ -530,3 +531,28 @@ def seam_summary(pieces: list[FlatPiece], edges: list[SharedEdge], options: Opti
             worst_seam={"pieces": [a, b], "lengths": list(worst.lengths), "length_3d": worst.length_3d},
         )
     return out
+
+
+def cutting_report(report: dict[str, Any], pieces: list[FlatPiece], edges: list[SharedEdge], options: Options,
+                   sheet: np.ndarray) -> None:
+    """Add the cutting figures to a run's report (in place).
+
+    Per piece its ``neighbours``; in the summary the layout, the seam figures (worst mismatch of
+    the two lengths of a shared edge) and the ``utilisation``: the material inside the cut lines
+    over the sheet area used (``utilisation_outline`` counts the stitch outlines only).
+    """
+    for entry, piece in zip(report.get("stripes", []), pieces, strict=False):
+        entry["neighbours"] = list(piece.edges.get("neighbours", []))
+    sheet_area = float(np.prod(np.asarray(sheet, dtype=float)))
+    summary = report.setdefault("summary", {})
+    area_flat = sum(p.stats.area_flat for p in pieces)
+    material = cut_area(pieces)
+    summary.update(
+        layout=str(getattr(options.layout, "value", options.layout)),
+        seam_allowance=float(options.seam_allowance),
+        gap=float(options.gap),
+        cut_area=material,
+        utilisation=material / sheet_area if sheet_area > 0 else 0.0,
+        utilisation_outline=area_flat / sheet_area if sheet_area > 0 else 0.0,
+        **seam_summary(pieces, edges, options),
+    )

@@ -11,8 +11,9 @@ from typing import Any
 
 import numpy as np
 
-from .layout import layout_rows
+from .layout import layout_pieces
 from .model import FlatPiece, Pattern
+from .pattern import cutting_report, prepare_pieces, split_long_pieces
 from .options import Direction, Metric, Options, Units
 from .pieces import StripPiece, stripe_pieces
 from .readers import read_input
@@ -158,12 +159,15 @@ def flatten_file(path: Path, out_dir: Path, options: Options) -> RunResult:
     gap = surface.interpolation_gap()
     stripes, direction = flatten_surface(surface, options, margin=gap)
     points_3d, pieces = _assemble(stripes, options)
-    placed, sheet = layout_rows(pieces, options.gap, options.sheet_width, options.sheet_length,
-                                seam_allowance=options.seam_allowance)
+    # pieces for cutting: long ones cut along rulings; cut lines, notches, labels, grain lines
+    pieces = split_long_pieces(pieces, points_3d, options.max_piece_length)
+    pieces, seams = prepare_pieces(pieces, points_3d, options, Path(path).stem)
+    placed, sheet = layout_pieces(pieces, options)
     name = Path(path).stem
     # The surface reported is the input grid in its own orientation.
     report = _report(Path(path), options, units, grid.kind, surface, direction, placed, stripes, sheet,
                      time.perf_counter() - started, gap)
+    cutting_report(report, placed, seams, options, sheet)
     pattern = Pattern(name, str(path), points_3d, placed, sheet, report)
     from .writers import write_pattern
 

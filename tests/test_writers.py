@@ -19,7 +19,7 @@ import flatten_cli.writers as writers
 from flatten_cli.errors import OptionsError
 from flatten_cli.layout import layout_rows, rotate
 from flatten_cli.model import FlatPiece, Pattern, PieceStats
-from flatten_cli.options import UNIT_MM, Options, Units
+from flatten_cli.options import UNIT_MM, DxfFlavor, Options, Units
 from flatten_cli.writers import write_pattern
 from flatten_cli.writers.atomic import atomic_output, atomic_write_text, replace_together
 from flatten_cli.writers.dxf import LAYERS, write_dxf
@@ -272,11 +272,8 @@ def test_dxf_notches_are_drawn_when_given(tmp_path):
 
 
 def test_dxf_r12_uses_closed_polylines(tmp_path):
-    class R12(Options):
-        dxf_flavor = "r12"
-
     pattern = cylinder_pattern(2)
-    write_dxf(pattern, tmp_path / "r12.dxf", R12(seam_allowance=1.0))
+    write_dxf(pattern, tmp_path / "r12.dxf", Options(seam_allowance=1.0, dxf_flavor=DxfFlavor.r12))
     doc = ezdxf.readfile(tmp_path / "r12.dxf")
     assert doc.dxfversion == "AC1009"
     assert len(doc.audit().errors) == 0
@@ -287,11 +284,8 @@ def test_dxf_r12_uses_closed_polylines(tmp_path):
 
 
 def test_dxf_unknown_flavor_is_an_options_error(tmp_path):
-    class Flavoured(Options):
-        dxf_flavor = "astm"
-
-    with pytest.raises(OptionsError, match="astm"):
-        write_dxf(cylinder_pattern(1), tmp_path / "x.dxf", Flavoured())
+    with pytest.raises(OptionsError, match="r2014"):
+        write_dxf(cylinder_pattern(1), tmp_path / "x.dxf", Options(dxf_flavor="r2014"))  # type: ignore[arg-type]
     assert list(tmp_path.iterdir()) == []
 
 
@@ -331,8 +325,9 @@ def test_svg_one_group_per_piece_flipped_not_mirrored(tmp_path):
     for group, piece in zip(groups, pattern.pieces, strict=True):
         paths = {p.get("class"): p for p in group.findall(f"{SVG}path")}
         assert set(paths) == {"outline", "cut", "rulings"}
-        for kind in ("outline", "cut"):
-            assert paths[kind].get("stroke") == "#ff0000" and paths[kind].get("fill") == "none"
+        # with an allowance the laser cuts the cut line (red) and marks the stitch outline (blue)
+        assert paths["cut"].get("stroke") == "#ff0000" and paths["cut"].get("fill") == "none"
+        assert paths["outline"].get("stroke") == "#0000ff" and paths["outline"].get("fill") == "none"
         assert paths["rulings"].get("stroke") == "#0000ff"
         drawn = svg_path_points(paths["outline"].get("d"))
         back = drawn * [1.0, -1.0] + [0.0, height]  # undo the y flip

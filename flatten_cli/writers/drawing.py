@@ -1,19 +1,19 @@
-"""What DXF and SVG both draw for a piece: its outline, cut line, label place and marks.
+"""What DXF and SVG both draw for a piece: its outline, cut line, marks and labels.
 
-These helpers only derive drawing primitives from the piece (an offset of the outline, a point
-to put the name); they compute no pattern geometry.
+The pattern stage (flatten_cli/pattern.py) stores the cut line, notches, grain line and labels
+in ``piece.edges``; these helpers hand them to the writers. For a piece that did not go through
+that stage (a test, a script) they fall back to the plain drawing primitives: the outline offset
+by the allowance, the piece id at the widest place, and no marks.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from shapely.ops import polylabel
 
-from ..layout import MITRE_LIMIT, offset_outline, valid_polygon
-from ..model import FlatPiece
-from ..options import UNIT_MM, Units
+from ..layout import MITRE_LIMIT, offset_outline
+from ..model import FlatPiece, Label
+from ..options import Units
+from ..pattern import MAX_LABEL_MM, label_anchor
 
 __all__ = [
     "MITRE_LIMIT",
@@ -21,12 +21,15 @@ __all__ = [
     "outline_points",
     "cut_points",
     "label_anchor",
+    "piece_labels",
     "ruling_segments",
     "notch_segments",
+    "grain_segments",
 ]
 
-MAX_LABEL_MM = 10.0  # labels are never taller than this, whatever the piece size
-LABEL_FRACTION = 0.25  # of the diameter of the largest circle inside the piece
+
+def _stored(piece: FlatPiece, key: str):
+    return piece.edges.get(key) if isinstance(piece.edges, dict) else None
 
 
 def outline_points(piece: FlatPiece) -> np.ndarray:
@@ -34,28 +37,21 @@ def outline_points(piece: FlatPiece) -> np.ndarray:
     return np.asarray(piece.flat, dtype=float)[np.asarray(piece.outline, dtype=int)]
 
 
-cut_points = offset_outline  # the cut line is the outline offset by the seam allowance
+def cut_points(piece: FlatPiece, allowance: float) -> np.ndarray:
+    """The cut line (m, 2): the stored one, else the outline offset outward by the allowance."""
+    cut = _stored(piece, "cut")
+    if cut is not None and len(cut) >= 3:
+        return np.asarray(cut, dtype=float)
+    return offset_outline(outline_points(piece), allowance)
 
 
-def label_anchor(outline: np.ndarray, units: Units) -> tuple[np.ndarray, float]:
-    """Where to write a piece's name and how tall, so the text sits inside the piece.
-
-    outline : (k, 2) float  boundary loop
-    returns the text centre (2,) float and the text height in input units:
-    min(10 mm, 0.25 x the diameter of the largest inscribed circle).
-    """
-    poly = valid_polygon(outline)
-    if poly.is_empty or poly.area <= 0:
-        centre = np.asarray(outline, dtype=float).mean(axis=0)
-        return centre, MAX_LABEL_MM / UNIT_MM[units] * 0.1
-    size = math.sqrt(poly.area)
-    try:
-        point = polylabel(poly, tolerance=max(size * 2e-2, 1e-12))  # a label needs no more
-    except Exception:  # polylabel rejects some degenerate rings; any interior point will do
-        point = poly.point_on_surface()
-    radius = poly.exterior.distance(point)
-    height = min(MAX_LABEL_MM / UNIT_MM[units], LABEL_FRACTION * 2 * radius)
-    return np.array([point.x, point.y]), float(height)
+def piece_labels(piece: FlatPiece, units: Units) -> list[Label]:
+    """The texts of a piece: the stored labels, else its id at the widest place."""
+    labels = _stored(piece, "labels")
+    if labels:
+        return list(labels)
+    centre, height = label_anchor(outline_points(piece), units)
+    return [Label(piece.id, (float(centre[0]), float(centre[1])), 0.0, height, "id")]
 
 
 def ruling_segments(piece: FlatPiece) -> np.ndarray:
@@ -64,13 +60,18 @@ def ruling_segments(piece: FlatPiece) -> np.ndarray:
     return np.asarray(piece.flat, dtype=float)[rulings]
 
 
-def notch_segments(piece: FlatPiece) -> np.ndarray:
-    """Match marks of a piece, (m, 2, 2) float, from ``piece.edges["notches"]`` when present.
-
-    The pattern stage may store notches as flat segments (m, 2, 2) on the sheet; without
-    them the NOTCHES layer stays empty.
-    """
-    notches = piece.edges.get("notches") if isinstance(piece.edges, dict) else None
-    if notches is None:
+def _segments(piece: FlatPiece, key: str) -> np.ndarray:
+    found = _stored(piece, key)
+    if found is None:
         return np.zeros((0, 2, 2))
-    return np.asarray(notches, dtype=float).reshape(-1, 2, 2)
+    return np.asarray(found, dtype=float).reshape(-1, 2, 2)
+
+
+def notch_segments(piece: FlatPiece) -> np.ndarray:
+    """Match marks of a piece, (m, 2, 2) float, from ``piece.edges["notches"]`` when present."""
+    return _segments(piece, "notches")
+
+
+def grain_segments(piece: FlatPiece) -> np.ndarray:
+    """The grain line (a double-headed arrow) of a piece, (g, 2, 2) float, when present."""
+    return _segments(piece, "grain")

@@ -1,33 +1,47 @@
 """NAME.dxf: the flat pattern at true scale, one closed polyline per piece.
 
-Layers: OUTLINE (the exact unrolled boundary), CUT (outline plus seam allowance), RULINGS (bend
-lines), NOTCHES (match marks), LABELS (piece names). Units go into $INSUNITS/$MEASUREMENT, and
-the header's dates and GUIDs are fixed so the same pattern always gives the same file.
+Three flavours (``--dxf-flavor``):
+
+- ``r2010`` (default): LWPOLYLINE on named layers OUTLINE (the exact unrolled boundary, the
+  stitch line), CUT (outline plus seam allowance), RULINGS (bend lines), NOTCHES (match marks),
+  GRAIN (grain / reference line) and LABELS (piece id, input name, neighbours' ids).
+- ``r12``: the same layers as R12 POLYLINE entities, for laser and CNC software (no splines, no
+  LWPOLYLINE). R12 has no ``$INSUNITS``: the report states the units.
+- ``astm``: ASTM D6673 / AAMA style for garment and leather software: R12, numbered layers
+  (1 boundary = cut line, 4 notches, 7 grain line, 8 internal lines = rulings, 14 sew line =
+  outline, 15 annotation), one BLOCK per piece inserted once, the piece name as text, 7-bit ASCII.
+
+The header's dates and GUIDs are fixed and handles are given out in drawing order, so the same
+pattern always gives the same bytes.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import ezdxf
 import numpy as np
 from ezdxf.document import Drawing
 from ezdxf.enums import TextEntityAlignment
-from ezdxf.layouts import Modelspace
+from ezdxf.layouts import BaseLayout
 
 from ..errors import OptionsError
-from ..model import Pattern
-from ..options import UNIT_INSUNITS, Options, Units
+from ..model import FlatPiece, Label, Pattern
+from ..options import UNIT_INSUNITS, UNIT_MM, DxfFlavor, Options, Units
 from .atomic import atomic_output
-from .drawing import cut_points, label_anchor, notch_segments, outline_points, ruling_segments
+from .drawing import cut_points, grain_segments, notch_segments, outline_points, piece_labels, ruling_segments
 
-__all__ = ["LAYERS", "DXF_FLAVORS", "write_dxf", "build_dxf"]
+__all__ = ["LAYERS", "ASTM_LAYERS", "DXF_FLAVORS", "write_dxf", "build_dxf"]
 
 # layer -> ACI colour; distinct so each kind of line can be told apart on screen
-LAYERS = {"OUTLINE": 7, "CUT": 1, "RULINGS": 5, "NOTCHES": 3, "LABELS": 6}
-DXF_FLAVORS = {"r2010": "R2010", "r12": "R12"}
+LAYERS = {"OUTLINE": 7, "CUT": 1, "RULINGS": 5, "NOTCHES": 3, "LABELS": 6, "GRAIN": 4}
+# what each kind of line is called in the ASTM D6673 / AAMA numbering
+ASTM_LAYERS = {"CUT": "1", "NOTCHES": "4", "GRAIN": "7", "RULINGS": "8", "OUTLINE": "14", "LABELS": "15"}
+DXF_FLAVORS = {"r2010": "R2010", "r12": "R12", "astm": "R12"}
 
 
 @contextmanager
@@ -41,45 +55,90 @@ def _fixed_metadata() -> Iterator[None]:
         ezdxf.options.write_fixed_meta_data_for_testing = before
 
 
-def _closed_polyline(msp: Modelspace, points: np.ndarray, layer: str) -> None:
-    """A closed polyline through points (k, 2); R12 has no LWPOLYLINE, so POLYLINE there."""
-    coords = [tuple(p) for p in np.asarray(points, dtype=float).tolist()]
-    if msp.doc is not None and msp.doc.dxfversion <= ezdxf.const.DXF12:
-        msp.add_polyline2d(coords, close=True, dxfattribs={"layer": layer})
-    else:
-        msp.add_lwpolyline(coords, format="xy", close=True, dxfattribs={"layer": layer})
+def _ascii(text: str) -> str:
+    return text.encode("ascii", "replace").decode("ascii")
 
 
-def _lines(msp: Modelspace, segments: np.ndarray, layer: str) -> None:
-    """One LINE per segment of segments (m, 2, 2)."""
-    for start, end in np.asarray(segments, dtype=float).tolist():
-        msp.add_line(tuple(start), tuple(end), dxfattribs={"layer": layer})
+class _Sink:
+    """Draws the kinds of line of a piece into one layout, on the flavour's layer names."""
+
+    def __init__(self, space: BaseLayout, r12: bool, layers: dict[str, str], ascii_only: bool):
+        self.space, self.r12, self.layers, self.ascii_only = space, r12, layers, ascii_only
+
+    def loop(self, points: np.ndarray, kind: str) -> None:
+        """A closed polyline through points (k, 2); R12 has no LWPOLYLINE, so POLYLINE there."""
+        coords = [(x, y) for x, y in np.asarray(points, dtype=float).tolist()]
+        attribs = {"layer": self.layers[kind]}
+        if self.r12:
+            self.space.add_polyline2d(coords, close=True, dxfattribs=attribs)
+        else:
+            self.space.add_lwpolyline(coords, format="xy", close=True, dxfattribs=attribs)
+
+    def lines(self, segments: np.ndarray, kind: str) -> None:
+        """One LINE per segment of segments (m, 2, 2)."""
+        for (x0, y0), (x1, y1) in np.asarray(segments, dtype=float).tolist():
+            self.space.add_line((x0, y0), (x1, y1), dxfattribs={"layer": self.layers[kind]})
+
+    def text(self, label: Label, kind: str = "LABELS") -> None:
+        text = _ascii(label.text) if self.ascii_only else label.text
+        attribs: dict[str, Any] = {"layer": self.layers[kind], "rotation": math.degrees(label.angle) % 360.0}
+        entity = self.space.add_text(text, height=label.height, dxfattribs=attribs)
+        entity.set_placement(label.at, align=TextEntityAlignment.MIDDLE_CENTER)
+
+
+def _draw_piece(sink: _Sink, piece: FlatPiece, options: Options, units: Units) -> None:
+    outline = outline_points(piece)
+    sink.loop(cut_points(piece, options.seam_allowance), "CUT")
+    sink.loop(outline, "OUTLINE")
+    sink.lines(ruling_segments(piece), "RULINGS")
+    sink.lines(notch_segments(piece), "NOTCHES")
+    sink.lines(grain_segments(piece), "GRAIN")
+    for label in piece_labels(piece, units):
+        sink.text(label)
+
+
+def _flavor(options: Options) -> DxfFlavor:
+    value = getattr(options, "dxf_flavor", DxfFlavor.r2010)
+    text = str(getattr(value, "value", value)).lower()
+    try:
+        return DxfFlavor(text)
+    except ValueError:
+        raise OptionsError(
+            f"DXF flavour {text!r} is not supported; expected one of {', '.join(DXF_FLAVORS)}"
+        ) from None
 
 
 def build_dxf(pattern: Pattern, options: Options) -> Drawing:
     """The DXF document of a pattern (not yet written)."""
-    flavor = str(getattr(options, "dxf_flavor", "r2010")).lower()
-    if flavor not in DXF_FLAVORS:
-        raise OptionsError(
-            f"DXF flavour {flavor!r} is not supported; expected one of {', '.join(DXF_FLAVORS)}"
-        )
+    flavor = _flavor(options)
     units = options.length_units
     # R12 has no $INSUNITS (ezdxf warns and drops it); the report states the units
-    doc = ezdxf.new(dxfversion=DXF_FLAVORS[flavor], units=UNIT_INSUNITS[units])
+    doc = ezdxf.new(dxfversion=DXF_FLAVORS[flavor.value], units=UNIT_INSUNITS[units])
     doc.header["$MEASUREMENT"] = 0 if units is Units.inch else 1
-    for name, colour in LAYERS.items():
-        doc.layers.add(name, color=colour)
+    astm = flavor is DxfFlavor.astm
+    names = ASTM_LAYERS if astm else {kind: kind for kind in LAYERS}
+    for kind, colour in LAYERS.items():
+        doc.layers.add(names[kind], color=colour)
 
     msp = doc.modelspace()
+    r12 = flavor is not DxfFlavor.r2010
     for piece in pattern.pieces:
-        outline = outline_points(piece)
-        _closed_polyline(msp, outline, "OUTLINE")
-        _closed_polyline(msp, cut_points(outline, options.seam_allowance), "CUT")
-        _lines(msp, ruling_segments(piece), "RULINGS")
-        _lines(msp, notch_segments(piece), "NOTCHES")
-        centre, height = label_anchor(outline, units)
-        text = msp.add_text(piece.id, height=height, dxfattribs={"layer": "LABELS"})
-        text.set_placement(tuple(centre.tolist()), align=TextEntityAlignment.MIDDLE_CENTER)
+        if astm:
+            # one block per piece, in sheet coordinates, inserted once at the origin
+            block = doc.blocks.new(name=_block_name(piece.id))
+            sink = _Sink(block, r12, names, ascii_only=True)
+            _draw_piece(sink, piece, options, units)
+            # the piece information AAMA readers look for, small, on the boundary layer
+            first = piece_labels(piece, units)[0]
+            size = min(first.height, 1.0 / UNIT_MM[units])
+            x, y = first.at
+            texts = (f"Piece Name: {piece.id}", f"Style Name: {pattern.name}", "Quantity: 1")
+            for k, text in enumerate(texts):
+                block.add_text(_ascii(text), height=size, dxfattribs={"layer": names["CUT"]}).set_placement(
+                    (x, y - first.height - 1.5 * size * (k + 1)), align=TextEntityAlignment.MIDDLE_CENTER)
+            msp.add_blockref(block.name, (0.0, 0.0), dxfattribs={"layer": names["CUT"]})
+        else:
+            _draw_piece(_Sink(msp, r12, names, ascii_only=False), piece, options, units)
     if len(pattern.pieces):
         # the sheet is the extent a viewer should zoom to; ezdxf copies the layout's extents
         # into the header only when they are not (0, 0, 0), so set both
@@ -88,6 +147,12 @@ def build_dxf(pattern: Pattern, options: Options) -> Drawing:
         doc.header["$EXTMIN"] = (0.0, 0.0, 0.0)
         doc.header["$EXTMAX"] = (width, length, 0.0)
     return doc
+
+
+def _block_name(piece_id: str) -> str:
+    """A block name R12 readers accept: letters, digits, _ and -; at most 31 characters."""
+    name = "".join(c if c.isascii() and (c.isalnum() or c in "_-") else "_" for c in piece_id)
+    return ("P_" + name)[:31]
 
 
 def write_dxf(pattern: Pattern, path: Path, options: Options | None = None) -> None:

@@ -3,11 +3,14 @@
 ``width``/``height`` carry the physical size in mm and the ``viewBox`` the sheet in input
 units, so no 96-dpi pixel guess can rescale the parts. y is flipped (y_svg = height - y) so
 the picture looks like the DXF with y up; the pieces themselves are not mirrored.
-Colours follow the laser convention: red cut lines, blue secondary lines, black text.
+Colours follow the laser convention: red for what is cut (the cut line), blue for score and
+marking lines (the stitch outline when there is a seam allowance, rulings, notches, the grain
+line), black for text. Without an allowance the outline is the cut line, drawn once, in red.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +19,7 @@ import svgwrite
 from ..model import Pattern
 from ..options import UNIT_MM, Options
 from .atomic import atomic_write_text
-from .drawing import cut_points, label_anchor, notch_segments, outline_points, ruling_segments
+from .drawing import cut_points, grain_segments, notch_segments, outline_points, piece_labels, ruling_segments
 from .obj import format_rows
 
 __all__ = ["HAIRLINE_MM", "CUT_COLOUR", "LINE_COLOUR", "TEXT_COLOUR", "write_svg", "build_svg"]
@@ -61,28 +64,35 @@ def build_svg(pattern: Pattern, options: Options) -> svgwrite.Drawing:
     for piece in pattern.pieces:
         group = dwg.g(id=piece.id)
         outline = outline_points(piece)
-        group.add(dwg.path(d=_loop_path(to_svg(outline)), stroke=CUT_COLOUR, class_="outline", **line))
         if options.seam_allowance > 0:
-            cut = cut_points(outline, options.seam_allowance)
+            cut = cut_points(piece, options.seam_allowance)
             group.add(dwg.path(d=_loop_path(to_svg(cut)), stroke=CUT_COLOUR, class_="cut", **line))
-        for kind, segments in (("rulings", ruling_segments(piece)), ("notches", notch_segments(piece))):
+            group.add(dwg.path(d=_loop_path(to_svg(outline)), stroke=LINE_COLOUR, class_="outline", **line))
+        else:  # the outline is the cut line: one path, not two on top of each other
+            group.add(dwg.path(d=_loop_path(to_svg(outline)), stroke=CUT_COLOUR, class_="outline", **line))
+        marks = (("rulings", ruling_segments(piece)), ("notches", notch_segments(piece)),
+                 ("grain", grain_segments(piece)))
+        for kind, segments in marks:
             if len(segments):
                 d = _segments_path(to_svg(segments.reshape(-1, 2)).reshape(-1, 2, 2))
                 group.add(dwg.path(d=d, stroke=LINE_COLOUR, class_=kind, **line))
-        centre, size = label_anchor(outline, units)
-        x, y = to_svg(centre[None, :])[0]
-        group.add(
-            dwg.text(
-                piece.id,
+        for label in piece_labels(piece, units):
+            x, y = to_svg(np.asarray(label.at, dtype=float)[None, :])[0]
+            text = dwg.text(
+                label.text,
                 insert=(f"{x:.10g}", f"{y:.10g}"),
                 fill=TEXT_COLOUR,
-                font_size=f"{size:.6g}",
+                font_size=f"{label.height:.6g}",
                 font_family="sans-serif",
                 text_anchor="middle",
                 dominant_baseline="central",
-                class_="label",
+                class_=f"label {label.kind}",
             )
-        )
+            degrees = math.degrees(label.angle) % 360.0
+            if abs(degrees) > 1e-9 and abs(degrees - 360.0) > 1e-9:
+                # y is flipped, so a counter-clockwise turn on the sheet is clockwise here
+                text["transform"] = f"rotate({-degrees:.6g} {x:.10g} {y:.10g})"
+            group.add(text)
         dwg.add(group)
     return dwg
 
