@@ -15,7 +15,7 @@ import typer
 
 from . import __version__
 from .batch import EXIT_BAD_INPUT, EXIT_OK, EXIT_OUT_OF_TOLERANCE, INPUT_SUFFIXES, Executor
-from .options import Direction, Method, Metric, Split, Units
+from .options import Direction, DxfFlavor, Layout, Method, Metric, Split, Units
 
 if TYPE_CHECKING:
     from .batch import BatchItem, BatchResult
@@ -38,6 +38,17 @@ def _root(
                                           help="Print the version and exit.")] = False,
 ) -> None:
     """Flatten curved 3D surfaces into flat cutting patterns of developable stripes."""
+
+
+def _grain(text: str | None) -> tuple[float, float, float] | None:
+    from .options import parse_grain
+
+    if text is None:
+        return None
+    try:
+        return parse_grain(text)
+    except ValueError as exc:
+        raise typer.BadParameter(str(exc), param_hint="--grain") from None
 
 
 def _error_line(message: str) -> None:
@@ -64,6 +75,18 @@ def run(
     sheet_width: Annotated[float | None, typer.Option(help="Width of the material [default: 1000 or wider].")]
     = None,
     sheet_length: Annotated[float | None, typer.Option(help="Length of the sheet (leave out for a roll).")] = None,
+    notch_spacing: Annotated[float, typer.Option(min=1e-9, help="Match marks along shared edges, this far apart.")]
+    = 50.0,
+    layout: Annotated[Layout, typer.Option(help="rows: shelves; nest: spyrrow packing, free rotations.")]
+    = Layout.rows,
+    dxf_flavor: Annotated[DxfFlavor, typer.Option(
+        help="r2010: named layers; r12: POLYLINE for laser/CNC; astm: ASTM D6673/AAMA, a BLOCK per piece.")]
+    = DxfFlavor.r2010,
+    grain: Annotated[str | None, typer.Option(
+        help="Grain direction on the surface: x, y, z or X,Y,Z; nest keeps it along the roll"
+             " [default: a ruling, free rotation].")] = None,
+    max_piece_length: Annotated[float | None, typer.Option(
+        min=1e-9, help="Cut longer pieces along rulings into equal parts (nests with less waste).")] = None,
     quiet: Annotated[bool, typer.Option(help="No progress bar, no lines per input, no summary table.")] = False,
     jobs: Annotated[int, typer.Option("-j", "--jobs", min=1, help="Worker processes for several inputs.")] = 1,
     executor: Annotated[Executor, typer.Option(help="Where the inputs run: local processes or a Dask cluster.")]
@@ -92,6 +115,8 @@ def run(
     options = Options(tolerance=tolerance, metric=metric, method=method, split=split, direction=direction,
                       units=units, formats=wanted, strict=strict, seam_allowance=seam_allowance, gap=gap,
                       sheet_width=sheet_width, sheet_length=sheet_length, preview=preview)
+    options = dataclasses.replace(options, notch_spacing=notch_spacing, layout=layout, dxf_flavor=dxf_flavor,
+                                  grain=_grain(grain), max_piece_length=max_piece_length)
     if scheduler is not None and executor != Executor.dask:
         executor = Executor.dask  # an address (or 'local') only makes sense for Dask
     items, problems = find_inputs(paths, out)
