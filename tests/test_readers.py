@@ -292,11 +292,7 @@ BAD_FILES: list[tuple[str, bytes, str]] = [
         "line 1: expected the header i,j,x,y,z, found the columns a,b,x,y,z",
     ),
     ("noheader.csv", b"0,0,1,2,3\n0,1,1,2,3\n", "(no header line?)"),
-    (
-        "section.csv",
-        b"section,x,y,z\n0,1,2,3\n",
-        "cross-section CSV (header section,x,y,z) is not supported yet",
-    ),
+    ("section.csv", b"section,x,y,z\n0,1,2,3\n", "only one section"),
     ("word.csv", (GOOD_CSV + "1,0,1.5,abc,3\n").encode(), "line 8, column y: 'abc' is not a number"),
     ("blankline.csv", (GOOD_CSV.replace("\n", "\n\n", 2) + "1,0,1,2,x\n").encode(), "line 10, column z"),
     ("empty_field.csv", b"i,j,x,y,z\n0,0,,1,1\n", "line 2, column x: empty field"),
@@ -320,9 +316,9 @@ BAD_FILES: list[tuple[str, bytes, str]] = [
     ("blank.csv", b"\n  \n\n", "only blank lines"),
     ("same.csv", b"i,j,x,y,z\n0,0,1,1,1\n0,1,1,1,1\n1,0,1,1,1\n1,1,1,1,1\n", "all 4 points are identical"),
     ("row.csv", b"i,j,x,y,z\n0,0,1,1,1\n0,1,1,2,1\n", "got shape (1, 2, 3)"),
-    ("surface.txt", b"1 2 3", "unknown file type '.txt'; supported: .csv, .npy, .npz, .vts"),
+    ("surface.txt", b"1 2 3", "unknown file type '.txt'; supported: .csv, .npy, .npz, .obj, .ply, .step, .stl, "
+     ".stp, .vtp, .vts"),
     ("noext", b"1 2 3", "no file suffix; supported:"),
-    *[(f"mesh{s}", b"solid x", f"({s}) are not supported yet") for s in MESH_SUFFIXES],
 ]
 
 

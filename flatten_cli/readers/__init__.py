@@ -1,10 +1,8 @@
 """Input readers: one module per file format, chosen by suffix through a registry.
 
-Every grid reader decodes bytes into arrays and hands them to `validate_grid`, so all formats
-fail the same way; only InputError leaves a reader, whatever the bytes.
-
-Mesh, cross-section and STEP readers come later: their suffixes are listed in `_PLANNED` and
-give a clear "not supported yet" until `register_reader` installs a reader for them.
+Every reader decodes bytes into arrays and hands them to one validation (`validate_grid`,
+`validate_mesh`, ...), so all formats fail the same way; only InputError leaves a reader,
+whatever the bytes. Formats listed in `_PLANNED` give a clear "not supported yet".
 """
 
 from __future__ import annotations
@@ -14,13 +12,21 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from ..errors import InputError
-from .base import UNITS, GridInput, validate_grid
+from .base import UNITS, GridInput, MeshInput, SectionsInput, StepFace, StepInput, validate_grid, validate_mesh
 from .csv_files import read_csv
+from .mesh_files import read_obj, read_ply, read_stl, read_vtp
 from .numpy_files import read_npy, read_npz
+from .step_files import read_step
 from .vtk_files import read_vts
 
 __all__ = [
     "GridInput",
+    "MeshInput",
+    "SectionsInput",
+    "StepFace",
+    "StepInput",
+    "InputData",
+    "validate_mesh",
     "UNITS",
     "Reader",
     "read_input",
@@ -33,24 +39,24 @@ __all__ = [
     "read_vts",
 ]
 
-Reader = Callable[[Path], GridInput]
+InputData = GridInput | MeshInput | SectionsInput | StepInput
+Reader = Callable[[Path], InputData]
 
 _READERS: dict[str, Reader] = {
     ".npz": read_npz,
     ".npy": read_npy,
     ".csv": read_csv,  # the header tells a grid (i,j,x,y,z) from cross-sections (section,x,y,z)
     ".vts": read_vts,
+    ".obj": read_obj,
+    ".stl": read_stl,
+    ".ply": read_ply,
+    ".vtp": read_vtp,
+    ".step": read_step,
+    ".stp": read_step,
 }
 
 # Known formats without a reader yet: suffix -> what it holds.
-_PLANNED: dict[str, str] = {
-    ".obj": "triangle meshes",
-    ".stl": "triangle meshes",
-    ".ply": "triangle meshes",
-    ".vtp": "triangle meshes",
-    ".step": "STEP CAD files",
-    ".stp": "STEP CAD files",
-}
+_PLANNED: dict[str, str] = {}
 
 
 def register_reader(suffixes: Iterable[str], reader: Reader) -> None:
@@ -66,7 +72,7 @@ def supported_suffixes() -> tuple[str, ...]:
     return tuple(sorted(_READERS))
 
 
-def read_input(path: str | os.PathLike[str]) -> GridInput:
+def read_input(path: str | os.PathLike[str]) -> InputData:
     """Read one input file by its suffix.
 
     Raises InputError naming the file for an unknown suffix, a format not supported yet, or any

@@ -17,6 +17,11 @@ from ..errors import InputError
 
 __all__ = [
     "GridInput",
+    "MeshInput",
+    "SectionsInput",
+    "StepFace",
+    "StepInput",
+    "validate_mesh",
     "UNITS",
     "validate_grid",
     "parse_units",
@@ -226,3 +231,134 @@ def _check_spans_area(path: str, pts: np.ndarray) -> None:
             path,
             "the grid spans no area (every quad is degenerate: the points lie on a curve); not a surface",
         )
+
+
+# ----------------------------------------------------------------------------- meshes
+
+# A mesh whose area is below this fraction of its squared bounding-box diagonal spans no surface.
+_MIN_MESH_AREA = 1e-10
+
+
+@dataclass(frozen=True)
+class MeshInput:
+    """A triangle mesh as read from a file (polygons already fanned into triangles).
+
+    vertices : (n, 3) float64, all finite
+    faces    : (t, 3) int64, every index 0 <= k < n, no triangle with a repeated corner
+    units    : "mm" | "cm" | "m" | "in" when the file says so, else None
+    """
+
+    path: str
+    kind: str
+    vertices: np.ndarray
+    faces: np.ndarray
+    units: str | None
+
+    @property
+    def points(self) -> np.ndarray:
+        """(n, 1, 3) the vertices, so code that only wants coordinates can treat every input alike."""
+        return self.vertices[:, None, :]
+
+
+def validate_mesh(
+    path: str | os.PathLike[str],
+    vertices: object,
+    faces: object,
+    units: object = None,
+    where: str = "face",
+) -> MeshInput:
+    """Check a decoded mesh once at the boundary and return it as a MeshInput.
+
+    vertices : (n, 3) numbers, faces : (t, 3) whole numbers into vertices (0-based)
+    where    : how to name a face in messages ("face" -> "face 7")
+
+    Triangles with a repeated corner carry no area and are dropped; a mesh with no area left,
+    no faces, or all vertices identical is refused.
+    """
+    name = str(path)
+    v = np.asarray(vertices)
+    if v.dtype.kind not in "iuf" or v.ndim != 2 or v.shape[1] != 3:
+        raise InputError(name, f"vertices must be an (n, 3) array of numbers, got {v.dtype} {v.shape}")
+    with np.errstate(all="ignore"):
+        v = np.array(v, dtype=np.float64, order="C")
+    if len(v) < 3:
+        raise InputError(name, f"a mesh needs at least 3 vertices, found {len(v)}")
+    bad = np.flatnonzero(~np.isfinite(v).all(axis=1))
+    if bad.size:
+        k = int(bad[0])
+        raise InputError(name, f"vertex {k + 1} is not finite ({', '.join(str(x) for x in v[k])}); "
+                               "every coordinate must be a finite number")
+    f = np.asarray(faces)
+    if f.size == 0:
+        raise InputError(name, "the mesh has no faces; expected triangles or polygons")
+    if f.dtype.kind not in "iu" or f.ndim != 2 or f.shape[1] != 3:
+        raise InputError(name, f"faces must be a (t, 3) array of vertex indices, got {f.dtype} {f.shape}")
+    f = f.astype(np.int64)
+    out = np.flatnonzero(((f < 0) | (f >= len(v))).any(axis=1))
+    if out.size:
+        k = int(out[0])
+        raise InputError(name, f"{where} {k + 1} refers to vertex {int(f[k][(f[k] < 0) | (f[k] >= len(v))][0]) + 1}"
+                               f", but the mesh has vertices 1 to {len(v)}")
+    unit = parse_units(name, units)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    if np.all(lo == hi):
+        raise InputError(name, f"all {len(v)} vertices are identical ({', '.join(str(x) for x in v[0])}); "
+                               "not a surface")
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])]
+    scale = max(float(np.abs(v).max()), 1e-300)
+    q = (v / scale - lo / scale) / max(float(np.linalg.norm(hi / scale - lo / scale)), 1e-300)
+    area = 0.5 * np.linalg.norm(np.cross(q[f[:, 1]] - q[f[:, 0]], q[f[:, 2]] - q[f[:, 0]]), axis=1).sum()
+    if not area > _MIN_MESH_AREA:
+        raise InputError(name, "the mesh has zero area (every triangle is degenerate); not a surface")
+    return MeshInput(path=name, kind="mesh", vertices=v, faces=np.ascontiguousarray(f), units=unit)
+
+
+# ----------------------------------------------------------------------------- cross-sections
+
+
+@dataclass(frozen=True)
+class SectionsInput:
+    """Scanned cross-sections: sections[k] is (n_k, 3) float64, points in order along the section.
+
+    labels : the `section` value of each, sorted increasing; closed[k]: first point ~ last point
+    """
+
+    path: str
+    kind: str
+    sections: tuple[np.ndarray, ...]
+    labels: np.ndarray
+    closed: tuple[bool, ...]
+    units: str | None
+
+    @property
+    def points(self) -> np.ndarray:
+        return np.vstack(self.sections)[:, None, :]
+
+
+# ----------------------------------------------------------------------------- STEP
+
+
+@dataclass(frozen=True)
+class StepFace:
+    """One CAD face sampled in its own (u, v): grid (nv, nu, 3) and inside (nv, nu) bool, True where
+    the sample lies within the face's trim curves. mesh: the face's own triangulation
+    (vertices (n, 3), triangles (t, 3)), the reference it is checked against."""
+
+    tag: int
+    kind: str
+    grid: np.ndarray
+    inside: np.ndarray
+    mesh_vertices: np.ndarray
+    mesh_triangles: np.ndarray
+
+
+@dataclass(frozen=True)
+class StepInput:
+    path: str
+    kind: str
+    faces: tuple[StepFace, ...]
+    units: str | None
+
+    @property
+    def points(self) -> np.ndarray:
+        return np.vstack([f.mesh_vertices for f in self.faces])[:, None, :]

@@ -1,7 +1,7 @@
-"""Grids stored as CSV rows `i,j,x,y,z` (i = row along v, j = column along u, rows in any order).
+"""CSV tables: grids as rows `i,j,x,y,z` (i = row along v, j = column along u, rows in any order),
+and scanned cross-sections as rows `section,x,y,z` (points in order within a section).
 
-The header decides the kind of table: `i,j,x,y,z` is a grid; `section,x,y,z` (scanned
-cross-sections) is recognised but not supported yet.
+The header decides the kind of table.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import re
 import numpy as np
 
 from ..errors import InputError
-from .base import GridInput, read_bytes, validate_grid
+from .base import GridInput, SectionsInput, read_bytes, validate_grid
 
 __all__ = ["read_csv", "GRID_HEADER", "SECTION_HEADER"]
 
@@ -24,7 +24,7 @@ _MAX_INDEX = 2**31 - 1
 _TRAILING_BLANKS = re.compile(r"[ \t]+$", re.MULTILINE)
 
 
-def read_csv(path: str | os.PathLike[str]) -> GridInput:
+def read_csv(path: str | os.PathLike[str]) -> GridInput | SectionsInput:
     """Read a CSV table; a grid for the header `i,j,x,y,z`.
 
     Every (i, j) of the rectangle 0 <= i < nv, 0 <= j < nu must be present exactly once.
@@ -39,14 +39,11 @@ def read_csv(path: str | os.PathLike[str]) -> GridInput:
     if columns == GRID_HEADER:
         return _read_grid_rows(path, lines, h + 1)
     if columns == SECTION_HEADER:
-        raise InputError(
-            path,
-            "cross-section CSV (header section,x,y,z) is not supported yet; give a grid with the "
-            "header i,j,x,y,z",
-        )
+        return _read_section_rows(path, lines, h + 1)
     found = ",".join(c[:20] for c in columns[:8]) + (",..." if len(columns) > 8 else "")
     hint = " (no header line?)" if _all_numbers(columns) else ""
-    raise InputError(path, f"line {h + 1}: expected the header i,j,x,y,z, found the columns {found}{hint}")
+    raise InputError(path, f"line {h + 1}: expected the header i,j,x,y,z, found the columns {found}{hint} "
+                           "(cross-sections take the header section,x,y,z)")
 
 
 def _lines(path: str | os.PathLike[str], data: bytes) -> list[str]:
@@ -85,7 +82,8 @@ def _parses(rows: list[str]) -> bool:
     return True
 
 
-def _bad_line(path: str | os.PathLike[str], body: list[str], first: int, start: int) -> InputError:
+def _bad_line(path: str | os.PathLike[str], body: list[str], first: int, start: int,
+              header: tuple[str, ...] = GRID_HEADER) -> InputError:
     """The error for the first line of `body` that numpy refused (slow path, only after a failure).
 
     body  : the lines after the header, '' for blank ones
@@ -103,20 +101,20 @@ def _bad_line(path: str | os.PathLike[str], body: list[str], first: int, start: 
     k = hi - 1
     line_no = start + k
     fields = body[k].split(",")
-    if len(fields) != len(GRID_HEADER):
+    if len(fields) != len(header):
         return InputError(
             path,
-            f"line {line_no}: expected {len(GRID_HEADER)} comma-separated fields i,j,x,y,z, "
+            f"line {line_no}: expected {len(header)} comma-separated fields {','.join(header)}, "
             f"got {len(fields)}",
         )
-    for name, field in zip(GRID_HEADER, fields, strict=True):
+    for name, field in zip(header, fields, strict=True):
         if not field.strip():
             return InputError(path, f"line {line_no}, column {name}: empty field, expected a number")
         if not _parses([field]):
             shown = field.strip()
             shown = shown if len(shown) <= 40 else shown[:37] + "..."
             return InputError(path, f"line {line_no}, column {name}: {shown!r} is not a number")
-    return InputError(path, f"line {line_no}: cannot be read as the numbers i,j,x,y,z")
+    return InputError(path, f"line {line_no}: cannot be read as the numbers {','.join(header)}")
 
 
 def _read_grid_rows(path: str | os.PathLike[str], lines: list[str], start: int) -> GridInput:
@@ -196,3 +194,71 @@ def _read_grid_rows(path: str | os.PathLike[str], lines: list[str], start: int) 
     points = np.empty((n_cells, 3), dtype=np.float64)
     points[cell] = xyz
     return validate_grid(path, points.reshape(nv, nu, 3))
+
+
+def _read_table(path: str | os.PathLike[str], lines: list[str], start: int,
+                header: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(rows, k) float64 table of the data lines lines[start:] and the 1-based line of each row."""
+    body = lines[start:]
+    lengths = np.fromiter(map(len, body), dtype=np.int64, count=len(body))
+    data_at = np.flatnonzero(lengths > 0)
+    names = ",".join(header)
+    if data_at.size == 0:
+        raise InputError(path, f"no data rows after the header {names}")
+    line_of = data_at + start + 1
+    first = int(data_at[0])
+    n_fields = body[first].count(",") + 1
+    if n_fields != len(header):
+        raise InputError(path, f"line {line_of[0]}: expected {len(header)} comma-separated fields {names}, "
+                               f"got {n_fields}")
+    try:
+        table = _parse(body)
+    except ValueError:
+        raise _bad_line(path, body, first, start + 1, header) from None
+    if table.shape != (data_at.size, len(header)):
+        raise InputError(path, f"cannot be read as a table of the numbers {names}")
+    bad = ~np.isfinite(table)
+    if bad.any():
+        r, c = (int(k) for k in np.argwhere(bad)[0])
+        raise InputError(path, f"line {line_of[r]}, column {header[c]}: {table[r, c]} is not a finite number")
+    return table, line_of
+
+
+def _read_section_rows(path: str | os.PathLike[str], lines: list[str], start: int) -> SectionsInput:
+    """Cross-sections from rows `section,x,y,z`: rows of one section in order along it; sections
+    sorted by their `section` value (rows of one section need not be adjacent, but keep their order)."""
+    table, line_of = _read_table(path, lines, start, SECTION_HEADER)
+    label = table[:, 0]
+    order = np.argsort(label, kind="stable")
+    label_sorted = label[order]
+    cut = np.flatnonzero(np.diff(label_sorted) != 0) + 1
+    groups = np.split(order, cut)
+    if len(groups) < 2:
+        raise InputError(path, f"only one section (section = {label_sorted[0]:g}, {len(order)} points); "
+                               "expected two or more cross-sections")
+    sections: list[np.ndarray] = []
+    closed: list[bool] = []
+    for g in groups:
+        pts = table[g, 1:]
+        # repeated consecutive points carry nothing: drop them
+        keep = np.concatenate([[True], np.any(np.diff(pts, axis=0) != 0, axis=1)])
+        pts = pts[keep]
+        if len(pts) < 3:
+            raise InputError(path, f"section {label[g[0]]:g} (line {line_of[g[0]]}) has {len(pts)} distinct "
+                                   "points; a section needs at least 3")
+        steps = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        gap = float(np.linalg.norm(pts[-1] - pts[0]))
+        size = float(np.linalg.norm(np.ptp(pts, axis=0)))
+        is_closed = len(pts) >= 4 and gap <= max(1.5 * float(np.median(steps)), 1e-9 * size)
+        if is_closed and gap <= 1e-9 * max(size, 1e-300):
+            pts = pts[:-1]  # the repeated first point: the loop closes by itself
+        if len(pts) < 3:
+            raise InputError(path, f"section {label[g[0]]:g} (line {line_of[g[0]]}) has fewer than 3 points")
+        sections.append(pts)
+        closed.append(bool(is_closed))
+    labels = label_sorted[np.concatenate([[0], cut])]
+    allpts = np.vstack(sections)
+    if np.all(allpts.min(axis=0) == allpts.max(axis=0)):
+        raise InputError(path, f"all {len(allpts)} points are identical; not a surface")
+    return SectionsInput(path=str(path), kind="sections", sections=tuple(sections), labels=labels,
+                         closed=tuple(closed), units=None)

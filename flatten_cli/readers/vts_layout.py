@@ -28,7 +28,7 @@ import zlib
 
 from ..errors import InputError
 
-__all__ = ["check_vts_layout"]
+__all__ = ["check_vts_layout", "check_vtp_layout"]
 
 _ITEM_SIZE = {
     "Int8": 1, "UInt8": 1, "Int16": 2, "UInt16": 2, "Int32": 4, "UInt32": 4,
@@ -60,11 +60,8 @@ class _Layout:
         return struct.unpack(f"{self.word[0]}{n}{self.word[1]}", data[: n * self.hsize])
 
 
-def check_vts_layout(path: str | os.PathLike[str], data: bytes) -> None:
-    """InputError unless every size in this .vts file matches the bytes present.
-
-    data : the whole file
-    """
+def _parse_head(path: str | os.PathLike[str], data: bytes, vtk_type: str) -> tuple[ET.Element, _Layout]:
+    """The XML of a VTK file (without its appended data) and how its arrays are stored."""
     name = str(path)
     blob: bytes | None = None
     raw = False
@@ -88,16 +85,25 @@ def check_vts_layout(path: str | os.PathLike[str], data: bytes) -> None:
     except (ET.ParseError, ValueError, LookupError) as exc:
         raise InputError(name, f"not a VTK XML file ({' '.join(str(exc).split())[:160]})") from None
 
-    if root.tag != "VTKFile" or root.get("type") != "StructuredGrid":
+    if root.tag != "VTKFile" or root.get("type") != vtk_type:
+        what = "structured grid" if vtk_type == "StructuredGrid" else "PolyData file"
         raise InputError(
-            name, f"not a VTK structured grid (root <{root.tag[:40]} type={root.get('type', '')[:40]!r}>)"
+            name, f"not a VTK {what} (root <{root.tag[:40]} type={root.get('type', '')[:40]!r}>)"
         )
     order = {"LittleEndian": "<", "BigEndian": ">"}.get(root.get("byte_order", "LittleEndian"))
     kind = {"UInt32": "I", "UInt64": "Q"}.get(root.get("header_type", "UInt32"))
     compressor = root.get("compressor") or None
     if order is None or kind is None or (compressor is not None and compressor not in _MAX_RATIO):
         raise InputError(name, "damaged VTK file: unknown byte_order, header_type or compressor")
-    layout = _Layout(name, order + kind, compressor, blob, raw)
+    return root, _Layout(name, order + kind, compressor, blob, raw)
+
+
+def check_vts_layout(path: str | os.PathLike[str], data: bytes) -> None:
+    """InputError unless every size in this .vts file matches the bytes present.
+
+    data : the whole file
+    """
+    root, layout = _parse_head(path, data, "StructuredGrid")
 
     grid = root.find("StructuredGrid")
     if grid is None:
@@ -122,6 +128,35 @@ def check_vts_layout(path: str | os.PathLike[str], data: bytes) -> None:
     # VTK allocates the whole extent: it must be backed by the pieces' own (checked) arrays.
     if math.prod(whole[2 * k + 1] - whole[2 * k] + 1 for k in range(3)) > max(covered, 1):
         raise layout.fail(f"whole extent {whole} is larger than its pieces")
+
+
+def check_vtp_layout(path: str | os.PathLike[str], data: bytes) -> None:
+    """InputError unless every size in this .vtp (PolyData) file matches the bytes present."""
+    root, layout = _parse_head(path, data, "PolyData")
+    poly = root.find("PolyData")
+    if poly is None:
+        raise layout.fail("no <PolyData> element")
+    _check_lengths(layout, root)
+    for arr in poly.findall("FieldData/Array") + poly.findall("FieldData/DataArray"):
+        _check_array(layout, arr, _int(layout, arr.get("NumberOfTuples", "0"), "NumberOfTuples"))
+    pieces = poly.findall("Piece")
+    if not pieces:
+        raise layout.fail("no <Piece> in the PolyData")
+    for piece in pieces:
+        n_points = _int(layout, piece.get("NumberOfPoints", "0"), "NumberOfPoints")
+        n_cells = 0
+        for arr in piece.findall("PointData/DataArray") + piece.findall("Points/DataArray"):
+            _check_array(layout, arr, n_points)
+        for section in ("Verts", "Lines", "Strips", "Polys"):
+            count = _int(layout, piece.get(f"NumberOf{section}", "0"), f"NumberOf{section}")
+            n_cells += count
+            for arr in piece.findall(f"{section}/DataArray"):
+                if arr.get("Name") == "offsets":
+                    _check_array(layout, arr, count)
+                else:  # connectivity: its length is whatever it stores, checked to be present
+                    _check_array(layout, arr, None)
+        for arr in piece.findall("CellData/DataArray"):
+            _check_array(layout, arr, n_cells)
 
 
 def _int(layout: _Layout, text: str | None, what: str) -> int:
@@ -152,8 +187,9 @@ def _check_lengths(layout: _Layout, root: ET.Element) -> None:
             raise layout.fail("an InformationKey length does not match its values")
 
 
-def _check_array(layout: _Layout, arr: ET.Element, n_tuples: int) -> None:
-    """The stored size of one array matches n_tuples * components * item size."""
+def _check_array(layout: _Layout, arr: ET.Element, n_tuples: int | None) -> None:
+    """The stored size of one array matches n_tuples * components * item size (None: any whole
+    number of tuples, as long as the bytes are present)."""
     dtype = arr.get("type", "")
     if dtype not in _ITEM_SIZE:
         raise layout.fail(f"unknown array type {dtype[:30]!r}")
@@ -161,10 +197,27 @@ def _check_array(layout: _Layout, arr: ET.Element, n_tuples: int) -> None:
     if not 1 <= n_comp <= _MAX_COMPONENTS:
         raise layout.fail(f"NumberOfComponents {n_comp} is out of range")
     if (
-        "NumberOfTuples" in arr.attrib
+        n_tuples is not None
+        and "NumberOfTuples" in arr.attrib
         and _int(layout, arr.get("NumberOfTuples"), "NumberOfTuples") != n_tuples
     ):
         raise layout.fail("an array's NumberOfTuples does not match the grid")
+    if n_tuples is None:
+        if dtype == "String":
+            raise layout.fail("a string array where indices were expected")
+        if arr.get("format", "") == "ascii":
+            return
+        stream_fmt = arr.get("format", "")
+        if stream_fmt == "binary":
+            stream, encoded = "".join((arr.text or "").split()).encode("ascii", "replace"), True
+        elif stream_fmt == "appended" and layout.blob is not None:
+            stream, encoded = layout.blob[_int(layout, arr.get("offset"), "offset") :], not layout.raw
+        else:
+            raise layout.fail(f"unknown array format {stream_fmt[:30]!r}")
+        nbytes, _ = _stored(layout, stream, encoded=encoded, decode=False)
+        if nbytes % (n_comp * _ITEM_SIZE[dtype]):
+            raise layout.fail("an array stores a part of a value")
+        return
     n_values = n_tuples * n_comp
     is_string = dtype == "String"
     fmt = arr.get("format", "")

@@ -1,0 +1,212 @@
+"""How a mesh is divided into runs of stripes: along the slicing axis, every connected part of
+the mesh is profiled by sections; wherever the number of sections changes (an end, a split into
+two legs, a handle) a run ends, and every run between such events becomes one SectionSurface.
+
+The ends of a run are one of:
+- "pole":     the sections shrink to a point (a dome): the last stripe is a fan;
+- "cap":      the sections end in a flat face across the axis (a sole, a base): a planar piece
+              of its own, cut exactly from the run's last section;
+- "junction": the sections split or merge (a crotch, a handle): the run stops a hair before.
+- "open":     the mesh has a boundary there.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .readers.base import MeshInput
+from .sections import SectionSurface, Track
+from .slicing import MeshSlicer, Section, mesh_components
+
+__all__ = ["AXES", "SEAMS", "Run", "axis_vector", "seam_vector", "mesh_runs", "PROFILE_LEVELS"]
+
+AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
+SEAMS = {f"{s}{a}": (1.0 if s == "+" else -1.0) * v for a, v in AXES.items() for s in "+-"}
+PROFILE_LEVELS = 96  # sections per connected part when looking for splits and ends
+
+
+def axis_vector(vertices: np.ndarray, name: str, faces: np.ndarray | None = None) -> np.ndarray:
+    """The slicing axis: a coordinate axis, or with "auto" the longest principal axis of the
+    surface (area-weighted, so dense and sparse regions of a mesh count alike; sign chosen so
+    that its largest component is positive). Within 0.5 degrees of a coordinate axis it is
+    that axis: sections stay axis-aligned for meshes that are only a hair off."""
+    if name in AXES:
+        return AXES[name]
+    if faces is not None and len(faces):
+        a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+        w = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+        centre = (w[:, None] * (a + b + c) / 3).sum(axis=0) / max(w.sum(), 1e-300)
+        # second moment of each triangle about the centre (exact for linear triangles)
+        a, b, c = a - centre, b - centre, c - centre
+        s = a + b + c
+        m = (np.einsum("t,ti,tj->ij", w, s, s) + np.einsum("t,ti,tj->ij", w, a, a)
+             + np.einsum("t,ti,tj->ij", w, b, b) + np.einsum("t,ti,tj->ij", w, c, c)) / 12.0
+        vals, vecs = np.linalg.eigh(m)
+        axis = vecs[:, int(np.argmax(vals))]
+    else:
+        centred = vertices - vertices.mean(axis=0)
+        step = max(1, len(centred) // 200_000)
+        _, _, vt = np.linalg.svd(centred[::step], full_matrices=False)
+        axis = vt[0]
+    axis = axis if axis[np.argmax(np.abs(axis))] > 0 else -axis
+    k = int(np.argmax(np.abs(axis)))
+    if abs(axis[k]) > np.cos(np.radians(0.5)):
+        return AXES["xyz"[k]]
+    return axis / np.linalg.norm(axis)
+
+
+def seam_vector(name: str) -> np.ndarray:
+    return SEAMS[name]
+
+
+@dataclass
+class Run:
+    """One run of stripes: its sections, and what happens at both ends."""
+
+    name: str
+    surface: SectionSurface
+    component: int
+    ends: tuple[str, str]  # lower, upper: pole | cap | junction | open
+    loops: int  # sections of the part at the run's levels (1 unless it split)
+    extra: dict = field(default_factory=dict)
+
+
+def _count(slicer: MeshSlicer, level: float, comp: int) -> list[Section]:
+    return [s for s in slicer.sections(level) if s.component == comp and len(s.points) >= 2]
+
+
+def _event(slicer: MeshSlicer, comp: int, a: float, b: float, n_a: int, iterations: int = 40) -> float:
+    """The level between a and b where the part's number of sections changes from n_a."""
+    for _ in range(iterations):
+        m = 0.5 * (a + b)
+        if len(_count(slicer, m, comp)) == n_a:
+            a = m
+        else:
+            b = m
+        if b - a <= 1e-12 * max(abs(a), abs(b), 1.0):
+            break
+    return 0.5 * (a + b)
+
+
+def _overlap(sec: Section, others: list[Section], e1: np.ndarray, e2: np.ndarray) -> bool:
+    """Whether another section's in-plane box overlaps this one's (they belong to one branch)."""
+    def box(s: Section) -> np.ndarray:
+        xy = np.column_stack([s.points @ e1, s.points @ e2])
+        return np.array([xy.min(axis=0), xy.max(axis=0)])
+    b = box(sec)
+    for o in others:
+        ob = box(o)
+        if np.all(ob[0] <= b[1]) and np.all(b[0] <= ob[1]):
+            return True
+    return False
+
+
+def _nearest(secs: list[Section], want: np.ndarray) -> Section | None:
+    return min(secs, key=lambda s: float(np.linalg.norm(s.points.mean(axis=0) - want))) if secs else None
+
+
+def _end(slicer: MeshSlicer, comp: int, track: Track, event: float, sign: float, span: float,
+         outer_level: float, h_range: tuple[float, float], basis: tuple[np.ndarray, np.ndarray],
+         inner_length: float, spacing: float, flat: float, tolerance: float
+         ) -> tuple[str, float, np.ndarray | None]:
+    """What one end of a run is: (kind, the run's level there, the pole point or None)."""
+    near = event + sign * 1e-6 * span
+    sec = _nearest(_count(slicer, near, comp), track.expected_centroid(near))
+    lo, hi = h_range
+    beyond = _count(slicer, outer_level, comp) if lo < outer_level < hi else []
+    if sec is not None and _overlap(sec, beyond, *basis):
+        return "junction", event + sign * max(1e-3 * tolerance, 1e-9 * span), None
+    if sec is not None and not sec.closed:
+        return "open", event, None
+    if sec is None or sec.length < max(0.05 * inner_length, 2 * spacing):
+        tip_at = event + sign * 1e-9 * span
+        tip = _nearest(_count(slicer, tip_at, comp), track.expected_centroid(tip_at))
+        point = tip.points.mean(axis=0) if tip is not None else (
+            sec.points.mean(axis=0) if sec is not None else track.expected_centroid(event))
+        return "pole", event, point
+    # a large loop that ends abruptly: a flat face across the axis
+    if _count(slicer, event + sign * flat, comp):
+        return "cap", event + sign * flat, None
+    return "pole", event, sec.points.mean(axis=0)
+
+
+def mesh_runs(mesh: MeshInput, axis: np.ndarray, seam: np.ndarray, tolerance: float) -> tuple[list[Run], dict]:
+    """Every run of stripes of the mesh along the axis, and a summary of the division."""
+    from .sections import plane_basis
+
+    v, f = mesh.vertices, mesh.faces
+    n_comp, _, face_comp = mesh_components(len(v), f)
+    slicer = MeshSlicer(v, f, axis, face_comp)
+    e1, e2 = plane_basis(slicer.axis, seam)
+    edges = np.linalg.norm(v[f[:, 1]] - v[f[:, 0]], axis=1)
+    spacing = max(float(np.median(edges)), 1e-9 * float(np.linalg.norm(np.ptp(v, axis=0))))
+    runs: list[Run] = []
+    dropped: list[str] = []
+    flat = 0.02 * tolerance  # a planar cap is cut this far inside its face
+    for comp in range(n_comp):
+        fc = face_comp == comp
+        h_lo, h_hi = float(slicer.lo[fc].min()), float(slicer.hi[fc].max())
+        span = h_hi - h_lo
+        if span <= 1e-9 * max(abs(h_lo), abs(h_hi), 1.0):
+            dropped.append(f"part {comp + 1}: flat across the axis (use another --axis)")
+            continue
+        levels = h_lo + span * (np.arange(PROFILE_LEVELS) + 0.5) / PROFILE_LEVELS
+        profile = [_count(slicer, float(x), comp) for x in levels]
+        counts = np.array([len(p) for p in profile])
+        k = 0
+        while k < len(levels):
+            if counts[k] == 0:
+                k += 1
+                continue
+            k1 = k
+            while k1 + 1 < len(levels) and counts[k1 + 1] == counts[k]:
+                k1 += 1
+            n = int(counts[k])
+            lo_event = _event(slicer, comp, float(levels[k]), float(levels[k - 1]), n) if k > 0 else h_lo
+            hi_event = _event(slicer, comp, float(levels[k1]), float(levels[k1 + 1]), n) \
+                if k1 + 1 < len(levels) else h_hi
+            # follow each of the n sections through the interval by nearest centroid
+            tracks = [[profile[k][j].points.mean(axis=0)] for j in range(n)]
+            closed = [profile[k][j].closed for j in range(n)]
+            for kk in range(k + 1, k1 + 1):
+                cents = [s.points.mean(axis=0) for s in profile[kk]]
+                taken: set[int] = set()
+                for tr in tracks:
+                    d = [np.linalg.norm(c - tr[-1]) if i not in taken else np.inf for i, c in enumerate(cents)]
+                    i = int(np.argmin(d))
+                    taken.add(i)
+                    tr.append(cents[i])
+            for j in range(n):
+                path = np.array(tracks[j])
+                lv = levels[k : k1 + 1]
+                ends = []
+                bounds = []
+                points: list[np.ndarray | None] = []
+                for side, event, outer_level in ((0, lo_event, lo_event - 1e-6 * span),
+                                                 (1, hi_event, hi_event + 1e-6 * span)):
+                    sign = 1.0 if side == 0 else -1.0
+                    kind, bound, tip = _end(slicer, comp, Track(comp, lv, path, lv[0], lv[-1], closed[j]),
+                                            event, sign, span, outer_level, (h_lo, h_hi), (e1, e2),
+                                            float(profile[k if side == 0 else k1][0].length), spacing, flat,
+                                            tolerance)
+                    ends.append(kind)
+                    bounds.append(bound)
+                    points.append(tip)
+                track = Track(comp, lv, path, bounds[0], bounds[1], closed[j], points[0], points[1])
+                if not bounds[1] > bounds[0]:
+                    dropped.append(f"part {comp + 1}: a run too short to cut ({bounds[0]:.6g}..{bounds[1]:.6g})")
+                    continue
+                surface = SectionSurface(slicer, track, seam, spacing)
+                runs.append(Run(f"B{len(runs) + 1}", surface, comp, (ends[0], ends[1]), n))
+            k = k1 + 1
+    summary = {
+        "axis": [float(x) for x in slicer.axis],
+        "parts": n_comp,
+        "runs": [{"id": r.name, "part": r.component + 1, "levels": list(r.surface.v_range),
+                  "ends": list(r.ends), "sections_at_level": r.loops, "closed": r.surface.closed_u}
+                 for r in runs],
+        "not_covered": dropped,
+    }
+    return runs, summary

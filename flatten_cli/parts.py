@@ -1,0 +1,224 @@
+"""Inputs that are more than one grid: meshes (runs of sections and caps), scanned cross-sections
+(one smoothed band and its end caps) and STEP files (one grid per face). Each part is
+flattened on its own with the core stripe machinery; the pieces of all parts form one pattern,
+each piece named by its part (B1-S03: run B1, stripe 3; B1-C1: a cap of run B1; F4-S01: face 4).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .errors import InputError
+from .model import FlatPiece, PieceStats
+from .options import Direction, Options
+from .stripes import Stripe
+
+__all__ = ["Part", "PartsResult", "flatten_parts", "planar_cap", "CapPiece"]
+
+
+@dataclass
+class CapPiece:
+    """A planar piece: 3D points (k, 3) on its plane, flat (k, 2) the same points in the plane's own
+    coordinates (an exact isometry), triangles (t, 3), outline (k,) the boundary loop."""
+
+    points: np.ndarray
+    flat: np.ndarray
+    triangles: np.ndarray
+    outline: np.ndarray
+    max_deviation: float = 0.0
+    mean_deviation: float = 0.0
+    level: float = 0.0
+
+
+@dataclass
+class Part:
+    """One piece of the division: a surface to cover with stripes, and/or planar caps."""
+
+    name: str
+    kind: str  # band | face | cap
+    surface: Any = None  # GridSurface | SectionSurface
+    direction: Direction | None = None  # fixed direction (sections are the directrices), or None
+    margin: float = 0.0
+    caps: list[tuple[str, str, Any]] = field(default_factory=list)  # (end "lo"/"hi", name, builder)
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class PartsResult:
+    points_3d: np.ndarray
+    pieces: list[FlatPiece]
+    stripes: list[Stripe]
+    surface: Any
+    direction: str
+    gap: float
+    patch: Callable[[dict[str, Any]], None]
+
+
+def _triangulate_polygon(xy: np.ndarray) -> np.ndarray:
+    """(t, 3) triangles of a simple polygon (k, 2) by constrained Delaunay, as vertex indices."""
+    import shapely
+    from scipy.spatial import cKDTree
+
+    poly = shapely.Polygon(xy)
+    if not poly.is_valid:
+        poly = shapely.make_valid(poly)
+        poly = max(getattr(poly, "geoms", [poly]), key=lambda g: getattr(g, "area", 0.0))
+    tris = shapely.constrained_delaunay_triangles(poly)
+    coords = np.array([np.asarray(t.exterior.coords)[:3] for t in tris.geoms])  # (t, 3, 2)
+    if len(coords) == 0:
+        return np.zeros((0, 3), dtype=np.int64)
+    _, idx = cKDTree(xy).query(coords.reshape(-1, 2))
+    tri = idx.reshape(-1, 3)
+    tri = tri[(tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])]
+    return tri
+
+
+def planar_cap(loop: np.ndarray, normal: np.ndarray) -> CapPiece:
+    """The flat piece closing a planar loop.
+
+    loop   : (k, 3) float  the boundary, in order, not repeating its first point
+    normal : (3,) the side the piece is seen from (outward), so the flat image is not mirrored
+    The points are projected onto their best plane first, so the piece is exactly flat and
+    its flat image keeps every 3D edge length.
+    """
+    centre = loop.mean(axis=0)
+    _, _, vt = np.linalg.svd(loop - centre, full_matrices=False)
+    n = vt[2] if np.dot(vt[2], normal) >= 0 else -vt[2]
+    e1 = vt[0]
+    e2 = np.cross(n, e1)
+    rel = loop - centre
+    xy = np.column_stack([rel @ e1, rel @ e2])
+    points = centre + xy[:, :1] * e1 + xy[:, 1:] * e2
+    x, y = xy[:, 0], xy[:, 1]
+    area = 0.5 * float((x * np.roll(y, -1) - np.roll(x, -1) * y).sum())
+    outline = np.arange(len(loop)) if area > 0 else np.arange(len(loop))[::-1].copy()
+    tri = _triangulate_polygon(xy)
+    # counter-clockwise in the plane
+    a, b, c = xy[tri[:, 0]], xy[tri[:, 1]], xy[tri[:, 2]]
+    signed = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    tri = np.where((signed < 0)[:, None], tri[:, [0, 2, 1]], tri)
+    return CapPiece(points, xy, tri, outline)
+
+
+def _cap_flat_piece(name: str, cap: CapPiece, tolerance: float, offset: int) -> FlatPiece:
+    tri = cap.triangles
+    p3 = cap.points[tri]
+    area3 = float(0.5 * np.linalg.norm(np.cross(p3[:, 1] - p3[:, 0], p3[:, 2] - p3[:, 0]), axis=1).sum())
+    f2 = cap.flat[tri]
+    e1, e2 = f2[:, 1] - f2[:, 0], f2[:, 2] - f2[:, 0]
+    area2 = float(np.abs(0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])).sum())
+    l3 = np.concatenate([np.linalg.norm(p3[:, i] - p3[:, j], axis=1) for i, j in ((0, 1), (1, 2), (2, 0))])
+    l2 = np.concatenate([np.linalg.norm(f2[:, i] - f2[:, j], axis=1) for i, j in ((0, 1), (1, 2), (2, 0))])
+    live = l3 > 0
+    strain = float(np.max(np.abs(l2[live] - l3[live]) / l3[live])) if live.any() else 0.0
+    stats = PieceStats(v_range=(cap.level, cap.level), max_deviation=cap.max_deviation,
+                       mean_deviation=cap.mean_deviation, area_3d=area3, area_flat=area2,
+                       max_edge_strain=strain, developability=0.0, diagonal_strain=0.0,
+                       within_tolerance=cap.max_deviation <= tolerance, rulings=0)
+    return FlatPiece(name, offset + np.arange(len(cap.points)), cap.flat.copy(), tri.copy(),
+                     cap.outline.copy(), np.zeros((0, 2), dtype=np.int64), stats)
+
+
+def flatten_parts(data: Any, options: Options) -> PartsResult:
+    """Stripes and caps of every part of a mesh, sections or STEP input, as one set of pieces."""
+    from .pipeline import _assemble, flatten_surface
+
+    if data.kind == "mesh":
+        from .mesh_parts import mesh_parts
+
+        parts, division = mesh_parts(data, options)
+    elif data.kind == "sections":
+        from .section_parts import section_parts
+
+        parts, division = section_parts(data, options)
+    elif data.kind == "step":
+        from .step_parts import step_parts
+
+        parts, division = step_parts(data, options)
+    else:  # pragma: no cover - the readers make only these kinds
+        raise InputError(data.path, f"unknown input kind {data.kind!r}")
+
+    tables: list[np.ndarray] = []
+    pieces: list[FlatPiece] = []
+    all_stripes: list[Stripe] = []
+    total = 0
+    directions = []
+    gap = 0.0
+    named = len(parts) > 1
+    piece_parts: dict[str, list[str]] = {}
+    for part in parts:
+        ids: list[str] = []
+        stripes: list[Stripe] = []
+        if part.surface is not None:
+            opts = options if part.direction is None else dataclasses.replace(options, direction=part.direction)
+            stripes, direction = flatten_surface(part.surface, opts, margin=part.margin)
+            directions.append(direction)
+            gap = max(gap, part.margin)
+            pts, group = _assemble(stripes, options)
+            for piece in group:
+                piece.vertex_ids = piece.vertex_ids + total
+                piece.id = f"{part.name}-{piece.id}" if named else piece.id
+                ids.append(piece.id)
+            tables.append(pts)
+            total += len(pts)
+            pieces += group
+            all_stripes += stripes
+        for end, cap_name, build in part.caps:
+            cap = build(stripes, end)
+            if cap is None:
+                continue
+            name = f"{part.name}-{cap_name}" if named else cap_name
+            pieces.append(_cap_flat_piece(name, cap, options.tolerance, total))
+            tables.append(cap.points)
+            total += len(cap.points)
+            ids.append(name)
+        piece_parts[part.name] = ids
+        part.info["pieces"] = ids
+    if not pieces:
+        raise InputError(data.path, "nothing to flatten: no part of the input is a usable surface")
+    surface = next((p.surface for p in parts if p.surface is not None), None)
+    direction = directions[0] if directions and len(set(directions)) == 1 else ("v" if not directions else "mixed")
+    division["parts"] = [{"id": p.name, "kind": p.kind, **p.info} for p in parts]
+
+    def patch(report: dict[str, Any]) -> None:
+        block = report["surface"]
+        block.update(data_summary(data))
+        block["division"] = division
+        summary = report["summary"]
+        entries = report["stripes"]
+        summary["max_deviation"] = max(e["max_deviation"] for e in entries)
+        areas = np.array([e["area_3d"] for e in entries]) + 1e-300
+        summary["mean_deviation"] = float(np.average([e["mean_deviation"] for e in entries], weights=areas))
+        summary["within_tolerance"] = all(e["within_tolerance"] for e in entries)
+        if block.get("area") is None:
+            block["area"] = float(summary["area_3d"])
+
+    return PartsResult(np.vstack(tables), pieces, all_stripes, surface, direction, gap, patch)
+
+
+def data_summary(data: Any) -> dict[str, Any]:
+    """The report's surface block for a non-grid input: kind, counts, area, bbox."""
+    pts = data.points.reshape(-1, 3)
+    out: dict[str, Any] = {"kind": data.kind, "bbox": [pts.min(0).tolist(), pts.max(0).tolist()]}
+    if data.kind == "mesh":
+        v, f = data.vertices, data.faces
+        area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1).sum()
+        out.update({"area": float(area), "vertices": len(v), "triangles": len(f)})
+    elif data.kind == "sections":
+        out.update({"area": None, "sections": len(data.sections), "points": int(sum(len(s) for s in data.sections)),
+                    "closed_sections": int(sum(data.closed))})
+    elif data.kind == "step":
+        area = sum(float(0.5 * np.linalg.norm(np.cross(fc.mesh_vertices[fc.mesh_triangles[:, 1]]
+                                                        - fc.mesh_vertices[fc.mesh_triangles[:, 0]],
+                                                        fc.mesh_vertices[fc.mesh_triangles[:, 2]]
+                                                        - fc.mesh_vertices[fc.mesh_triangles[:, 0]]), axis=1).sum())
+                   for fc in data.faces)
+        out.update({"area": area, "faces": len(data.faces)})
+    for key in ("grid", "poles", "closed_v"):
+        out.setdefault(key, None)
+    return out

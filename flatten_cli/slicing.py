@@ -1,0 +1,196 @@
+"""Plane sections of a triangle mesh, vectorised: edge-plane intersections with NumPy, chained
+into polylines and loops by list ranking (pointer doubling), not by walking vertex after vertex.
+
+A section at level L of the axis a is the set {x on the mesh : x . a = L}. Vertices with
+x . a > L are "above", the others "below", so every crossing triangle has exactly two crossing
+edges and each crossing edge is one point of the section, shared by the two triangles beside it.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+__all__ = ["Section", "MeshSlicer", "mesh_components", "chain_segments"]
+
+
+@dataclass(eq=False)
+class Section:
+    """One connected piece of a plane section.
+
+    points    : (k, 3) float  in order along the curve; a loop does not repeat its first point
+    closed    : True for a loop
+    component : the connected part of the mesh it lies on
+    """
+
+    points: np.ndarray
+    closed: bool
+    component: int
+
+    @property
+    def length(self) -> float:
+        p = np.vstack([self.points, self.points[:1]]) if self.closed else self.points
+        return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
+
+
+def mesh_components(n_vertices: int, faces: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """Connected parts of a mesh (triangles sharing a vertex are connected).
+
+    faces : (t, 3) int ; returns (count, vertex labels (n,), face labels (t,))
+    """
+    t = len(faces)
+    rows = np.repeat(np.arange(t), 3)
+    # vertices joined through their faces: components of the bipartite face-vertex graph
+    both = coo_matrix((np.ones(3 * t, dtype=np.int8), (rows, t + faces.ravel())), shape=(t + n_vertices,) * 2)
+    count, labels = connected_components(both, directed=False)
+    face_labels = labels[:t]
+    vertex_labels = labels[t:]
+    # renumber to 0..k-1 over the faces only (unused vertices get -1)
+    used, face_labels = np.unique(face_labels, return_inverse=True)
+    lookup = np.full(count, -1, dtype=np.int64)
+    lookup[used] = np.arange(len(used))
+    return len(used), lookup[vertex_labels], face_labels
+
+
+def chain_segments(src: np.ndarray, dst: np.ndarray, n: int) -> list[tuple[np.ndarray, bool]]:
+    """Order directed segments src[k] -> dst[k] between n nodes into chains.
+
+    returns [(nodes in order, closed)], one per connected chain; a closed chain does not repeat
+    its first node. Each node has at most one outgoing and one incoming segment (a manifold
+    section); with more, the extra segments are dropped.
+    """
+    if len(src) == 0:
+        return []
+    nxt = np.full(n, -1, dtype=np.int64)
+    nxt[src] = dst
+    prv = np.full(n, -1, dtype=np.int64)
+    prv[dst] = src
+    used = np.zeros(n, dtype=bool)
+    used[src] = True
+    used[dst] = True
+    count, label = connected_components(
+        coo_matrix((np.ones(len(src), dtype=np.int8), (src, dst)), shape=(n, n)), directed=False)
+    nodes = np.flatnonzero(used)
+    # a chain with a node that has no predecessor is open and starts there; otherwise it is a
+    # loop: break it at its smallest node
+    open_start = nodes[prv[nodes] < 0]
+    is_open = np.zeros(count, dtype=bool)
+    is_open[label[open_start]] = True
+    root = np.full(count, np.iinfo(np.int64).max)
+    np.minimum.at(root, label[nodes], nodes)
+    loop_roots = root[~is_open & (root < n)]
+    succ = nxt.copy()
+    succ[prv[loop_roots]] = -1  # cut each loop just before its root
+    # list ranking: distance of every node to the end of its chain, by pointer doubling
+    dist = np.where(succ >= 0, 1, 0)
+    dist[~used] = 0
+    s = succ.copy()
+    for _ in range(int(np.ceil(np.log2(max(n, 2)))) + 1):
+        live = s >= 0
+        if not live.any():
+            break
+        dist[live] += dist[s[live]]
+        s[live] = s[s[live]]
+    order = nodes[np.lexsort((-dist[nodes], label[nodes]))]
+    lab = label[order]
+    cut = np.flatnonzero(np.diff(lab)) + 1
+    chains = []
+    for group in np.split(order, cut):
+        chains.append((group, not bool(is_open[label[group[0]]])))
+    return chains
+
+
+class MeshSlicer:
+    """Plane sections of one mesh perpendicular to one axis, at any level.
+
+    vertices : (n, 3) float ; faces : (t, 3) int ; axis : (3,) unit vector
+    Faces are bucketed by their level range, so a section only looks at the faces it can cross.
+    """
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray,
+                 face_component: np.ndarray | None = None, cache: int = 256):
+        self.vertices = vertices
+        self.faces = faces
+        self.axis = np.asarray(axis, float) / np.linalg.norm(axis)
+        self.h = vertices @ self.axis
+        hf = self.h[faces]
+        lo, hi = hf.min(axis=1), hf.max(axis=1)
+        self.lo, self.hi = lo, hi
+        self.h_min, self.h_max = float(lo.min()), float(hi.max())
+        self.face_component = face_component if face_component is not None else np.zeros(len(faces), np.int64)
+        t = len(faces)
+        self.n_bins = int(np.clip(t // 32, 1, 8192))
+        span = max(self.h_max - self.h_min, 1e-300)
+        self.bin_width = span / self.n_bins
+        b0 = np.clip(((lo - self.h_min) / self.bin_width).astype(np.int64), 0, self.n_bins - 1)
+        b1 = np.clip(((hi - self.h_min) / self.bin_width).astype(np.int64), 0, self.n_bins - 1)
+        reps = b1 - b0 + 1
+        face_of = np.repeat(np.arange(t, dtype=np.int64), reps)
+        bins = np.repeat(b0, reps) + (np.arange(len(face_of)) - np.repeat(np.cumsum(reps) - reps, reps))
+        order = np.argsort(bins, kind="stable")
+        self._bucket_faces = face_of[order].astype(np.int64)
+        self._bucket_start = np.searchsorted(bins[order], np.arange(self.n_bins + 1))
+        self._cache: OrderedDict[float, list[Section]] = OrderedDict()
+        self._cache_size = cache
+
+    def _candidates(self, level: float) -> np.ndarray:
+        k = int(np.clip((level - self.h_min) / self.bin_width, 0, self.n_bins - 1))
+        return self._bucket_faces[self._bucket_start[k] : self._bucket_start[k + 1]]
+
+    def sections(self, level: float) -> list[Section]:
+        """Every connected piece of the section at this level (cached)."""
+        level = float(level)
+        found = self._cache.get(level)
+        if found is not None:
+            self._cache.move_to_end(level)
+            return found
+        found = self._compute(level)
+        self._cache[level] = found
+        if len(self._cache) > self._cache_size:
+            self._cache.popitem(last=False)
+        return found
+
+    def _compute(self, level: float) -> list[Section]:
+        cand = self._candidates(level)
+        cand = cand[(self.lo[cand] <= level) & (self.hi[cand] > level)]
+        if len(cand) == 0:
+            return []
+        f = self.faces[cand]  # (c, 3)
+        above = self.h[f] > level  # (c, 3)
+        crossing = above.any(axis=1) & ~above.all(axis=1)
+        f, above, cand = f[crossing], above[crossing], cand[crossing]
+        if len(f) == 0:
+            return []
+        # edges k: corner k -> corner k+1; exactly two of the three cross
+        a_up = above
+        b_up = np.roll(above, -1, axis=1)
+        cross = a_up != b_up  # (c, 3)
+        up = ~a_up & b_up  # crossing upwards along the face's winding
+        i = f
+        j = np.roll(f, -1, axis=1)
+        nv = len(self.vertices)
+        key = np.minimum(i, j) * nv + np.maximum(i, j)
+        # the up-crossing edge and the down-crossing edge of each face
+        k_up = np.argmax(cross & up, axis=1)
+        k_dn = np.argmax(cross & ~up, axis=1)
+        rows = np.arange(len(f))
+        keys = np.concatenate([key[rows, k_dn], key[rows, k_up]])
+        uniq, inverse = np.unique(keys, return_inverse=True)
+        src, dst = inverse[: len(f)], inverse[len(f) :]
+        ea, eb = uniq // nv, uniq % nv
+        ha, hb = self.h[ea], self.h[eb]
+        t = (level - ha) / (hb - ha)
+        pts = self.vertices[ea] + t[:, None] * (self.vertices[eb] - self.vertices[ea])
+        comp_of_node = np.empty(len(uniq), dtype=np.int64)
+        comp_of_node[src] = self.face_component[cand]
+        out = []
+        for nodes, closed in chain_segments(src, dst, len(uniq)):
+            p = pts[nodes]
+            if len(p) < 2:
+                continue
+            out.append(Section(p, closed and len(p) >= 3, int(comp_of_node[nodes[0]])))
+        return out
