@@ -109,9 +109,6 @@ def run(
     unknown = [f for f in wanted if f not in ("dxf", "svg")]
     if unknown:
         raise typer.BadParameter(f"unknown format {unknown[0]!r}; choose from dxf, svg", param_hint="--format")
-    if method != Method.dc:
-        _error_line(f"--method {method.value} is not available in this version; use --method dc")
-        raise typer.Exit(2)
     options = Options(tolerance=tolerance, metric=metric, method=method, split=split, direction=direction,
                       units=units, formats=wanted, strict=strict, seam_allowance=seam_allowance, gap=gap,
                       sheet_width=sheet_width, sheet_length=sheet_length, preview=preview)

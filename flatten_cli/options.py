@@ -7,7 +7,7 @@ from enum import Enum
 
 __all__ = [
     "Metric", "Method", "Split", "Direction", "Units", "Options", "StripeSettings", "UNIT_INSUNITS", "UNIT_MM",
-    "Layout", "DxfFlavor", "PatternSettings", "NestSettings", "parse_grain",
+    "Layout", "DxfFlavor", "PatternSettings", "NestSettings", "MethodSettings", "parse_grain",
 ]
 
 
@@ -117,6 +117,21 @@ class NestSettings:
 
 
 @dataclass(frozen=True)
+class MethodSettings:
+    """Numerical settings of the comparison methods elber, hoschek, gaussian (not user options)."""
+
+    elber_flat_curvature: float = 0.05  # curvature varying less than this (relative) has no peak: midpoint
+    hoschek_meridian_fraction: float = 0.05  # meridian chord error <= this * tolerance, the rest for the k-gon
+    hoschek_max_residual: float = 0.1  # a surface of revolution within this * tolerance of one
+    gaussian_chord_fraction: float = 0.1  # the one-piece mesh keeps its chord error <= this * tolerance
+    gaussian_max_vertices: int = 12_000  # ... with at most this many vertices
+    gaussian_dart_strain: float = 0.02  # darts are cut where an edge is stretched more than this
+    gaussian_dart_rounds: int = 30  # rounds of cutting and relaxing, at most
+    gaussian_darts_per_round: int = 12
+    gaussian_min_area: float = 0.1  # a flat triangle keeps at least this share of its 3D area
+
+
+@dataclass(frozen=True)
 class Options:
     tolerance: float = 0.5
     metric: Metric = Metric.max
@@ -139,6 +154,7 @@ class Options:
     stripes: StripeSettings = field(default_factory=StripeSettings)
     marks: PatternSettings = field(default_factory=PatternSettings)
     nest: NestSettings = field(default_factory=NestSettings)
+    methods: MethodSettings = field(default_factory=MethodSettings)
 
     @property
     def length_units(self) -> Units:
