@@ -56,6 +56,7 @@ EXIT_INTERNAL = 4  # a bug while running one input (its traceback is printed); n
 INPUT_SUFFIXES = (".npz", ".npy", ".csv", ".vts", ".obj", ".stl", ".ply", ".vtp", ".step", ".stp")
 BATCH_REPORT = "batch-report.json"
 STATUSES = ("ok", "out_of_tolerance", "error")
+SCHEDULER_TIMEOUT = "10s"  # how long to keep trying to reach a Dask scheduler
 
 
 class Executor(str, Enum):
@@ -307,7 +308,7 @@ def _dask_client(scheduler: str | None, jobs: int) -> Any:
                                dashboard_address=None, silence_logs=logging.ERROR)
         return Client(cluster)
     try:
-        return Client(scheduler, timeout="10s")
+        return Client(scheduler, timeout=SCHEDULER_TIMEOUT)
     except (OSError, TimeoutError, ValueError) as exc:
         raise SchedulerError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from exc
 
