@@ -132,6 +132,34 @@ def _end(slicer: MeshSlicer, comp: int, track: Track, event: float, sign: float,
     return "pole", event, sec.points.mean(axis=0)
 
 
+def facet_gap(vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray) -> float:
+    """How far the mesh's facets can stand out of its sections sampled between them: where two
+    faces meet at an angle theta across an edge that runs across the sections, the sections
+    between that edge and the next breathe in by about the sagitta theta * H / 8, H the faces'
+    height across the edge. Edges along the axis lie in every section (no breathing), sharp
+    creases (theta > 60 degrees) are features, not facets."""
+    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    n = np.cross(b - a, c - a)
+    area2 = np.linalg.norm(n, axis=1)
+    n /= np.maximum(area2[:, None], 1e-300)
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    owner = np.tile(np.arange(len(faces)), 3)
+    key = np.sort(e, axis=1)
+    order = np.lexsort((key[:, 1], key[:, 0]))
+    ks = key[order]
+    same = np.flatnonzero(np.all(ks[1:] == ks[:-1], axis=1))
+    if len(same) == 0:
+        return 0.0
+    f1, f2 = owner[order[same]], owner[order[same + 1]]
+    theta = np.arccos(np.clip(np.einsum("ij,ij->i", n[f1], n[f2]), -1.0, 1.0))
+    vec = vertices[ks[same, 1]] - vertices[ks[same, 0]]
+    length = np.maximum(np.linalg.norm(vec, axis=1), 1e-300)
+    across = np.sqrt(np.clip(1.0 - (vec @ axis / length) ** 2, 0.0, 1.0))
+    height = 0.5 * (area2[f1] + area2[f2]) / length
+    smooth = theta < np.radians(60)
+    return float((theta * height * across)[smooth].max() / 8) if smooth.any() else 0.0
+
+
 def mesh_runs(mesh: MeshInput, axis: np.ndarray, seam: np.ndarray, tolerance: float) -> tuple[list[Run], dict]:
     """Every run of stripes of the mesh along the axis, and a summary of the division."""
     from .sections import plane_basis
@@ -142,6 +170,7 @@ def mesh_runs(mesh: MeshInput, axis: np.ndarray, seam: np.ndarray, tolerance: fl
     e1, e2 = plane_basis(slicer.axis, seam)
     edges = np.linalg.norm(v[f[:, 1]] - v[f[:, 0]], axis=1)
     spacing = max(float(np.median(edges)), 1e-9 * float(np.linalg.norm(np.ptp(v, axis=0))))
+    gap = facet_gap(v, f, slicer.axis)
     runs: list[Run] = []
     dropped: list[str] = []
     flat = 0.02 * tolerance  # a planar cap is cut this far inside its face
@@ -198,12 +227,13 @@ def mesh_runs(mesh: MeshInput, axis: np.ndarray, seam: np.ndarray, tolerance: fl
                 if not bounds[1] > bounds[0]:
                     dropped.append(f"part {comp + 1}: a run too short to cut ({bounds[0]:.6g}..{bounds[1]:.6g})")
                     continue
-                surface = SectionSurface(slicer, track, seam, spacing)
+                surface = SectionSurface(slicer, track, seam, spacing, gap=gap)
                 runs.append(Run(f"B{len(runs) + 1}", surface, comp, (ends[0], ends[1]), n))
             k = k1 + 1
     summary = {
         "axis": [float(x) for x in slicer.axis],
         "parts": n_comp,
+        "facet_gap": gap,
         "runs": [{"id": r.name, "part": r.component + 1, "levels": list(r.surface.v_range),
                   "ends": list(r.ends), "sections_at_level": r.loops, "closed": r.surface.closed_u}
                  for r in runs],

@@ -15,7 +15,7 @@ import typer
 
 from . import __version__
 from .batch import EXIT_BAD_INPUT, EXIT_OK, EXIT_OUT_OF_TOLERANCE, INPUT_SUFFIXES, Executor
-from .options import Direction, DxfFlavor, Layout, Method, Metric, Split, Units
+from .options import Axis, Direction, DxfFlavor, Layout, Method, Metric, Seam, Split, Units
 
 if TYPE_CHECKING:
     from .batch import BatchItem, BatchResult
@@ -66,6 +66,10 @@ def run(
     split: Annotated[Split, typer.Option(help="adaptive: widest stripe within tolerance; midpoint: Eq. 5.")]
     = Split.adaptive,
     direction: Annotated[Direction, typer.Option(help="Iso-curve family used as directrices.")] = Direction.auto,
+    axis: Annotated[Axis, typer.Option(help="Meshes: slicing axis of the cross-sections (auto: longest"
+                                            " principal axis).")] = Axis.auto,
+    seam: Annotated[Seam, typer.Option(help="Closed sections are cut open on this side (+y: the back of a"
+                                            " model facing -y).")] = Seam.plus_y,
     units: Annotated[Units | None, typer.Option(help="Units of the input coordinates [default: file's, else mm].")]
     = None,
     formats: Annotated[str, typer.Option("--format", help="Pattern files to write, comma separated.")] = "dxf,svg",
@@ -113,7 +117,7 @@ def run(
                       units=units, formats=wanted, strict=strict, seam_allowance=seam_allowance, gap=gap,
                       sheet_width=sheet_width, sheet_length=sheet_length, preview=preview)
     options = dataclasses.replace(options, notch_spacing=notch_spacing, layout=layout, dxf_flavor=dxf_flavor,
-                                  grain=_grain(grain), max_piece_length=max_piece_length)
+                                  grain=_grain(grain), max_piece_length=max_piece_length, axis=axis, seam=seam)
     if scheduler is not None and executor != Executor.dask:
         executor = Executor.dask  # an address (or 'local') only makes sense for Dask
     items, problems = find_inputs(paths, out)

@@ -53,8 +53,8 @@ def _cap_builder(mesh: MeshInput, axis: np.ndarray, component_faces: np.ndarray,
 
 
 def mesh_parts(mesh: MeshInput, options: Options) -> tuple[list[Part], dict[str, Any]]:
-    axis = axis_vector(mesh.vertices, getattr(options, "axis", "auto"), mesh.faces)
-    seam = seam_vector(getattr(options, "seam", "+y"))
+    axis = axis_vector(mesh.vertices, options.axis.value, mesh.faces)
+    seam = seam_vector(options.seam.value)
     runs, division = mesh_runs(mesh, axis, seam, options.tolerance)
     if not runs:
         raise InputError(mesh.path, "no cross-sections along the axis: the mesh is flat across it "
@@ -64,7 +64,7 @@ def mesh_parts(mesh: MeshInput, options: Options) -> tuple[list[Part], dict[str,
 
     _, _, face_comp = mesh_components(len(mesh.vertices), mesh.faces)
     for run in runs:
-        part = Part(run.name, "band", run.surface, Direction.v,
+        part = Part(run.name, "band", run.surface, Direction.v, margin=run.surface.interpolation_gap(),
                     info={"ends": list(run.ends), "levels": list(run.surface.v_range),
                           "closed": run.surface.closed_u, "mesh_part": run.component + 1})
         for end, kind, level in (("lo", run.ends[0], run.surface.v_range[0]),

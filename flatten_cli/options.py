@@ -6,7 +6,8 @@ from dataclasses import dataclass, field
 from enum import Enum
 
 __all__ = [
-    "Metric", "Method", "Split", "Direction", "Units", "Options", "StripeSettings", "UNIT_INSUNITS", "UNIT_MM",
+    "Metric", "Method", "Split", "Direction", "Axis", "Seam", "Units", "Options", "StripeSettings",
+    "UNIT_INSUNITS", "UNIT_MM",
     "Layout", "DxfFlavor", "PatternSettings", "NestSettings", "MethodSettings", "parse_grain",
 ]
 
@@ -32,6 +33,26 @@ class Direction(str, Enum):
     u = "u"
     v = "v"
     auto = "auto"
+
+
+class Axis(str, Enum):
+    """The slicing axis of mesh cross-sections; auto: the longest principal axis of the surface."""
+
+    x = "x"
+    y = "y"
+    z = "z"
+    auto = "auto"
+
+
+class Seam(str, Enum):
+    """Where closed sections are cut open: the side their seam runs along."""
+
+    plus_x = "+x"
+    minus_x = "-x"
+    plus_y = "+y"
+    minus_y = "-y"
+    plus_z = "+z"
+    minus_z = "-z"
 
 
 class Units(str, Enum):
@@ -138,6 +159,10 @@ class Options:
     method: Method = Method.dc
     split: Split = Split.adaptive
     direction: Direction = Direction.auto
+    axis: Axis = Axis.auto  # meshes: the slicing axis of the cross-sections
+    # closed sections are cut where the ray from their centre towards this side leaves them: +y is
+    # the back of a model that faces -y (a CAD front view), where seams are hidden
+    seam: Seam = Seam.plus_y
     units: Units | None = None  # None: what the file says, else mm
     formats: tuple[str, ...] = ("dxf", "svg")
     strict: bool = False

@@ -24,13 +24,13 @@ __all__ = ["Track", "SectionSurface", "plane_basis", "align_loop", "resample_pol
 def plane_basis(axis: np.ndarray, seam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(e1, e2): e1 the seam direction within the section plane, e2 = axis x e1.
 
-    axis, seam : (3,) unit vectors; a seam along the axis falls back to the axis' least
-    aligned coordinate direction.
+    axis, seam : (3,) unit vectors; a seam (nearly) along the axis falls back to +z, then +x.
     """
     e1 = seam - np.dot(seam, axis) * axis
-    if np.linalg.norm(e1) < 1e-6:
-        helper = np.eye(3)[int(np.argmin(np.abs(axis)))]
-        e1 = helper - np.dot(helper, axis) * axis
+    for helper in (np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0])):
+        if np.linalg.norm(e1) >= 0.1:
+            break
+        e1 = helper - np.dot(helper, axis) * axis  # a seam along the axis: the top, else +x
     e1 = e1 / np.linalg.norm(e1)
     return e1, np.cross(axis, e1)
 
@@ -124,7 +124,8 @@ class SectionSurface:
     """The surface of one run: directrix(level) is the run's section of the mesh at that level."""
 
     def __init__(self, slicer: MeshSlicer, track: Track, seam: np.ndarray, spacing: float,
-                 cache: int = 512):
+                 cache: int = 512, gap: float = 0.0):
+        self.gap = gap
         self.slicer = slicer
         self.track = track
         self.axis = slicer.axis
@@ -146,8 +147,9 @@ class SectionSurface:
         return float(self.track.lo), float(self.track.hi)
 
     def interpolation_gap(self) -> float:
-        """The directrices are the mesh's own sections: nothing is interpolated."""
-        return 0.0
+        """The directrices are the mesh's own sections; between the sections a stripe is measured
+        at, the mesh's facets can stand out by up to this much (bodies.facet_gap)."""
+        return self.gap
 
     def transposed(self) -> SectionSurface:
         raise NotImplementedError("the directrices of a section surface are its sections (direction v)")
