@@ -13,8 +13,8 @@ import numpy as np
 
 from .layout import layout_pieces
 from .model import FlatPiece, Pattern
+from .options import Direction, Method, Metric, Options, Units
 from .pattern import cutting_report, prepare_pieces, split_long_pieces
-from .options import Direction, Metric, Options, Units
 from .pieces import StripPiece, stripe_pieces
 from .readers import GridInput, read_input
 from .stripes import Stripe, approximate
@@ -119,8 +119,15 @@ def _report(path: Path, options: Options, units: Units, kind: str, surface: Grid
     entries = [_stripe_entry(p) for p in pieces]
     area_3d = sum(p.stats.area_3d for p in pieces)
     area_flat = sum(p.stats.area_flat for p in pieces)
-    # The mean over the whole surface weights each stripe by its area.
-    weights = np.array([s.lower.length + s.upper.length for s in stripes]) + 1e-300
+    if stripes:
+        # The mean over the whole surface weights each stripe by its area.
+        weights = np.array([s.lower.length + s.upper.length for s in stripes]) + 1e-300
+        max_dev = max(s.max_deviation for s in stripes)
+        mean_dev = float(np.average([s.mean_deviation for s in stripes], weights=weights))
+    else:  # a method without stripes (hoschek, gaussian): from its pieces, weighted by area
+        max_dev = max(p.stats.max_deviation for p in pieces)
+        mean_dev = float(np.average([p.stats.mean_deviation for p in pieces],
+                                    weights=[p.stats.area_3d + 1e-300 for p in pieces]))
     return {
         "input": str(path), "units": units.value, "method": options.method.value,
         "split": options.split.value, "direction": direction, "tolerance": options.tolerance,
@@ -133,9 +140,9 @@ def _report(path: Path, options: Options, units: Units, kind: str, surface: Grid
         "stripes": entries,
         "summary": {
             "stripe_count": len(pieces),
-            "strip_count": len(stripes),
-            "max_deviation": max(s.max_deviation for s in stripes),
-            "mean_deviation": float(np.average([s.mean_deviation for s in stripes], weights=weights)),
+            "strip_count": len(stripes) or len(pieces),
+            "max_deviation": max_dev,
+            "mean_deviation": mean_dev,
             "area_3d": area_3d, "area_flat": area_flat,
             "max_edge_strain": max(p.stats.max_edge_strain for p in pieces),
             "max_diagonal_strain": max(p.stats.diagonal_strain for p in pieces),
@@ -164,11 +171,18 @@ def flatten_file(path: Path, out_dir: Path, options: Options) -> RunResult:
     else:
         surface = GridSurface(grid.points, grid.u, grid.v)
         gap = surface.interpolation_gap()
+    details: dict[str, Any] = {}
     if patch is not None:
         stripes, direction, points_3d, pieces = parts.stripes, parts.direction, parts.points_3d, parts.pieces
-    else:
+    elif options.method == Method.dc:
         stripes, direction = flatten_surface(surface, options, margin=gap)
         points_3d, pieces = _assemble(stripes, options)
+    else:  # the paper's comparison methods (flatten_cli/methods)
+        from .methods import method_function
+
+        done = method_function(options.method)(surface, options, gap)
+        stripes, direction, points_3d, pieces, details = (done.stripes, done.direction, done.points_3d,
+                                                          done.pieces, done.details)
     # pieces for cutting: long ones cut along rulings; cut lines, notches, labels, grain lines
     pieces = split_long_pieces(pieces, points_3d, options.max_piece_length)
     pieces, seams = prepare_pieces(pieces, points_3d, options, Path(path).stem)
@@ -179,6 +193,8 @@ def flatten_file(path: Path, out_dir: Path, options: Options) -> RunResult:
                      time.perf_counter() - started, gap)
     if patch is not None:
         patch(report)
+    if details:
+        report["method_details"] = details
     cutting_report(report, placed, seams, options, sheet)
     pattern = Pattern(name, str(path), points_3d, placed, sheet, report)
     from .writers import write_pattern
