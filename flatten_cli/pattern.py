@@ -23,7 +23,7 @@ import shapely
 from shapely.ops import polylabel
 
 from .errors import OptionsError
-from .layout import offset_outline, valid_polygon
+from .layout import MITRE_LIMIT, offset_outline, valid_polygon
 from .model import FlatPiece, Label
 from .options import UNIT_MM, Options, Units
 
@@ -32,11 +32,13 @@ __all__ = [
     "shared_edges",
     "notch_points",
     "split_long_pieces",
+    "split_where_allowance_overlaps",
     "prepare_pieces",
     "seam_summary",
     "label_anchor",
     "cut_area",
     "cutting_report",
+    "cutting_pieces",
     "MAX_LABEL_MM",
 ]
 
@@ -293,6 +295,22 @@ def _letters(k: int, count: int) -> str:
     return chr(ord("a") + k // 26) + chr(ord("a") + k % 26)
 
 
+def _name_by_stripe(out: list[list[FlatPiece]]) -> list[FlatPiece]:
+    """Flatten the parts of each piece, named by stripe and a letter (S07a, S07b, ...), in order."""
+    groups: dict[str, list[FlatPiece]] = {}
+    for parts in out:
+        for part in parts:
+            m = _ID.match(part.id)
+            groups.setdefault(m.group(1) if m else part.id, []).append(part)
+    named = []
+    for base, members in groups.items():
+        if len(members) == 1:
+            named.append(members[0])
+        else:
+            named += [dataclasses.replace(p, id=base + _letters(k, len(members))) for k, p in enumerate(members)]
+    return named
+
+
 def split_long_pieces(pieces: list[FlatPiece], points_3d: np.ndarray, max_length: float | None) -> list[FlatPiece]:
     """Cut pieces longer than ``max_length`` (along their rulings) into equal parts along rulings.
 
@@ -314,19 +332,41 @@ def split_long_pieces(pieces: list[FlatPiece], points_3d: np.ndarray, max_length
                 cuts = np.unique(np.clip(np.abs(cum[None, :] - targets[:, None]).argmin(axis=1), 1, len(cum) - 2))
                 parts = _split(piece, cuts, points_3d)
         out.append(parts)
-    # name the parts by stripe
-    groups: dict[str, list[FlatPiece]] = {}
-    for parts in out:
-        for part in parts:
-            m = _ID.match(part.id)
-            groups.setdefault(m.group(1) if m else part.id, []).append(part)
-    named = []
-    for base, members in groups.items():
-        if len(members) == 1:
-            named.append(dataclasses.replace(members[0], id=base if _ID.match(members[0].id) else members[0].id))
-        else:
-            named += [dataclasses.replace(p, id=base + _letters(k, len(members))) for k, p in enumerate(members)]
-    return named
+    return _name_by_stripe(out)
+
+
+def _allowance_encloses(piece: FlatPiece, allowance: float) -> bool:
+    """Whether the seam allowance of the piece closes over a gap (a ring cut open by a narrow slit)."""
+    if allowance <= 0 or len(piece.outline) < 3:
+        return False
+    loop = np.asarray(piece.flat, dtype=float)[np.asarray(piece.outline, dtype=np.int64)]
+    grown = valid_polygon(loop).buffer(allowance, join_style="mitre", mitre_limit=MITRE_LIMIT)
+    polygons = getattr(grown, "geoms", [grown])
+    return any(len(g.interiors) > 0 for g in polygons)
+
+
+def split_where_allowance_overlaps(pieces: list[FlatPiece], points_3d: np.ndarray,
+                                   allowance: float) -> list[FlatPiece]:
+    """Cut, along their middle ruling, the pieces whose allowance would close over a slit.
+
+    A band near a pole unrolls to an almost closed ring; offset outward, the two sides of its
+    narrow cut merge and the cut line would lose the whole inner edge. Half rings cut cleanly.
+    """
+    out: list[list[FlatPiece]] = []
+    changed = False
+    for piece in pieces:
+        todo, parts = [piece], []
+        while todo:
+            part = todo.pop(0)
+            if len(part.rulings) > 2 and len(parts) + len(todo) < 16 and _allowance_encloses(part, allowance):
+                halves = _split(part, np.array([len(part.rulings) // 2]), points_3d)
+                if len(halves) == 2:
+                    todo[:0] = halves
+                    changed = True
+                    continue
+            parts.append(part)
+        out.append(parts)
+    return _name_by_stripe(out) if changed else list(pieces)
 
 
 # ---- marks ------------------------------------------------------------------------------------
@@ -385,7 +425,8 @@ def prepare_pieces(pieces: list[FlatPiece], points_3d: np.ndarray, options: Opti
                    name: str) -> tuple[list[FlatPiece], list[SharedEdge]]:
     """The pieces ready for cutting: cut line, notches, labels, grain line, neighbours.
 
-    Each returned piece is a copy whose ``edges`` holds "cut" (m, 2), "notches" (q, 2, 2),
+    Each returned piece is a copy whose ``edges`` holds "cut" (m, 2), "notches" (q, 2, 2) with
+    "notch_edge" (q,) the index of each notch's shared edge in the returned list,
     "grain" (g, 2, 2), "grain_angle" (the grain direction in the piece frame, radians, or None),
     "labels" (list of Label) and "neighbours" (sorted ids), all in the frame of ``flat``.
     Also returns the shared edges (for the report and the tests).
@@ -409,18 +450,31 @@ def prepare_pieces(pieces: list[FlatPiece], points_3d: np.ndarray, options: Opti
     notches: list[list[np.ndarray]] = [[] for _ in pieces]
     labels: list[list[Label]] = [[] for _ in pieces]
     neighbours: list[set[str]] = [set() for _ in pieces]
-    for edge in edges:
+    polygons = [valid_polygon(loop) for loop in loops]
+    notch_edge: list[list[np.ndarray]] = [[] for _ in pieces]
+    for number, edge in enumerate(edges):
         j, frac = notch_points(edge, points_3d, options.notch_spacing)
+        marks_of_edge, keep = [], np.ones(len(j), dtype=bool)
         for side in (0, 1):
-            k, other = edge.pieces[side], edge.pieces[1 - side]
-            neighbours[k].add(pieces[other].id)
+            k = edge.pieces[side]
             at, tangent = _along(loops[k], edge.positions[side], j, frac)
             # the outline's own direction along this edge: does the edge run with it?
             step = (edge.positions[side][1] - edge.positions[side][0]) % len(loops[k])
-            sense = 1.0 if step == 1 else -1.0
-            along = tangent * sense * orient[k]  # counter-clockwise direction of travel
+            along = tangent * (1.0 if step == 1 else -1.0) * orient[k]  # counter-clockwise travel
             outward = np.stack([along[:, 1], -along[:, 0]], axis=1)
-            notches[k].append(np.stack([at, at + depth * outward], axis=1))
+            segments = np.stack([at, at + depth * outward], axis=1)
+            # at a reflex corner (the tip of a cap cut open) an end notch would reach back into
+            # the piece: leave that place out, on both sides, so the counts stay equal
+            keep &= ~shapely.contains_xy(polygons[k], segments[:, 1, 0], segments[:, 1, 1])
+            marks_of_edge.append(segments)
+        for side in (0, 1):
+            notches[edge.pieces[side]].append(marks_of_edge[side][keep])
+            notch_edge[edge.pieces[side]].append(np.full(int(keep.sum()), number))
+        for side in (0, 1):
+            k, other = edge.pieces[side], edge.pieces[1 - side]
+            neighbours[k].add(pieces[other].id)
+            step = (edge.positions[side][1] - edge.positions[side][0]) % len(loops[k])
+            sense = 1.0 if step == 1 else -1.0
             # the neighbour's id, inside the piece, halfway along the edge (a quarter if that is
             # where the piece's own name sits)
             length = edge.lengths[side]
@@ -465,6 +519,7 @@ def prepare_pieces(pieces: list[FlatPiece], points_3d: np.ndarray, options: Opti
         extra: dict[str, Any] = {
             "cut": cut,
             "notches": np.concatenate(notches[k]) if notches[k] else np.zeros((0, 2, 2)),
+            "notch_edge": np.concatenate(notch_edge[k]) if notch_edge[k] else np.zeros(0, dtype=np.int64),
             "grain": grain_line,
             "grain_angle": grain_angle,
             "labels": own + labels[k],
@@ -556,3 +611,10 @@ def cutting_report(report: dict[str, Any], pieces: list[FlatPiece], edges: list[
         utilisation_outline=area_flat / sheet_area if sheet_area > 0 else 0.0,
         **seam_summary(pieces, edges, options),
     )
+
+
+def cutting_pieces(pieces: list[FlatPiece], points_3d: np.ndarray, options: Options) -> list[FlatPiece]:
+    """The pieces as they will be cut: longer than ``--max-piece-length`` cut along rulings, and
+    rings whose seam allowance would close over their own slit cut in half."""
+    pieces = split_long_pieces(pieces, points_3d, options.max_piece_length)
+    return split_where_allowance_overlaps(pieces, points_3d, float(options.seam_allowance))

@@ -14,7 +14,7 @@ import numpy as np
 from .layout import layout_pieces
 from .model import FlatPiece, Pattern
 from .options import Direction, Method, Metric, Options, Units
-from .pattern import cutting_report, prepare_pieces, split_long_pieces
+from .pattern import cutting_pieces, cutting_report, prepare_pieces
 from .pieces import StripPiece, stripe_pieces
 from .readers import GridInput, read_input
 from .stripes import Stripe, approximate
@@ -183,8 +183,8 @@ def flatten_file(path: Path, out_dir: Path, options: Options) -> RunResult:
         done = method_function(options.method)(surface, options, gap)
         stripes, direction, points_3d, pieces, details = (done.stripes, done.direction, done.points_3d,
                                                           done.pieces, done.details)
-    # pieces for cutting: long ones cut along rulings; cut lines, notches, labels, grain lines
-    pieces = split_long_pieces(pieces, points_3d, options.max_piece_length)
+    # pieces for cutting: some cut along rulings; cut lines, notches, labels, grain lines
+    pieces = cutting_pieces(pieces, points_3d, options)
     pieces, seams = prepare_pieces(pieces, points_3d, options, Path(path).stem)
     placed, sheet = layout_pieces(pieces, options)
     name = Path(path).stem
