@@ -106,7 +106,7 @@ class StripeSettings:
     max_developability_sine: float = 0.25  # above this mean residual the rulings fall back to u' = u
     length_weight: float = 0.02  # keeps rulings short where the developability cost is flat
     width_precision: float = 0.015  # adaptive search stops when the bracket is this tight (relative)
-    accept_fraction: float = 0.985  # a stripe this close to the tolerance is wide enough
+    accept_fraction: float = 0.975  # a stripe this close to the tolerance is wide enough
     # Iso-curves sampled across a stripe to measure its deviation, and their density relative to
     # the directrices: against 33 levels at 4x, these read the maximum within 0.2% on the samples.
     deviation_levels: int = 9
