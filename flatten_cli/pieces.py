@@ -113,6 +113,7 @@ class _Strip:
         ruling_nodes = np.flatnonzero(self.is_ruling[rows])
         na = int(local[-1, 0]) + 1
         rulings = np.column_stack([local[ruling_nodes, 0], na + local[ruling_nodes, 1]])
+        rulings = _bend_lines(flat, rulings)
         stats = self._stats(pts3, flat, tri, local, na, self.sine[rows], self.is_ruling[rows], len(ruling_nodes))
         return StripPiece(self.stripe, source, flat, tri, outline, rulings, stats)
 
@@ -151,6 +152,23 @@ class _Strip:
             rulings=int(n_rulings),
             ruled_fallback=bool(st.rulings.fallback),
         )
+
+
+BEND_LINES = 40  # rulings drawn per piece: enough to bend along, few enough to read
+
+
+def _bend_lines(flat: np.ndarray, rulings: np.ndarray) -> np.ndarray:
+    """The rulings to draw: about BEND_LINES of them, evenly spaced along the piece, both ends kept.
+
+    flat : (n, 2) float ; rulings : (r, 2) int, in strip order ; returns (<= r, 2) int
+    """
+    if len(rulings) <= BEND_LINES:
+        return rulings
+    mid = 0.5 * (flat[rulings[:, 0]] + flat[rulings[:, 1]])
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(mid, axis=0), axis=1))])
+    marks = np.linspace(0.0, along[-1], BEND_LINES)
+    keep = np.unique(np.clip(np.searchsorted(along, marks), 0, len(rulings) - 1))
+    return rulings[keep]
 
 
 def stripe_pieces(stripe: Stripe, tolerance: float, metric_max: bool = True) -> list[StripPiece]:
