@@ -355,7 +355,8 @@ def split_where_allowance_overlaps(pieces: list[FlatPiece], points_3d: np.ndarra
     out: list[list[FlatPiece]] = []
     changed = False
     for piece in pieces:
-        todo, parts = [piece], []
+        todo: list[FlatPiece] = [piece]
+        parts: list[FlatPiece] = []
         while todo:
             part = todo.pop(0)
             if len(part.rulings) > 2 and len(parts) + len(todo) < 16 and _allowance_encloses(part, allowance):
