@@ -220,6 +220,44 @@ def info(path: Annotated[Path, typer.Argument(help="An input file.")]) -> None:
         typer.echo(line)
 
 
+@app.command()
+def preview(
+    path: Annotated[Path, typer.Argument(help="An input file.")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="The picture to write (.png).")],
+    tolerance: Annotated[float, typer.Option("-t", "--tolerance", min=1e-9,
+                                             help="Allowed deviation of the stripes, input units.")] = 0.5,
+    metric: Annotated[Metric, typer.Option(help="max: Hausdorff both ways; mean: the paper's Eq. 4.")] = Metric.max,
+    method: Annotated[Method, typer.Option(help="Stripe method (dc = divide and conquer).")] = Method.dc,
+    split: Annotated[Split, typer.Option(help="adaptive: widest stripe within tolerance; midpoint: Eq. 5.")]
+    = Split.adaptive,
+    direction: Annotated[Direction, typer.Option(help="Iso-curve family used as directrices.")] = Direction.auto,
+    axis: Annotated[Axis, typer.Option(help="Meshes: slicing axis of the cross-sections.")] = Axis.auto,
+    seam: Annotated[Seam, typer.Option(help="Closed sections are cut open on this side.")] = Seam.plus_y,
+    units: Annotated[Units | None, typer.Option(help="Units of the input coordinates [default: file's, else mm].")]
+    = None,
+) -> None:
+    """Draw the stripes in 3D, coloured by their distance to the surface, into a PNG (off screen)."""
+    from .errors import FlattenError
+    from .options import Options
+    from .pipeline import flatten_file
+    from .preview import render_preview, surface_triangles
+
+    if out.suffix.lower() != ".png":
+        raise typer.BadParameter(f"{out}: the picture is written as PNG; name it *.png", param_hint="-o/--out")
+    options = Options(tolerance=tolerance, metric=metric, method=method, split=split, direction=direction,
+                      units=units)
+    options = dataclasses.replace(options, axis=axis, seam=seam)
+    try:
+        result = flatten_file(path, None, options)
+    except FlattenError as exc:
+        _error_line(str(exc) if str(path) in str(exc) else f"{path}: {exc}")
+        raise typer.Exit(exc.exit_code) from None
+    render_preview(result.pattern, out, surface_triangles(result.surface))
+    summary = result.pattern.report["summary"]
+    typer.echo(f"{path}: {summary['stripe_count']} pieces, max deviation {summary['max_deviation']:.4g}"
+               f" (tolerance {tolerance:g}) -> {out}")
+
+
 def main() -> None:
     try:
         app()

@@ -27,6 +27,7 @@ __all__ = ["RunResult", "flatten_file", "flatten_surface", "grid_area"]
 class RunResult:
     pattern: Pattern
     outputs: list[Path]
+    surface: Any = None  # the surface that was flattened (the preview measures the stripes against it)
 
     @property
     def within_tolerance(self) -> bool:
@@ -156,8 +157,9 @@ def _report(path: Path, options: Options, units: Units, kind: str, surface: Grid
     }
 
 
-def flatten_file(path: Path, out_dir: Path, options: Options) -> RunResult:
-    """Flatten one input file and write its pattern files into out_dir."""
+def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResult:
+    """Flatten one input file and write its pattern files into out_dir (None: write nothing).
+    With options.preview, also its pictures and NAME.report.html."""
     started = time.perf_counter()
     grid = read_input(path)
     units = options.units or Units(grid.units or "mm")
@@ -199,6 +201,10 @@ def flatten_file(path: Path, out_dir: Path, options: Options) -> RunResult:
     pattern = Pattern(name, str(path), points_3d, placed, sheet, report)
     from .writers import write_pattern
 
-    outputs = write_pattern(pattern, out_dir, options)
+    outputs = write_pattern(pattern, out_dir, options) if out_dir is not None else []
+    if options.preview and out_dir is not None:
+        from .preview import write_previews
+
+        outputs += write_previews(pattern, out_dir, surface)
     report["summary"]["seconds"] = time.perf_counter() - started
-    return RunResult(pattern, outputs)
+    return RunResult(pattern, outputs, surface)
