@@ -99,3 +99,22 @@ def test_sphere_stripe_counts_match_the_latitude_band_optimum():
     edges = np.array([s.v_range for s in adaptive])
     assert np.allclose(edges[1:, 0], edges[:-1, 1])
     assert edges[0, 0] == lat[0] and edges[-1, 1] == lat[-1]
+
+
+def test_a_band_whose_image_would_overlap_itself_is_cut_along_rulings():
+    """A flat annulus unrolls onto itself: a full turn of 2 pi, so its cut edges would touch."""
+    import shapely
+
+    theta = np.linspace(0, 2 * np.pi, 181)
+    radius = np.linspace(50.0, 100.0, 3)
+    tt, rr = np.meshgrid(theta, radius)
+    surface = GridSurface(np.stack([rr * np.cos(tt), rr * np.sin(tt), np.zeros_like(tt)], axis=-1))
+    stripes, _ = flatten_surface(surface, Options(tolerance=0.1, direction=Direction.v))
+    assert len(stripes) == 1
+    pieces = stripe_pieces(stripes[0], 0.1)
+    assert len(pieces) >= 2
+    for piece in pieces:
+        assert shapely.is_simple(shapely.linearrings(piece.flat[piece.outline]))
+    area = sum(p.stats.area_flat for p in pieces)
+    assert area == pytest.approx(sum(p.stats.area_3d for p in pieces), rel=1e-12)
+    assert area == pytest.approx(np.pi * (100.0**2 - 50.0**2), rel=1e-3)
