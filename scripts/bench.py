@@ -20,9 +20,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def sphere_grid(nu: int, nv: int, radius: float = 100.0) -> np.ndarray:
+def sphere_grid(nu: int, nv: int, radius: float = 100.0, south: float = -np.pi / 2) -> np.ndarray:
+    """Latitude rows from `south` to the north pole, longitude columns closed."""
     lon = np.linspace(0, 2 * np.pi, nu)
-    lat = np.linspace(-np.pi / 2, np.pi / 2, nv)
+    lat = np.linspace(south, np.pi / 2, nv)
     lo, la = np.meshgrid(lon, lat)
     return radius * np.stack([np.cos(la) * np.cos(lo), np.cos(la) * np.sin(lo), np.sin(la)], axis=-1)
 
@@ -91,10 +92,13 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         cases = [("sphere 361x181 (sample)", ROOT / "sample_surfaces" / "sphere.npz")]
+        grids = [("hemisphere 401x201", sphere_grid(401, 201, south=0.0))]
         if not quick:
-            big = Path(tmp) / "sphere1000.npy"
-            np.save(big, sphere_grid(1000, 1000))
-            cases.append(("sphere 1000x1000", big))
+            grids += [(f"sphere {n}x{n}", sphere_grid(n, n)) for n in (200, 500, 1000)]
+        for name, grid in grids:
+            path = Path(tmp) / (name.replace(" ", "_") + ".npy")
+            np.save(path, grid)
+            cases.append((name, path))
         for name, path in cases:
             ours = run_child("flatten", str(path), "0.1")
             peer = run_child("lscm", str(path))
