@@ -25,6 +25,7 @@ __all__ = ["AXES", "SEAMS", "Run", "axis_vector", "seam_vector", "mesh_runs", "P
 AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
 SEAMS = {f"{s}{a}": (1.0 if s == "+" else -1.0) * v for a, v in AXES.items() for s in "+-"}
 PROFILE_LEVELS = 96  # sections per connected part when looking for splits and ends
+TIP_FRACTION = 0.2  # a dome's tip becomes a planar cap this share of the tolerance below its top
 
 
 def axis_vector(vertices: np.ndarray, name: str, faces: np.ndarray | None = None) -> np.ndarray:
@@ -121,6 +122,12 @@ def _end(slicer: MeshSlicer, comp: int, track: Track, event: float, sign: float,
     if sec is not None and not sec.closed:
         return "open", event, None
     if sec is None or sec.length < max(0.05 * inner_length, 2 * spacing):
+        # a dome: the mesh beyond a section this close to the tip lies within 0.2 tolerance of
+        # the section's plane, so a planar cap there replaces a fan of near-flat slivers
+        cut = event + sign * TIP_FRACTION * tolerance
+        near_tip = _count(slicer, cut, comp)
+        if len(near_tip) == 1 and near_tip[0].closed and len(near_tip[0].points) >= 3:
+            return "cap", cut, None
         tip_at = event + sign * 1e-9 * span
         tip = _nearest(_count(slicer, tip_at, comp), track.expected_centroid(tip_at))
         point = tip.points.mean(axis=0) if tip is not None else (

@@ -27,6 +27,12 @@ __all__ = [
     "write_npz",
     "write_grid_csv",
     "write_vts",
+    "shoe_last_point",
+    "shoe_last_sections",
+    "shoe_last_truth",
+    "pebble_mesh",
+    "write_ply",
+    "write_sections_csv",
     "main",
 ]
 
@@ -177,6 +183,119 @@ def write_vts(path: Path, points: np.ndarray, units: str | None = "mm") -> None:
     grid.save(str(path), binary=True)
 
 
+# ----------------------------------------------------------------------------- scans and CAD
+
+LAST_LENGTH, LAST_WIDTH, LAST_HEIGHT = 260.0, 95.0, 90.0
+
+
+def shoe_last_point(t: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """A synthetic shoe last: horizontal outlines (foot shapes, toe towards -y, heel at +y) that
+    shrink and move towards the heel as they rise from the flat sole (z = 0) to the flat top
+    cut (z = 90). t in [0, 2 pi) runs around an outline counter-clockwise from the toe.
+    t, z : broadcastable arrays ; returns (..., 3) float"""
+    f = (z / LAST_HEIGHT) ** 1.5
+    length = LAST_LENGTH * (1.0 - 0.35 * f)
+    width = LAST_WIDTH * (1.0 - 0.3 * z / LAST_HEIGHT)
+    shift = 0.15 * LAST_LENGTH * f
+    x = 0.5 * width * np.sin(t) * (0.85 + 0.15 * np.cos(t)) + 4.0 * np.sin(2 * t) * (1 - f)
+    y = -0.5 * length * np.cos(t) + shift
+    return np.stack(np.broadcast_arrays(x, y, z), axis=-1)
+
+
+def shoe_last_sections(count: int = 37, noise: float = 0.05, seed: int = 3) -> list[np.ndarray]:
+    """Closed horizontal sections of the last from the sole to the top cut, as a scanner gives
+    them: different point counts and start points, some running clockwise, noise of `noise` mm."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for z in np.linspace(0.0, LAST_HEIGHT, count):
+        n = int(rng.integers(160, 260))
+        t = (np.arange(n) / n + rng.random()) * 2 * np.pi
+        if rng.random() < 0.3:
+            t = t[::-1]
+        pts = shoe_last_point(t, np.full(n, z))
+        out.append(pts + rng.normal(0.0, noise, pts.shape))
+    return out
+
+
+def _fill_outline(loop: np.ndarray) -> np.ndarray:
+    """Triangles (t, 3) filling a closed planar outline (k, 3) through its xy projection."""
+    import shapely
+    from scipy.spatial import cKDTree
+
+    tris = shapely.constrained_delaunay_triangles(shapely.Polygon(loop[:, :2]))
+    corners = np.array([np.asarray(g.exterior.coords)[:3] for g in tris.geoms])
+    return cKDTree(loop[:, :2]).query(corners.reshape(-1, 2))[1].reshape(-1, 3)
+
+
+def shoe_last_truth(nt: int = 240, nz: int = 61) -> tuple[np.ndarray, np.ndarray]:
+    """The noise-free last as a closed triangle mesh: side wall, flat sole and flat top."""
+    t = np.linspace(0.0, 2 * np.pi, nt, endpoint=False)
+    z = np.linspace(0.0, LAST_HEIGHT, nz)
+    side = shoe_last_point(t[None, :], z[:, None])  # (nz, nt, 3)
+    idx = np.arange(nz * nt).reshape(nz, nt)
+    a, b = idx[:-1], np.roll(idx, -1, axis=1)[:-1]
+    c, d = idx[1:], np.roll(idx, -1, axis=1)[1:]
+    faces = [np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)]
+    bottom = _fill_outline(side[0])
+    top = _fill_outline(side[-1])
+    faces += [bottom[:, ::-1], top + (nz - 1) * nt]
+    return side.reshape(-1, 3), np.vstack(faces)
+
+
+def pebble_mesh(seed: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    """A closed, smooth, scanned-looking body about 200 x 120 x 90 mm: an egg with a dent and a
+    bump, irregular triangles (jittered samples), 0.01 mm of noise. Its longest axis is x."""
+    rng = np.random.default_rng(seed)
+    nth, nph = 160, 90
+    th = np.linspace(0.0, 2 * np.pi, nth, endpoint=False)
+    ph = np.linspace(0.0, np.pi, nph)[1:-1]
+    T, P = np.meshgrid(th, ph)
+    T = T + rng.uniform(-0.3, 0.3, T.shape) * (2 * np.pi / nth)
+    P = P + rng.uniform(-0.3, 0.3, P.shape) * (np.pi / nph)
+
+    def body(theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
+        x = 100.0 * np.cos(phi) * (1.0 + 0.12 * np.sin(phi) ** 2)
+        r = np.sin(phi) * (1.0 + 0.15 * np.cos(phi))
+        y = 60.0 * r * np.cos(theta) * (1.0 + 0.06 * np.cos(3 * phi))
+        z = 45.0 * r * np.sin(theta) + 6.0 * np.exp(-((x - 20.0) ** 2 + y ** 2) / 900.0) * np.sin(theta).clip(0)
+        return np.stack([x, y, z], axis=-1)
+
+    pts = body(T, P).reshape(-1, 3)
+    poles = body(np.zeros(2), np.array([0.0, np.pi]))
+    verts = np.vstack([pts, poles])
+    n_rows = nph - 2
+    idx = np.arange(n_rows * nth).reshape(n_rows, nth)
+    a, b = idx[:-1], np.roll(idx, -1, axis=1)[:-1]
+    c, d = idx[1:], np.roll(idx, -1, axis=1)[1:]
+    faces = [np.stack([a, d, b], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)]
+    top, bottom = len(pts), len(pts) + 1
+    ring0, ring1 = idx[0], idx[-1]
+    faces.append(np.column_stack([np.full(nth, top), ring0, np.roll(ring0, -1)]))
+    faces.append(np.column_stack([np.full(nth, bottom), np.roll(ring1, -1), ring1]))
+    verts = verts + rng.normal(0.0, 0.01, verts.shape)
+    return verts, np.vstack(faces)
+
+
+def write_ply(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
+    """Binary little-endian PLY: float32 vertices (enough for 0.001 mm on a 300 mm part), int32 faces."""
+    head = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(vertices)}\n"
+            "property float x\nproperty float y\nproperty float z\n"
+            f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n").encode()
+    rec = np.zeros(len(faces), dtype=[("n", "u1"), ("i", "<i4", 3)])
+    rec["n"] = 3
+    rec["i"] = faces
+    with open(path, "wb") as f:
+        f.write(head + vertices.astype("<f4").tobytes() + rec.tobytes())
+
+
+def write_sections_csv(path: Path, sections: list[np.ndarray]) -> None:
+    with open(path, "w", newline="\n") as f:
+        f.write("section,x,y,z\n")
+        for k, s in enumerate(sections):
+            np.savetxt(f, np.column_stack([np.full(len(s), k), s]), fmt=["%d", "%.3f", "%.3f", "%.3f"],
+                       delimiter=",")
+
+
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     out = Path(args[0]) if args else Path(__file__).resolve().parent.parent / "sample_surfaces"
@@ -191,8 +310,14 @@ def main(argv: list[str] | None = None) -> int:
         write_npz(out / f"{name}.npz", points=points, u=u, v=v, units="mm")
     write_grid_csv(out / "cone.csv", cone_frustum()[0])
     write_vts(out / "saddle.vts", saddle()[0], units="mm")
-    for f in sorted(out.iterdir()):
-        print(f"{f.name:14s} {f.stat().st_size / 1e6:6.3f} MB")
+    # scans and CAD: the truths the checks compare against live in truth/ (not inputs themselves)
+    truth = out / "truth"
+    truth.mkdir(exist_ok=True)
+    write_sections_csv(out / "shoe_last.csv", shoe_last_sections())
+    write_ply(truth / "shoe_last.ply", *shoe_last_truth())
+    write_ply(out / "pebble.ply", *pebble_mesh())
+    for f in sorted(p for p in out.rglob("*") if p.is_file()):
+        print(f"{str(f.relative_to(out)):22s} {f.stat().st_size / 1e6:6.3f} MB")
     return 0
 
 
