@@ -149,7 +149,7 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
     total = 0
     directions = []
     gap = 0.0
-    named = len(parts) > 1
+    named = len(parts) > 1 or data.kind == "step"  # STEP pieces always say their face
     piece_parts: dict[str, list[str]] = {}
     for part in parts:
         ids: list[str] = []

@@ -32,6 +32,7 @@ __all__ = [
     "shoe_last_truth",
     "pebble_mesh",
     "write_ply",
+    "hull_panel_step",
     "write_sections_csv",
     "main",
 ]
@@ -296,6 +297,56 @@ def write_sections_csv(path: Path, sections: list[np.ndarray]) -> None:
                        delimiter=",")
 
 
+def hull_panel_step(path: Path, truth_path: Path | None = None, truth_size: float = 4.0) -> None:
+    """A lofted hull panel about 600 x 250 x 150 mm: one B-spline face through four section curves
+    (gmsh / OpenCASCADE), written as STEP; with truth_path, a fine mesh of that STEP file
+    (read back like any input, triangles of about truth_size mm) as PLY."""
+    import re
+
+    import gmsh
+
+    gmsh.initialize(readConfigFiles=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.model.add("hull")
+        wires = []
+        for x in (0.0, 200.0, 400.0, 600.0):
+            s = x / 600.0
+            tags = []
+            for t in np.linspace(0.0, 1.0, 7):
+                y = (60.0 + 200.0 * t) * (1.0 - 0.3 * s * s)
+                z = 150.0 * t**1.6 * (0.8 + 0.2 * s) + 20.0 * s
+                tags.append(gmsh.model.occ.addPoint(x, y, z))
+            wires.append(gmsh.model.occ.addWire([gmsh.model.occ.addSpline(tags)]))
+        gmsh.model.occ.addThruSections(wires, makeSolid=False, makeRuled=False)
+        gmsh.model.occ.synchronize()
+        gmsh.write(str(path))
+    finally:
+        gmsh.finalize()
+    # the same bytes every run: the header's time stamp is fixed
+    text = path.read_bytes()
+    text = re.sub(rb"FILE_NAME\('([^']*)','[^']*'", rb"FILE_NAME('\1','2000-01-01T00:00:00'", text)
+    path.write_bytes(text)
+    if truth_path is None:
+        return
+    gmsh.initialize(readConfigFiles=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.model.occ.importShapes(str(path))
+        gmsh.model.occ.synchronize()
+        gmsh.option.setNumber("Mesh.MeshSizeMax", truth_size)
+        gmsh.option.setNumber("Mesh.MeshSizeMin", truth_size / 2)
+        gmsh.model.mesh.generate(2)
+        tags, coords, _ = gmsh.model.mesh.getNodes()
+        _, _, elems = gmsh.model.mesh.getElements(2)
+        lookup = np.zeros(int(tags.max()) + 1, dtype=np.int64)
+        lookup[tags.astype(np.int64)] = np.arange(len(tags))
+        faces = lookup[np.asarray(elems[0], dtype=np.int64)].reshape(-1, 3)
+        write_ply(truth_path, np.asarray(coords).reshape(-1, 3), faces)
+    finally:
+        gmsh.finalize()
+
+
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     out = Path(args[0]) if args else Path(__file__).resolve().parent.parent / "sample_surfaces"
@@ -316,6 +367,7 @@ def main(argv: list[str] | None = None) -> int:
     write_sections_csv(out / "shoe_last.csv", shoe_last_sections())
     write_ply(truth / "shoe_last.ply", *shoe_last_truth())
     write_ply(out / "pebble.ply", *pebble_mesh())
+    hull_panel_step(out / "hull_panel.step", truth / "hull_panel.ply")
     for f in sorted(p for p in out.rglob("*") if p.is_file()):
         print(f"{str(f.relative_to(out)):22s} {f.stat().st_size / 1e6:6.3f} MB")
     return 0
