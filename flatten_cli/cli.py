@@ -91,6 +91,9 @@ def run(
              " [default: a ruling, free rotation].")] = None,
     max_piece_length: Annotated[float | None, typer.Option(
         min=1e-9, help="Cut longer pieces along rulings into equal parts (nests with less waste).")] = None,
+    nest_budget: Annotated[int, typer.Option(
+        min=1, help="--layout nest: evaluations per search (3 seeded searches); more packs tighter, slower.")]
+    = 2_000_000,
     quiet: Annotated[bool, typer.Option(help="No progress bar, no lines per input, no summary table.")] = False,
     jobs: Annotated[int, typer.Option("-j", "--jobs", min=1, help="Worker processes for several inputs.")] = 1,
     executor: Annotated[Executor, typer.Option(help="Where the inputs run: local processes or a Dask cluster.")]
@@ -117,7 +120,8 @@ def run(
                       units=units, formats=wanted, strict=strict, seam_allowance=seam_allowance, gap=gap,
                       sheet_width=sheet_width, sheet_length=sheet_length, preview=preview)
     options = dataclasses.replace(options, notch_spacing=notch_spacing, layout=layout, dxf_flavor=dxf_flavor,
-                                  grain=_grain(grain), max_piece_length=max_piece_length, axis=axis, seam=seam)
+                                  grain=_grain(grain), max_piece_length=max_piece_length, axis=axis, seam=seam,
+                                  nest=dataclasses.replace(options.nest, max_evaluations=nest_budget))
     if scheduler is not None and executor != Executor.dask:
         executor = Executor.dask  # an address (or 'local') only makes sense for Dask
     items, problems = find_inputs(paths, out)

@@ -239,8 +239,8 @@ def layout_nest(
 
     The cut lines are packed, ``gap`` apart from each other and from the sheet border, so that the
     used length of the roll is as short as the search finds. Pieces turn freely; with ``grain``
-    each piece keeps its ``edges["grain_angle"]`` along the roll (y), either way round. A fixed
-    seed and an evaluation budget (``settings``) make the result the same on every run.
+    each piece keeps its ``edges["grain_angle"]`` along the roll (y), either way round. Fixed
+    seeds and an evaluation budget (``settings``) make the result the same on every run.
     Returns the moved pieces (input order) and the sheet (width, used length) as (2,) float.
 
     Raises LayoutError when a piece is wider than the sheet in every allowed orientation, or the
@@ -287,12 +287,17 @@ def layout_nest(
                                   allowed_orientations=[0.0, 180.0] if grain else None))
     # the solver keeps ``gap`` between pieces; the border gap is kept by a narrower strip
     instance = spyrrow.StripPackingInstance("pattern", strip_height=max(room, 1e-9), items=items)
-    config = spyrrow.StripPackingConfig(
-        seed=settings.seed, max_evaluations=settings.max_evaluations,
-        total_computation_time=settings.time_limit_s, num_workers=settings.workers,
-        min_items_separation=gap if gap > 0 else None,
-    )
-    solution = instance.solve(config)
+    solution = None
+    for start in range(max(1, settings.starts)):  # a few seeded searches; the shortest wins
+        config = spyrrow.StripPackingConfig(
+            seed=settings.seed + start, max_evaluations=settings.max_evaluations,
+            total_computation_time=settings.time_limit_s, num_workers=settings.workers,
+            min_items_separation=gap if gap > 0 else None,
+        )
+        found = instance.solve(config)
+        if solution is None or found.width < solution.width:
+            solution = found
+    assert solution is not None
     placed_by_id = {item.id: item for item in solution.placed_items}
     length = float(solution.width) + 2 * gap
     if sheet_length is not None and length > sheet_length + _FIT_SLACK * max(sheet_length, 1.0):

@@ -131,7 +131,8 @@ class NestSettings:
     """The nesting search (spyrrow): a fixed seed and an evaluation budget make it reproducible."""
 
     seed: int = 7
-    max_evaluations: int = 2_000_000
+    max_evaluations: int = 2_000_000  # per start
+    starts: int = 3  # searches from seeds seed, seed + 1, ...; the shortest layout is kept
     time_limit_s: int = 600  # a safety net only: the budget ends the search long before
     workers: int = 1  # one thread: the same result on every machine, and polite to neighbours
     simplify_mm: float = 0.05  # outlines handed to the solver are simplified this much, outward

@@ -28,7 +28,7 @@ from .test_writers import cylinder_pattern
 pytest.importorskip("spyrrow")
 
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_surfaces"
-QUICK = NestSettings(max_evaluations=20_000)
+QUICK = NestSettings(max_evaluations=20_000, starts=1)
 
 
 def _prepared(pieces: int = 3, allowance: float = 2.0, grain=None):
@@ -117,7 +117,7 @@ def test_cli_nest_reports_the_utilisation(tmp_path):
     out = tmp_path / "out"
     result = CliRunner().invoke(app, ["run", str(SAMPLES / "sphere.npz"), "-o", str(out), "-t", "1",
                                       "--seam-allowance", "5", "--layout", "nest", "--sheet-width", "1000",
-                                      "--max-piece-length", "200", "--quiet"])
+                                      "--max-piece-length", "200", "--nest-budget", "20000", "--quiet"])
     assert result.exit_code == 0, result.output
     summary = json.loads((out / "sphere" / "sphere.report.json").read_text())["summary"]
     assert summary["layout"] == "nest" and summary["sheet"][0] == 1000.0
