@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .options import Options
-from .readers import read_input
+from .readers import GridInput, read_input
 from .surface import GridSurface
 
 __all__ = ["curvatures", "describe"]
@@ -37,6 +37,10 @@ def curvatures(surface: GridSurface) -> tuple[np.ndarray, np.ndarray, np.ndarray
 
 def describe(path: Path) -> list[str]:
     grid = read_input(path)
+    if not isinstance(grid, GridInput):  # meshes, cross-sections, STEP
+        from .describe_inputs import describe_other
+
+        return describe_other(path, grid)
     surface = GridSurface(grid.points, grid.u, grid.v)
     pts = grid.points.reshape(-1, 3)
     size = np.ptp(pts, axis=0)

@@ -1,0 +1,121 @@
+"""`flatten info` for meshes, cross-sections and STEP files: counts, box, units, open/closed,
+Gaussian curvature, developability and an estimate of the stripe count."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .options import Options
+
+__all__ = ["describe_other", "mesh_curvature"]
+
+
+def mesh_curvature(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, int]:
+    """Discrete Gaussian curvature at interior vertices (angle defect over a third of the
+    surrounding area), and the number of boundary edges.
+
+    vertices : (n, 3), faces : (t, 3) ; returns K (m,) at the interior vertices used, boundary edges
+    """
+    p = vertices[faces]  # (t, 3, 3)
+    angles = np.empty(faces.shape)
+    for k in range(3):
+        a, b = p[:, (k + 1) % 3] - p[:, k], p[:, (k + 2) % 3] - p[:, k]
+        angles[:, k] = np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b))
+    area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    n = len(vertices)
+    angle_sum = np.bincount(faces.ravel(), weights=angles.ravel(), minlength=n)
+    area_sum = np.bincount(faces.ravel(), weights=np.repeat(area / 3, 3), minlength=n)
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    uniq, counts = np.unique(edges, axis=0, return_counts=True)
+    boundary = uniq[counts == 1]
+    on_boundary = np.zeros(n, dtype=bool)
+    on_boundary[boundary.ravel()] = True
+    used = (area_sum > 0) & ~on_boundary
+    return (2 * np.pi - angle_sum[used]) / area_sum[used], int(len(boundary))
+
+
+def _estimate(length: float, kmax: float, tol: float) -> int:
+    # a band of width w deviates by about k w^2 / 8
+    return max(1, int(np.ceil(length * np.sqrt(kmax / (8 * tol))))) if kmax > 0 else 1
+
+
+def _box(pts: np.ndarray) -> str:
+    lo, hi = pts.min(0), pts.max(0)
+    return (f"bounding box: [{', '.join(f'{x:.6g}' for x in lo)}] .. [{', '.join(f'{x:.6g}' for x in hi)}]"
+            f" (size {' x '.join(f'{x:.6g}' for x in hi - lo)})")
+
+
+def _curvature_lines(K: np.ndarray, size: float) -> tuple[list[str], float]:
+    finite = K[np.isfinite(K)]
+    if finite.size > 100:
+        lo, hi = (float(x) for x in np.percentile(finite, [0.5, 99.5]))  # facets and noise: robust ends
+    else:
+        lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 0.0)
+    typical = 1.0 / max(size, 1e-300) ** 2
+    developable = max(abs(lo), abs(hi)) < 1e-2 * typical
+    return [f"Gaussian curvature: {lo:.4g} .. {hi:.4g}", f"developable: {'yes' if developable else 'no'}"], \
+        max(abs(lo), abs(hi))
+
+
+def describe_other(path: Any, data: Any) -> list[str]:
+    from .inspect import curvatures
+
+    tol = Options().tolerance
+    pts = data.points.reshape(-1, 3)
+    size = float(np.linalg.norm(np.ptp(pts, axis=0)))
+    units = data.units or "not stated (mm assumed)"
+    lines = [f"file: {path}"]
+    if data.kind == "mesh":
+        from .bodies import axis_vector
+        from .slicing import mesh_components
+
+        v, f = data.vertices, data.faces
+        parts, _, _ = mesh_components(len(v), f)
+        K, boundary = mesh_curvature(v, f)
+        axis = axis_vector(v, "auto", f)
+        curv, kabs = _curvature_lines(K, size)
+        length = float(np.ptp(v @ axis))
+        lines += [f"kind: mesh, {len(v)} vertices, {len(f)} triangles, {parts} connected part(s)",
+                  f"units: {units}", _box(pts),
+                  f"closed: {'yes (no boundary edges)' if boundary == 0 else f'no ({boundary} boundary edges)'}",
+                  f"slicing axis (auto): [{', '.join(f'{x:.4g}' for x in axis)}]", *curv,
+                  f"estimated stripes at tolerance {tol:g}: about {_estimate(length, np.sqrt(kabs), tol)}"
+                  " (sections along the auto axis, plus caps)"]
+    elif data.kind == "sections":
+        from .section_parts import section_grid
+        from .surface import GridSurface
+
+        grid, closed, _ = section_grid(data, Options())
+        K, _, k_v = curvatures(GridSurface(grid))
+        curv, _ = _curvature_lines(K[1:-1, 1:-1].ravel(), size)
+        length = float(np.linalg.norm(np.diff(grid, axis=0), axis=-1).sum(axis=0).max())
+        kmax = float(np.nanmax(np.abs(k_v[1:-1, 1:-1]))) if min(k_v.shape) > 2 else 0.0
+        counts = [len(s) for s in data.sections]
+        lines += [f"kind: sections, {len(data.sections)} sections of {min(counts)} to {max(counts)} points",
+                  f"units: {units}", _box(pts),
+                  f"closed sections: {'yes' if closed else 'no'} (closed in u: {'yes' if closed else 'no'},"
+                  " closed in v: no)", *curv,
+                  f"estimated stripes at tolerance {tol:g}: about {_estimate(length, kmax, tol)}"
+                  f"{' (plus planar end caps)' if closed else ''}"]
+    else:
+        from .surface import GridSurface
+
+        allK = []
+        est = 0
+        kinds = []
+        for face in data.faces:
+            K, _, k_v = curvatures(GridSurface(face.grid))
+            allK.append(K[1:-1, 1:-1][face.inside[1:-1, 1:-1]])
+            length = float(np.linalg.norm(np.diff(face.grid, axis=0), axis=-1).sum(axis=0).max())
+            kmax = float(np.nanmax(np.abs(k_v[1:-1, 1:-1])))
+            est += _estimate(length, kmax, tol)
+            kinds.append(face.kind)
+        curv, _ = _curvature_lines(np.concatenate(allK), size)
+        trimmed = sum(1 for f in data.faces if not f.inside.all())
+        lines += [f"kind: step, {len(data.faces)} faces ({', '.join(sorted(set(kinds)))}), {trimmed} trimmed",
+                  f"units: {units} (OpenCASCADE converts the file's unit)", _box(pts),
+                  "closed: each face flattened on its own", *curv,
+                  f"estimated stripes at tolerance {tol:g}: about {est}"]
+    return lines
