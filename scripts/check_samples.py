@@ -20,8 +20,14 @@ ROOT = Path(__file__).resolve().parents[1]
 CHECKER = ROOT.parent / "shared" / "tools" / "check_pattern.py"
 
 
+# scans and CAD: the reference each is checked against (see make_samples.py)
+TRUTH = {"shoe_last.csv": "truth/shoe_last.ply", "hull_panel.step": "truth/hull_panel.ply"}
+
+
 def checker_surface(path: Path, work: Path) -> Path:
-    if path.suffix in (".npz", ".npy"):
+    if path.name in TRUTH:
+        return path.parent / TRUTH[path.name]
+    if path.suffix in (".npz", ".npy", ".obj", ".stl", ".ply", ".vtp"):
         return path
     from flatten_cli.readers import read_input
 

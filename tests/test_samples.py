@@ -14,7 +14,9 @@ from flatten_cli.readers import read_input
 
 ROOT = Path(__file__).resolve().parents[1]
 CHECKER = ROOT.parent / "shared" / "tools" / "check_pattern.py"
-SAMPLES = sorted((ROOT / "sample_surfaces").glob("*.*"))
+# Scans and CAD are checked against their own reference surface at the default tolerance (below).
+SCANS = {"shoe_last.csv": "truth/shoe_last.ply", "pebble.ply": "pebble.ply", "hull_panel.step": "truth/hull_panel.ply"}
+SAMPLES = sorted(p for p in (ROOT / "sample_surfaces").glob("*.*") if p.name not in SCANS)
 # Done-criteria stripe counts at 0.1 (R=100 sphere: optimum 36 latitude bands; torus R=100, r=30:
 # optimum 39 bands between parallels) and the directrices that must win with --direction auto.
 COUNTS_AT_0_1 = {"sphere": (36, 40, "v"), "torus": (39, 44, "v")}
@@ -42,3 +44,23 @@ def test_sample_passes_the_acceptance_check(sample: Path, tolerance: float, tmp_
         assert low <= report["summary"]["strip_count"] <= high
         assert report["direction"] == direction
 
+
+
+@pytest.mark.skipif(not CHECKER.exists(), reason="shared acceptance checker absent")
+@pytest.mark.parametrize("name", sorted(SCANS))
+def test_scan_and_cad_samples_pass_against_their_truth(name: str, tmp_path: Path):
+    """The shoe-last sections (caps included) against the noise-free last, the closed pebble
+    mesh against itself, the STEP hull panel against a fine mesh of the same STEP file."""
+    sample = ROOT / "sample_surfaces" / name
+    out = tmp_path / "out"
+    run = subprocess.run([sys.executable, "-m", "flatten_cli", "run", str(sample), "-o", str(out), "-t", "0.5",
+                          "--quiet"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    check = subprocess.run([sys.executable, str(CHECKER), str(out / sample.stem), "--surface",
+                            str(ROOT / "sample_surfaces" / SCANS[name]), "--tolerance", "0.5", "--samples", "60000"],
+                           capture_output=True, text=True)
+    assert check.returncode == 0, check.stdout
+    report = json.loads((out / sample.stem / f"{sample.stem}.report.json").read_text())
+    assert report["summary"]["within_tolerance"] is True
+    assert report["surface"]["kind"] == {".csv": "sections", ".ply": "mesh", ".step": "step"}[sample.suffix]
+    assert report["surface"]["division"]["parts"]

@@ -1,0 +1,297 @@
+"""Meshes, cross-sections and STEP: readers, slicing against closed forms, division of a body,
+every bad input as exit 3 with one line, and fuzzing (only InputError escapes)."""
+
+from __future__ import annotations
+
+import struct
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+from flatten_cli.cli import app
+from flatten_cli.errors import InputError
+from flatten_cli.readers import MeshInput, SectionsInput, read_input
+from flatten_cli.slicing import MeshSlicer, chain_segments
+
+ROOT = Path(__file__).resolve().parents[1]
+runner = CliRunner()
+
+CUBE_OBJ = """# a unit cube, quads, with texture and normal indices
+mtllib cube.mtl
+o cube
+v 0 0 0
+v 1 0 0
+v 1 1 0
+v 0 1 0
+v 0 0 1
+v 1 0 1
+v 1 1 1
+v 0 1 1
+vt 0 0
+vn 0 0 1
+g bottom
+usemtl skin
+f 1/1/1 4/1/1 3/1/1 2/1/1
+g sides
+f 1//1 2//1 6//1 5//1
+f 2/1 3/1 7/1 6/1
+f -5 -6 -2 -1   # 4 3 7 8, relative indices
+f 4 1 5 8
+g top
+s off
+f 5 6 7 8
+"""
+
+
+def sphere_mesh(radius: float = 50.0, n: int = 80) -> tuple[np.ndarray, np.ndarray]:
+    import pyvista as pv
+
+    m = pv.Sphere(radius=radius, theta_resolution=2 * n, phi_resolution=n).triangulate()
+    return np.array(m.points, float), np.array(m.faces).reshape(-1, 4)[:, 1:]
+
+
+def test_obj_quads_negative_indices_groups_comments(tmp_path: Path) -> None:
+    path = tmp_path / "cube.obj"
+    path.write_text(CUBE_OBJ)
+    mesh = read_input(path)
+    assert isinstance(mesh, MeshInput) and mesh.kind == "mesh"
+    assert mesh.vertices.shape == (8, 3) and mesh.faces.shape == (12, 3)
+    area = 0.5 * np.linalg.norm(np.cross(mesh.vertices[mesh.faces[:, 1]] - mesh.vertices[mesh.faces[:, 0]],
+                                         mesh.vertices[mesh.faces[:, 2]] - mesh.vertices[mesh.faces[:, 0]]),
+                                axis=1).sum()
+    assert area == pytest.approx(6.0)
+    # f -5 -6 -2 -1 after 8 vertices is the quad 4 3 7 8, fanned from its first corner
+    assert sorted(map(tuple, np.sort(mesh.faces[6:8], axis=1).tolist())) == [(2, 3, 6), (3, 6, 7)]
+
+
+def test_stl_binary_and_ascii_agree(tmp_path: Path) -> None:
+    v, f = sphere_mesh(10.0, 12)
+    tri = v[f].astype("<f4")
+    rec = np.zeros(len(f), dtype=[("n", "<f4", 3), ("c", "<f4", (3, 3)), ("a", "<u2")])
+    rec["c"] = tri
+    (tmp_path / "b.stl").write_bytes(b"\0" * 80 + struct.pack("<I", len(f)) + rec.tobytes())
+    lines = ["solid s"] + ["facet normal 0 0 0\nouter loop\n" + "".join(f"vertex {x!r} {y!r} {z!r}\n"
+                                                                      for x, y, z in t.tolist())
+                           + "endloop\nendfacet" for t in tri.astype(float)] + ["endsolid s"]
+    (tmp_path / "a.stl").write_text("\n".join(lines))
+    a, b = read_input(tmp_path / "a.stl"), read_input(tmp_path / "b.stl")
+    assert isinstance(a, MeshInput) and isinstance(b, MeshInput)
+    assert len(a.faces) == len(b.faces) == len(f)
+    np.testing.assert_allclose(np.sort(a.vertices, axis=0), np.sort(b.vertices, axis=0))
+
+
+def test_sphere_sections_have_the_length_of_their_circles() -> None:
+    v, f = sphere_mesh(50.0, 80)
+    slicer = MeshSlicer(v, f, np.array([0.0, 0.0, 1.0]))
+    for z in (-45.0, -10.0, 0.3, 33.3):
+        (sec,) = slicer.sections(z)
+        assert sec.closed
+        r = np.sqrt(50.0**2 - z**2)
+        # the inscribed polygon of the facets is shorter than the circle by at most its chord error
+        assert 2 * np.pi * r * (1 - 2e-3) < sec.length <= 2 * np.pi * r
+        np.testing.assert_allclose(sec.points[:, 2], z, atol=1e-9)
+
+
+def test_chain_segments_orders_loops_and_open_chains() -> None:
+    rng = np.random.default_rng(0)
+    loop = rng.permutation(50)
+    src = np.concatenate([loop, 100 + np.arange(9)])
+    dst = np.concatenate([np.roll(loop, -1), 101 + np.arange(9)])
+    order = rng.permutation(len(src))
+    chains = chain_segments(src[order], dst[order], 200)
+    assert sorted((len(c), closed) for c, closed in chains) == [(10, False), (50, True)]
+    for nodes, closed in chains:
+        if closed:
+            k = int(np.flatnonzero(loop == nodes[0])[0])
+            np.testing.assert_array_equal(nodes, np.roll(loop, -k))
+        else:
+            np.testing.assert_array_equal(nodes, 100 + np.arange(10))
+
+
+def test_closed_cylinder_is_one_band_and_two_exact_caps(tmp_path: Path) -> None:
+    import json
+
+    import pyvista as pv
+
+    path = tmp_path / "can.stl"
+    pv.Cylinder(radius=30, height=100, resolution=90, capping=True).triangulate().subdivide(1, "linear").save(path)
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["run", str(path), "-o", str(out), "-t", "0.5", "--quiet"])
+    assert result.exit_code == 0, result.output
+    report = json.loads((out / "can" / "can.report.json").read_text())
+    ids = [s["id"] for s in report["stripes"]]
+    assert ids == ["S01", "C1", "C2"]
+    caps = [s for s in report["stripes"] if s["id"].startswith("C")]
+    polygon = 0.5 * 90 * 30.0**2 * np.sin(2 * np.pi / 90)  # the 90-gon of the mesh
+    for cap in caps:
+        assert cap["area_flat"] == pytest.approx(polygon, rel=5e-3)  # the band's resampled last section
+        assert cap["max_edge_strain"] < 1e-9
+    assert report["surface"]["division"]["runs"][0]["ends"] == ["cap", "cap"]
+
+
+def test_sections_csv_reads_unequal_sections(tmp_path: Path) -> None:
+    t1, t2 = np.linspace(0, 2 * np.pi, 40, endpoint=False), np.linspace(1, 1 + 2 * np.pi, 57, endpoint=False)
+    rows = ["section,x,y,z"]
+    rows += [f"0,{10 * np.cos(t):.6f},{10 * np.sin(t):.6f},0" for t in t1]
+    rows += [f"1,{12 * np.cos(t):.6f},{12 * np.sin(t):.6f},5" for t in t2[::-1]]
+    (tmp_path / "s.csv").write_text("\n".join(rows) + "\n")
+    data = read_input(tmp_path / "s.csv")
+    assert isinstance(data, SectionsInput) and data.closed == (True, True)
+    assert [len(s) for s in data.sections] == [40, 57]
+
+
+# ----------------------------------------------------------------------------- bad input
+
+GOOD_OBJ = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"
+SECTION = "section,x,y,z\n" + "".join(f"0,{np.cos(t):.4f},{np.sin(t):.4f},0\n" for t in np.linspace(0, 6, 8))
+
+
+def _step_without_faces(path: Path) -> bytes:
+    import gmsh
+
+    gmsh.initialize(readConfigFiles=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.model.occ.addPoint(0, 0, 0)
+        gmsh.model.occ.addPoint(1, 0, 0)
+        gmsh.model.occ.synchronize()
+        gmsh.write(str(path))
+    finally:
+        gmsh.finalize()
+    return path.read_bytes()
+
+
+BAD = [
+    ("empty.obj", b"", "file is empty"),
+    ("blank.obj", b"\n \n", "only blank lines"),
+    ("novert.obj", b"f 1 2 3\n", "no vertices"),
+    ("noface.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\n", "no faces"),
+    ("range.obj", (GOOD_OBJ + "f 1 2 9\n").encode(), "line 5: face index '9' is out of range"),
+    ("zero.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 0\n", "line 4: face index '0' is out of range"),
+    ("nan.obj", b"v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n", "line 2: vertex 2 is not finite"),
+    ("word.obj", b"v 0 0 0\nv 1 zero 0\nv 0 1 0\nf 1 2 3\n", "line 2: 'zero' is not a number"),
+    ("short.obj", b"v 0 0\n", "line 1: a vertex needs 3 coordinates"),
+    ("garbage.obj", b"\x00\x01\x02binary", "not a text file"),
+    ("unknown.obj", b"v 0 0 0\nbanana 1 2\n", "line 2: unknown OBJ statement 'banana'"),
+    ("same.obj", b"v 1 1 1\nv 1 1 1\nv 1 1 1\nf 1 2 3\n", "all 3 vertices are identical"),
+    ("flat.obj", b"v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n", "zero area"),
+    ("truncated.stl", b"\0" * 80 + struct.pack("<I", 10) + b"\0" * 100, "binary STL declares 10 triangles"),
+    ("text.stl", b"hello", "not an STL file"),
+    ("nan.stl", b"solid a\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 nan 0\nvertex 0 1 0\n"
+                b"endloop\nendfacet\nendsolid a\n", "not finite"),
+    ("bad.ply", b"ply\nformat ascii 1.0\nelement vertex 99999999\nproperty float x\nend_header\n1\n",
+     "declares more data than the file holds"),
+    ("text.ply", b"hello", "not a PLY file"),
+    ("bad.vtp", b"<VTKFile type='PolyData'><oops", "not a VTK XML file"),
+    ("grid.vtp", b'<VTKFile type="StructuredGrid"></VTKFile>', "not a VTK PolyData file"),
+    ("one.csv", SECTION.encode(), "only one section"),
+    ("cols.csv", b"section,x,y\n0,1,2\n", "expected the header i,j,x,y,z"),
+    ("word.csv", (SECTION + "1,1,abc,2\n").encode(), "line 10, column y: 'abc' is not a number"),
+    ("nan.csv", (SECTION + "1,1,inf,2\n").encode(), "line 10, column y: inf is not a finite number"),
+    ("few.csv", (SECTION + "1,1,1,1\n1,2,2,2\n").encode(), "has 2 distinct points"),
+    ("nostep.step", b"hello, I am not STEP", "not a STEP file"),
+    ("cut.stp", b"ISO-10303-21;\nHEADER;\nFILE_NAME(", "truncated"),
+    ("holes.csv", b"i,j,x,y,z\n0,0,0,0,0\n0,1,1,0,0\n1,0,0,1,0\n", "grid has holes"),
+    ("shape.xyz", b"1 2 3", "unknown file type '.xyz'"),
+]
+
+
+@pytest.mark.parametrize(("name", "data", "expected"), BAD, ids=[b[0] for b in BAD])
+def test_bad_input_exit_3_one_line_no_outputs(tmp_path: Path, name: str, data: bytes, expected: str) -> None:
+    path = tmp_path / name
+    path.write_bytes(data)
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["run", str(path), "-o", str(out), "--quiet"])
+    assert result.exit_code == 3, result.output
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and str(path) in lines[0], result.stderr
+    assert expected in lines[0], lines[0]
+    assert "Traceback" not in result.output
+    assert not out.exists() or not any(p.is_file() and p.suffix != ".json" for p in out.rglob("*"))
+
+
+def test_step_without_surfaces(tmp_path: Path) -> None:
+    path = tmp_path / "points.step"
+    _step_without_faces(path)
+    with pytest.raises(InputError, match="holds no surfaces"):
+        read_input(path)
+
+
+def test_info_for_every_kind() -> None:
+    for name, kind in (("pebble.ply", "kind: mesh"), ("shoe_last.csv", "kind: sections"),
+                       ("hull_panel.step", "kind: step")):
+        result = runner.invoke(app, ["info", str(ROOT / "sample_surfaces" / name)])
+        assert result.exit_code == 0, result.output
+        assert kind in result.output and "Gaussian curvature" in result.output
+        assert "estimated stripes" in result.output and "bounding box" in result.output
+
+
+# ----------------------------------------------------------------------------- fuzzing
+
+FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+def _only_input_error(path: Path) -> None:
+    try:
+        data = read_input(path)
+    except InputError as exc:
+        assert str(exc).startswith(str(path))
+        return
+    assert np.isfinite(data.points).all()
+
+
+@FUZZ
+@given(data=st.binary(max_size=800), suffix=st.sampled_from([".obj", ".stl", ".ply", ".vtp", ".csv", ".step"]))
+def test_random_bytes_only_input_error(data: bytes, suffix: str) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f"x{suffix}"
+        path.write_bytes(data)
+        _only_input_error(path)
+
+
+def _valid_bytes(kind: str, tmp: Path) -> bytes:
+    if kind == "obj":
+        return CUBE_OBJ.encode()
+    if kind == "sections":
+        return (SECTION + SECTION.split("\n", 1)[1].replace("0,", "1,", 1).replace("\n0,", "\n1,")).encode()
+    v, f = sphere_mesh(5.0, 6)
+    if kind == "stl":
+        rec = np.zeros(len(f), dtype=[("n", "<f4", 3), ("c", "<f4", (3, 3)), ("a", "<u2")])
+        rec["c"] = v[f]
+        return b"\0" * 80 + struct.pack("<I", len(f)) + rec.tobytes()
+    import pyvista as pv
+
+    faces = np.hstack([np.full((len(f), 1), 3), f]).ravel()
+    path = tmp / f"m.{kind}"
+    pv.PolyData(v, faces).save(str(path), binary=(kind == "ply"))
+    return path.read_bytes()
+
+
+@FUZZ
+@given(
+    st.sampled_from(["obj", "sections", "stl"]),  # ply, vtp: VTK can still abort on damaged files (open)
+    st.lists(st.tuples(st.sampled_from(["flip", "cut", "insert"]), st.floats(0.0, 1.0),
+                       st.binary(min_size=1, max_size=6)
+                       | st.sampled_from([b"9", b"-1", b"nan", b" ", b"/", b"\n", b"f 1 2 99\n"])),
+             min_size=1, max_size=4),
+)
+def test_near_valid_files_only_input_error(kind: str, edits: list[tuple[str, float, bytes]]) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        data = bytearray(_valid_bytes(kind, Path(tmp)))
+        for op, where, payload in edits:
+            at = min(int(where * len(data)), max(len(data) - 1, 0))
+            if op == "flip" and data:
+                data[at] ^= payload[0] or 0xFF
+            elif op == "cut":
+                del data[at:]
+            else:
+                data[at:at] = payload
+        suffix = ".csv" if kind == "sections" else f".{kind}"
+        path = Path(tmp) / f"near{suffix}"
+        path.write_bytes(bytes(data))
+        _only_input_error(path)
