@@ -68,6 +68,18 @@ def child_flatten(path: Path, tolerance: float) -> dict:
             "max_edge_strain": s["max_edge_strain"], "max_diagonal_strain": s["max_diagonal_strain"]}
 
 
+def pebble_subdivided(path: Path, levels: int = 3) -> None:
+    """The closed pebble sample, each triangle split into 4**levels (1.8M triangles for 3)."""
+    import pyvista as pv
+
+    sys.path.insert(0, str(ROOT / "scripts"))
+    from make_samples import pebble_mesh, write_ply
+
+    v, f = pebble_mesh()
+    m = pv.PolyData(v, np.hstack([np.full((len(f), 1), 3), f]).ravel()).subdivide(levels, "linear")
+    write_ply(path, np.asarray(m.points), np.asarray(m.faces).reshape(-1, 4)[:, 1:])
+
+
 def run_child(*args: str) -> dict:
     started = time.perf_counter()
     proc = subprocess.Popen([sys.executable, __file__, "--child", *args], stdout=subprocess.PIPE, text=True)
@@ -90,6 +102,7 @@ def main() -> None:
         return
     quick = "--quick" in sys.argv
     rows = []
+    scans: list[dict] = []
     with tempfile.TemporaryDirectory() as tmp:
         cases = [("sphere 361x181 (sample)", ROOT / "sample_surfaces" / "sphere.npz")]
         grids = [("hemisphere 401x201", sphere_grid(401, 201, south=0.0))]
@@ -105,6 +118,14 @@ def main() -> None:
             rows.append({"case": name, "tolerance": 0.1, "flatten": ours, "lscm": peer,
                          "time_ratio": ours["seconds"] / peer["seconds"]})
             print(f"{name}: done", file=sys.stderr, flush=True)
+        if not quick:  # a scan: the pebble sample subdivided to 1.8M triangles, at 0.5 mm (target 60 s, 4 GB)
+            mesh = Path(tmp) / "pebble_1m.ply"
+            pebble_subdivided(mesh)
+            ours = run_child("flatten", str(mesh), "0.5")
+            scans.append({"case": "pebble mesh 1.8M triangles", "tolerance": 0.5, "flatten": ours})
+            print(f"mesh: {ours['seconds']:.1f} s, {ours['process_seconds']:.1f} s process, "
+                  f"{ours['peak_mb']:.0f} MB peak, {ours['pieces']} pieces, max deviation {ours['max_deviation']:.4f}",
+                  flush=True)
     header = (f"{'case':<26}{'ours s':>9}{'peak MB':>9}{'pieces':>8}{'max dev':>9}{'edge strain':>13}"
               f"{'LSCM s':>9}{'peak MB':>9}{'LSCM strain':>13}{'ours/LSCM':>11}")
     print(header)
@@ -113,7 +134,7 @@ def main() -> None:
         print(f"{r['case']:<26}{f['seconds']:>9.2f}{f['peak_mb']:>9.0f}{f['pieces']:>8d}{f['max_deviation']:>9.4f}"
               f"{f['max_edge_strain']:>13.2e}{p['seconds']:>9.2f}{p['peak_mb']:>9.0f}{p['max_edge_strain']:>13.3f}"
               f"{r['time_ratio']:>11.2f}")
-    (ROOT / "bench.json").write_text(json.dumps(rows, indent=2))
+    (ROOT / "bench.json").write_text(json.dumps(rows + scans, indent=2))
 
 
 if __name__ == "__main__":
