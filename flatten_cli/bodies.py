@@ -210,7 +210,8 @@ def mesh_runs(mesh: MeshInput, axis: np.ndarray, seam: np.ndarray, tolerance: fl
                 cents = [s.points.mean(axis=0) for s in profile[kk]]
                 taken: set[int] = set()
                 for tr in tracks:
-                    d = [np.linalg.norm(c - tr[-1]) if i not in taken else np.inf for i, c in enumerate(cents)]
+                    d = np.array([np.linalg.norm(c - tr[-1]) if i not in taken else np.inf
+                                  for i, c in enumerate(cents)])
                     i = int(np.argmin(d))
                     taken.add(i)
                     tr.append(cents[i])

@@ -65,10 +65,8 @@ def read_step(path: str | os.PathLike[str]) -> StepInput:
             gmsh.model.mesh.generate(2)
         except Exception as exc:
             raise InputError(p, f"STEP faces could not be meshed ({one_line(exc)})") from None
-        out = []
-        for _, tag in faces:
-            out.append(_face(gmsh, tag))
-        out = [f for f in out if f is not None]
+        sampled = [_face(gmsh, tag) for _, tag in faces]
+        out = [f for f in sampled if f is not None]
         if not out:
             raise InputError(p, "no face of the STEP file could be sampled")
         return StepInput(path=str(p), kind="step", faces=tuple(out), units="mm")
