@@ -110,7 +110,8 @@ class BatchResult:
 
 def find_inputs(paths: Iterable[Path], out: Path) -> tuple[list[BatchItem], list[dict[str, Any]]]:
     """The inputs named by ``paths`` (files, or directories recursed for known suffixes), and
-    error rows for paths that do not exist or would write into another input's folder.
+    error rows for paths that do not exist, directories without inputs, and files that would
+    write into another input's folder.
 
     A file found inside a directory writes to OUT/<its path below the directory>/NAME, so equal
     names in different folders never collide; a file named directly writes to OUT/NAME.
@@ -122,6 +123,9 @@ def find_inputs(paths: Iterable[Path], out: Path) -> tuple[list[BatchItem], list
         p = Path(p)
         if p.is_dir():
             found = sorted(q for q in p.rglob("*") if q.is_file() and q.suffix.lower() in INPUT_SUFFIXES)
+            if not found:  # most likely the wrong folder: say so rather than succeed on nothing
+                problems.append(error_row(p, f"{p}: no input files in this directory (looked for"
+                                             f" {', '.join(INPUT_SUFFIXES)})", EXIT_BAD_INPUT))
             pairs = [(f, out / f.relative_to(p).parent / f.stem) for f in found]
         elif p.exists():
             pairs = [(p, out / p.stem)]

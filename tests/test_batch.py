@@ -190,6 +190,9 @@ def test_inputs_mirror_their_folders_and_collisions_are_named(parts: Path, tmp_p
     items, problems = find_inputs([parts / "tube.npy", parts / "sub" / "tube.npy", tmp_path / "nope.npy"], out)
     assert len(items) == 1 and len(problems) == 2
     assert "would write into" in problems[0]["message"] and "nope.npy: no such file" in problems[1]["message"]
+    (tmp_path / "empty").mkdir()
+    items, problems = find_inputs([tmp_path / "empty"], out)
+    assert items == [] and "no input files in this directory" in problems[0]["message"]
     result = run(str(parts / "tube.npy"), str(parts / "sub" / "tube.npy"), "-o", str(out))
     assert result.exit_code == 3 and (out / "tube" / "tube.svg").is_file()
     assert len(json.loads((out / "batch-report.json").read_text())["inputs"]) == 2
