@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -285,11 +288,17 @@ def test_dxf_flavours(tmp_path, flavor):
 
 
 def test_same_input_gives_byte_identical_files(tmp_path):
-    options = Options(tolerance=1.0, seam_allowance=5.0, max_piece_length=200.0)
-    for sub in ("a", "b"):
-        flatten_file(SAMPLES / "sphere.npz", tmp_path / sub, options)
+    # two processes with different hash seeds: nothing may depend on the order of a set
+    for sub, seed in (("a", "1"), ("b", "4")):  # these two seeds order a set differently
+        run = subprocess.run(
+            [sys.executable, "-m", "flatten_cli", "run", str(SAMPLES / "sphere.npz"), "-o", str(tmp_path / sub),
+             "-t", "1", "--seam-allowance", "5", "--layout", "nest", "--nest-budget", "20000",
+             "--max-piece-length", "300", "--quiet"],
+            capture_output=True, text=True, env={**os.environ, "PYTHONHASHSEED": seed})
+        assert run.returncode == 0, run.stderr
     for suffix in ("dxf", "svg", "stripes.obj"):
-        assert (tmp_path / "a" / f"sphere.{suffix}").read_bytes() == (tmp_path / "b" / f"sphere.{suffix}").read_bytes()
+        a, b = (tmp_path / sub / "sphere" / f"sphere.{suffix}" for sub in ("a", "b"))
+        assert a.read_bytes() == b.read_bytes(), suffix
 
 
 def test_cli_rejects_a_bad_grain(tmp_path):

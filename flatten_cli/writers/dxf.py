@@ -18,6 +18,7 @@ pattern always gives the same bytes.
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -160,5 +161,9 @@ def write_dxf(pattern: Pattern, path: Path, options: Options | None = None) -> N
     # ezdxf stamps its marker at creation and at saving: both need the fixed metadata
     with _fixed_metadata():
         doc = build_dxf(pattern, options if options is not None else Options())
+        # ezdxf adds a CLASS per entity type in use in the order of a set, which changes with
+        # the hash seed of each process: register them here, sorted, so the file does not
+        doc.classes.add_required_classes(doc.dxfversion)
+        doc.classes.classes = OrderedDict(sorted(doc.classes.classes.items()))
         with atomic_output(path) as tmp:
             doc.saveas(tmp)
