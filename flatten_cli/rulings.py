@@ -162,10 +162,10 @@ def optimal_correspondence(c1: Directrix, c2: Directrix, length_weight: float,
     # Rulings rarely stray far from the arc-length-proportional match: search a band around it
     # first, and the whole grid only if the best path runs along the band's edge.
     half = max(8, int(0.12 * n))
-    path = _banded_path(c1, c2, length_weight, half) if 2 * half + 1 < n else None
-    if path is None:
-        path = _banded_path(c1, c2, length_weight, n)
-    assert path is not None
+    banded = _banded_path(c1, c2, length_weight, half) if 2 * half + 1 < n else None
+    found = banded if banded is not None else _banded_path(c1, c2, length_weight, n)
+    assert found is not None
+    path = found
     best = _finish(c1, c2, path, fallback=False)
     if float(best.sine[best.ruling].mean()) > max_sine:
         return parameter_correspondence(c1, c2)
