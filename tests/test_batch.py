@@ -117,6 +117,15 @@ def test_dask_cluster_gives_the_same_files_as_local(parts: Path, tmp_path: Path)
     assert json.loads((dask / "batch-report.json").read_text())["summary"]["executor"] == "dask"
 
 
+def test_scheduler_local_starts_a_local_cluster(parts: Path, tmp_path: Path):
+    pytest.importorskip("dask.distributed")
+    items = [BatchItem(parts / "tube.npy", tmp_path / "o" / "tube"),
+             BatchItem(parts / "broken.npz", tmp_path / "o" / "b")]
+    result = run_batch(items, Options(formats=("svg",)), executor="dask", scheduler="local", jobs=1)
+    assert [r["status"] for r in result.rows] == ["ok", "error"] and result.exit_code == 3
+    assert (tmp_path / "o" / "tube" / "tube.svg").is_file() and result.summary["executor"] == "dask"
+
+
 def test_unreachable_scheduler_is_a_usage_error(parts: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
     pytest.importorskip("dask.distributed")
     monkeypatch.setattr(batch, "SCHEDULER_TIMEOUT", "0.5s")
