@@ -287,17 +287,23 @@ def layout_nest(
                                   allowed_orientations=[0.0, 180.0] if grain else None))
     # the solver keeps ``gap`` between pieces; the border gap is kept by a narrower strip
     instance = spyrrow.StripPackingInstance("pattern", strip_height=max(room, 1e-9), items=items)
+    def config(seed: int):
+        return spyrrow.StripPackingConfig(
+            seed=seed, max_evaluations=settings.max_evaluations, total_computation_time=settings.time_limit_s,
+            num_workers=settings.workers, min_items_separation=gap if gap > 0 else None,
+        )
+
     solution = None
     for start in range(max(1, settings.starts)):  # a few seeded searches; the shortest wins
-        config = spyrrow.StripPackingConfig(
-            seed=settings.seed + start, max_evaluations=settings.max_evaluations,
-            total_computation_time=settings.time_limit_s, num_workers=settings.workers,
-            min_items_separation=gap if gap > 0 else None,
-        )
-        found = instance.solve(config)
+        found = instance.solve(config(settings.seed + start))
         if solution is None or found.width < solution.width:
             solution = found
     assert solution is not None
+    if settings.refine and settings.starts > 1:
+        # one more search that starts from the best layout and only tries to shorten it
+        found = instance.solve(config(settings.seed), initial_solution=solution)
+        if found.width < solution.width:
+            solution = found
     placed_by_id = {item.id: item for item in solution.placed_items}
     length = float(solution.width) + 2 * gap
     if sheet_length is not None and length > sheet_length + _FIT_SLACK * max(sheet_length, 1.0):

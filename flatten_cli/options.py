@@ -133,6 +133,7 @@ class NestSettings:
     seed: int = 7
     max_evaluations: int = 2_000_000  # per start
     starts: int = 3  # searches from seeds seed, seed + 1, ...; the shortest layout is kept
+    refine: bool = True  # then one more search from the best layout (with several starts)
     time_limit_s: int = 600  # a safety net only: the budget ends the search long before
     workers: int = 1  # one thread: the same result on every machine, and polite to neighbours
     simplify_mm: float = 0.05  # outlines handed to the solver are simplified this much, outward
@@ -148,8 +149,9 @@ class MethodSettings:
     gaussian_chord_fraction: float = 0.1  # the one-piece mesh keeps its chord error <= this * tolerance
     gaussian_max_vertices: int = 12_000  # ... with at most this many vertices
     gaussian_dart_strain: float = 0.02  # darts are cut where an edge is stretched more than this
-    gaussian_dart_rounds: int = 30  # rounds of cutting and relaxing, at most
-    gaussian_darts_per_round: int = 12
+    gaussian_darts_per_round: int = 8  # darts cut at one front, at most
+    gaussian_max_darts: int = 64
+    gaussian_dart_spacing: int = 3  # edges between darts, at least
     gaussian_min_area: float = 0.1  # a flat triangle keeps at least this share of its 3D area
 
 
