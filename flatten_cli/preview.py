@@ -233,7 +233,7 @@ def render_preview(pattern: Pattern, png: Path, surface_tri: np.ndarray | None =
             if loops:
                 plotter.add_mesh(_polylines(pv, loops), color=BOUNDARY_COLOUR, line_width=2.0)
             summary = report.get("summary", {}) if isinstance(report.get("summary"), dict) else {}
-            caption = f"{pattern.name}: {len(pattern.pieces)} stripes"
+            caption = f"{pattern.name}: {_count(len(pattern.pieces), 'stripe')}"
             if summary.get("max_deviation") is not None:
                 caption += f", max deviation {summary['max_deviation']:.3g} {units}"
             if tolerance:
@@ -249,6 +249,10 @@ def render_preview(pattern: Pattern, png: Path, surface_tri: np.ndarray | None =
         finally:
             plotter.close()
     return Path(png)
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
 def _polylines(pv: Any, loops: Sequence[np.ndarray]) -> Any:
@@ -386,7 +390,9 @@ def draw_flat(drawings: Sequence[FlatDrawing], png: Path, title: str,
         polys = PolyCollection(loops, array=np.array([d.deviation for d in filled]), cmap=cmap, norm=norm,
                                alpha=0.55, linewidths=0)
         ax.add_collection(polys)
-        bar = fig.colorbar(polys, ax=ax, fraction=0.03, pad=0.01, extend="max" if tolerance else "neither")
+        shrink = float(np.clip(1.2 * span[1] / span[0], 0.35, 1.0))  # no taller than a wide layout
+        bar = fig.colorbar(polys, ax=ax, fraction=0.03, pad=0.01, shrink=shrink,
+                           extend="max" if tolerance else "neither")
         bar.set_label(f"max deviation of the piece ({units})")
     if sheet is not None and len(sheet) == 2 and float(sheet[0]) > 0 and float(sheet[1]) > 0:
         w, h = float(sheet[0]), float(sheet[1])
@@ -427,7 +433,7 @@ def draw_pattern(pattern: Pattern, png: Path, rulings: bool = True) -> Path:
     units = str(report.get("units") or "mm")
     tolerance = report.get("tolerance")
     summary = report.get("summary", {}) if isinstance(report.get("summary"), dict) else {}
-    title = f"{pattern.name}: {len(pattern.pieces)} developable pieces"
+    title = f"{pattern.name}: {_count(len(pattern.pieces), 'developable piece')}"
     if summary.get("max_deviation") is not None:
         title += f", max deviation {summary['max_deviation']:.3g} {units}"
     if tolerance:
