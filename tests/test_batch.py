@@ -53,33 +53,13 @@ def figures(out: Path) -> dict[str, Any]:
     return result
 
 
-def dxf_entities(path: Path) -> list[tuple[str, str, str]]:
-    """The modelspace of a DXF as (type, layer, geometry) rows. The files themselves differ
-    between processes in the order of their OBJECTS section, so they are compared by content."""
-    import ezdxf
-
-    rows = []
-    for e in ezdxf.readfile(path).modelspace():
-        if e.dxftype() == "LWPOLYLINE":
-            geometry = repr(list(e.get_points("xy")))
-        elif e.dxftype() == "LINE":
-            geometry = repr((tuple(e.dxf.start), tuple(e.dxf.end)))
-        else:
-            geometry = repr(sorted((k, str(v)) for k, v in e.dxfattribs().items() if k not in ("handle", "owner")))
-        rows.append((e.dxftype(), e.dxf.layer, geometry))
-    return rows
-
-
 def same_files(a: Path, b: Path) -> None:
-    """Byte for byte for SVG and OBJ, entity for entity for DXF."""
+    """The DXF, SVG and OBJ files of two runs, byte for byte."""
     names = sorted(p.relative_to(a) for p in a.rglob("*") if p.suffix in (".svg", ".obj", ".dxf"))
     assert names == sorted(p.relative_to(b) for p in b.rglob("*") if p.suffix in (".svg", ".obj", ".dxf"))
     assert len(names) == 3 * 3
     for name in names:
-        if name.suffix == ".dxf":
-            assert dxf_entities(a / name) == dxf_entities(b / name), name
-        else:
-            assert (a / name).read_bytes() == (b / name).read_bytes(), name
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
 
 
 def test_jobs_2_gives_the_same_files_as_one_process(parts: Path, tmp_path: Path):
