@@ -20,7 +20,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import os
 import time
 import traceback
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -401,18 +400,12 @@ def run_batch(items: Sequence[BatchItem], options: Options, *, jobs: int = 1,
 def write_batch_report(out: Path, result: BatchResult) -> Path:
     """OUT/batch-report.json: every input with its status, figures, hash and outputs; the summary."""
     from .writers.atomic import atomic_write_text
+    from .writers.report import to_json_value
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows = [{k: v for k, v in row.items() if k != "traceback"} for row in result.rows]
+    report = to_json_value({"inputs": rows, "summary": result.summary})  # numpy scalars, NaN -> null
     path = out / BATCH_REPORT
-    atomic_write_text(path, json.dumps({"inputs": rows, "summary": result.summary}, indent=2) + "\n")
+    atomic_write_text(path, json.dumps(report, indent=2, allow_nan=False) + "\n")
     return path
-
-
-def cpu_count() -> int:
-    """Cores this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
