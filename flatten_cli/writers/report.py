@@ -146,6 +146,16 @@ def _verdict_and_summary(pattern: Pattern) -> tuple[bool, str, str, list[tuple[s
         ("units", str(units or "–")),
         ("seconds", _num(summary.get("seconds"), 3)),
     ]
+    if "utilisation" in summary:
+        rows.append(("layout", f"{summary.get('layout', '–')}, sheet "
+                     + " x ".join(_num(x, 6) for x in summary.get("sheet") or []) + f" {units}, utilisation "
+                     f"{_num(summary.get('utilisation'), 3)} (cut area; {_num(summary.get('utilisation_outline'), 3)}"
+                     " by outlines)"))
+    if "shared_edges" in summary:
+        rows.append(("seams", f"{_num(summary.get('shared_edges'))} shared edges,"
+                     f" {_num(summary.get('notches'))} notches,"
+                     f" worst length mismatch {_num(summary.get('worst_seam_mismatch'))} {units}"
+                     f" ({'match' if summary.get('seams_match') else 'DO NOT MATCH'})"))
     return passed, "PASS" if passed else "FAIL", f"{sentence} ({metric} metric).", rows
 
 
