@@ -166,6 +166,11 @@ def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResul
     options = dataclasses.replace(options, units=units)
     patch = None
     if not isinstance(grid, GridInput):  # meshes, cross-sections, STEP: several parts (parts.py)
+        if options.method != Method.dc:
+            from .errors import OptionsError
+
+            raise OptionsError(f"--method {options.method.value} works on grids (.npz, .npy, grid .csv, .vts); "
+                               f"this input is a {grid.kind}: use --method dc")
         from .parts import flatten_parts
 
         parts = flatten_parts(grid, options)
