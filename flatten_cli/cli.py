@@ -225,6 +225,47 @@ def info(path: Annotated[Path, typer.Argument(help="An input file.")]) -> None:
 
 
 @app.command()
+def compare(
+    path: Annotated[Path, typer.Argument(help="An input grid (.npz, .npy, grid .csv, .vts).")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="Output folder.")] = Path("flat"),
+    tolerance: Annotated[float, typer.Option("-t", "--tolerance", min=1e-9,
+                                             help="Allowed deviation from the surface, input units.")] = 0.5,
+    metric: Annotated[Metric, typer.Option(help="max: Hausdorff both ways; mean: the paper's Eq. 4.")] = Metric.max,
+    split: Annotated[Split, typer.Option(help="How dc splits a stripe that is too wide.")] = Split.adaptive,
+    direction: Annotated[Direction, typer.Option(help="Iso-curve family of dc's and Elber's stripes.")]
+    = Direction.auto,
+    units: Annotated[Units | None, typer.Option(help="Units of the input coordinates [default: file's, else mm].")]
+    = None,
+    quiet: Annotated[bool, typer.Option(help="No table on the terminal.")] = False,
+) -> None:
+    """Every method (dc, elber, hoschek, gaussian) on one input: OUT/NAME/compare.json, compare.md,
+    compare.png, and each method's own pattern files in OUT/NAME/METHOD/."""
+    from .compare import FIELDS, compare_file
+    from .errors import FlattenError
+    from .options import Options
+
+    options = Options(tolerance=tolerance, metric=metric, split=split, direction=direction, units=units)
+    if not path.is_file():
+        _error_line(f"{path}: no such file")
+        raise typer.Exit(EXIT_BAD_INPUT)
+    folder = out / path.stem
+    try:
+        result = compare_file(path, folder, options)
+    except FlattenError as exc:
+        _error_line(str(exc) if str(exc).startswith(str(path)) else f"{path}: {exc}")
+        raise typer.Exit(exc.exit_code) from None
+    if not quiet:
+        for row in result.rows:
+            if row.get("error"):
+                typer.echo(f"{row['method']:>8}: not run: {row['error']}")
+                continue
+            figures = ", ".join(f"{f} {row[f]:.4g}" for f in FIELDS[2:])
+            typer.echo(f"{row['method']:>8}: {row['pieces']} pieces, {figures}")
+        typer.echo(f"-> {folder / 'compare.md'}")
+    raise typer.Exit(EXIT_OK)
+
+
+@app.command()
 def preview(
     path: Annotated[Path, typer.Argument(help="An input file.")],
     out: Annotated[Path, typer.Option("-o", "--out", help="The picture to write (.png).")],
