@@ -180,8 +180,11 @@ class _Show:
         elif not self.quiet:
             within = "within" if row["status"] == "ok" else "OUTSIDE"
             skipped = " (unchanged, skipped)" if row.get("skipped") else ""
+            strain = row.get("max_edge_strain") or 0.0
+            # a one-piece method distorts: say so next to the deviation
+            stretched = f", max edge strain {strain:.3g} (not isometric)" if strain > 1e-6 else ""
             typer.echo(f"{item.path}: {row['stripes']} pieces, max deviation {row['max_deviation']:.4g}"
-                       f" (tolerance {self.tolerance:g}), {within} tolerance -> {item.out_dir}{skipped}")
+                       f" (tolerance {self.tolerance:g}), {within} tolerance{stretched} -> {item.out_dir}{skipped}")
         if self.progress is not None:
             self.progress.update(self.task, advance=1, description=item.path.name)
 
