@@ -374,7 +374,8 @@ def flatten(surface: GridSurface, options: Options, margin: float) -> MethodResu
     if budget <= 0:
         budget = tol
     meridian = _meridian_levels(surf, rev, settings.hoschek_meridian_fraction * budget)
-    r_max = float(meridian.radius.max())
+    # the widest circle of the surface, whether or not a parallel falls on it
+    r_max = float(max(meridian.radius.max(), rev.radius.max()))
     span = abs(rev.span)
     k_bound = gore_count(r_max, budget, span)  # the k-gon alone, no meridian error
     k = k_formula = gore_count(r_max, budget - meridian.chord_error, span)
