@@ -202,11 +202,11 @@ def draw_comparison(path: Path, rows: list[dict[str, Any]], patterns: dict[str, 
             tri = flat[np.asarray(piece.triangles, dtype=np.int64)]
             if strained:
                 strain = _triangle_strain(pattern, piece)
-                coll = PolyCollection(tri, array=strain, cmap="magma_r", edgecolors="none", linewidths=0)
+                coll = PolyCollection(list(tri), array=strain, cmap="magma_r", edgecolors="none", linewidths=0)
                 coll.set_clim(0.0, max(float(np.percentile(strain, 99)), 1e-6))
                 ax.add_collection(coll)
             else:
-                ax.add_collection(PolyCollection(tri, facecolors="#9ecae1", edgecolors="none"))
+                ax.add_collection(PolyCollection(list(tri), facecolors="#9ecae1", edgecolors="none"))
             ax.fill(*flat[np.asarray(piece.outline, dtype=np.int64)].T, facecolor="none", edgecolor="#08306b",
                     linewidth=0.6)
         if strained:
