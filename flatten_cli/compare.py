@@ -186,7 +186,8 @@ def draw_comparison(path: Path, rows: list[dict[str, Any]], patterns: dict[str, 
     from matplotlib.collections import PolyCollection
 
     units = options.length_units.value
-    fig, axes = plt.subplots(1, len(rows), figsize=(5.2 * len(rows), 5.6), squeeze=False, layout="constrained")
+    fig, axes = plt.subplots(1, len(rows), figsize=(5.2 * len(rows), 5.6), squeeze=False)
+    fig.subplots_adjust(left=0.01, right=0.99, top=0.86, bottom=0.1, wspace=0.08)
     for ax, row in zip(axes[0], rows, strict=True):
         ax.set_aspect("equal")
         ax.set_axis_off()
