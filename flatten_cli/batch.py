@@ -261,7 +261,14 @@ def _run_pool(items: Sequence[BatchItem], options: Options, jobs: int) -> Iterat
 
     from . import pipeline, writers  # noqa: F401 - loaded once here, so forked workers start warm
 
-    pending: deque[int] = deque(range(len(items)))
+    def size(i: int) -> int:
+        try:
+            return items[i].path.stat().st_size
+        except OSError:
+            return 0
+
+    # largest files first (longest-processing-time order): the last input to finish is a small one
+    pending: deque[int] = deque(sorted(range(len(items)), key=lambda i: -size(i)))
     suspects: deque[int] = deque()
     while pending or suspects:
         alone = bool(suspects)

@@ -5,6 +5,11 @@ usage: python scripts/batch_speedup.py [--jobs 2] [--repeat 3] [--copies 2] [--j
 Each round runs the CLI once with --jobs 1 and once with --jobs N on the same folder (in
 alternating order, so a neighbour's load hits both alike); the best wall time of each is kept,
 as the machine may be shared. Prints the times, the speed-up and the load average.
+
+On a shared Linux machine with scheduler autogroups (/proc/sys/kernel/sched_autogroup_enabled),
+each terminal session gets one equal share of the CPU however many processes it runs, so a busy
+neighbour hides any gain from --jobs. Measure when the machine is quiet, or give this session's
+group the weight of a quiet machine first (as root): echo -10 > /proc/$$/autogroup
 """
 
 from __future__ import annotations
