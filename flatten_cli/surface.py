@@ -112,7 +112,8 @@ class GridSurface:
         worst = 0.0
         for start in range(0, nv - 1, 64):
             rows = slice(start, min(start + 64, nv - 1))
-            centre = np.stack([np.asarray(_spline(self.u, r, self.closed_u)(um)) for r in self.rows(vm[rows])])
+            centre = np.asarray(_spline(self.u, self.rows(vm[rows]).transpose(1, 0, 2), self.closed_u)(um))
+            centre = centre.transpose(1, 0, 2)
             flat = [x[rows].reshape(-1, 3) for x in (a, b, c, d)]
             q = centre.reshape(-1, 3)
             d1 = np.linalg.norm(q - closest_points_on_triangles(q, flat[0], flat[1], flat[3]), axis=1)
@@ -121,7 +122,7 @@ class GridSurface:
         # midpoints of the grid lines along u (the directrices between rows lie on the spline)
         for start in range(0, nv, 256):
             block = p[start : start + 256]
-            mid = np.stack([np.asarray(_spline(self.u, r, self.closed_u)(um)) for r in block])
+            mid = np.asarray(_spline(self.u, block.transpose(1, 0, 2), self.closed_u)(um)).transpose(1, 0, 2)
             chord = 0.5 * (block[:, :-1] + block[:, 1:])
             worst = max(worst, float(np.linalg.norm(mid - chord, axis=-1).max()))
         return worst
