@@ -171,7 +171,8 @@ def _adaptive(builder: StripeBuilder, metric: Metric, cap: int | None) -> list[S
             # Another direction already needs `cap` stripes: give up as soon as this one is sure
             # to need more, judged from the share of the range the first stripes covered.
             covered = (ok.v_range[1] - v0) / span if ok.v_range[1] != v0 else 1.0
-            if len(stripes) > cap or (len(stripes) >= 3 and len(stripes) / max(covered, 1e-12) > 1.5 * cap):
+            projected = len(stripes) / max(covered, 1e-12)
+            if len(stripes) > cap or projected > 3 * cap or (len(stripes) >= 3 and projected > 1.5 * cap):
                 raise TooManyStripes
         v = ok.v_range[1]
         # The next stripe starts from this one's width, corrected by how close it came to the target.
