@@ -107,6 +107,9 @@ _STRIPE_COLUMNS = (
 )
 
 
+ISOMETRIC_STRAIN = 1e-6  # above this edge strain the flat pieces are distortions, not unrollings
+
+
 def _verdict_and_summary(pattern: Pattern) -> tuple[bool, str, str, list[tuple[str, str]]]:
     """(passed, "PASS" | "FAIL", the verdict's sentence, summary rows), all plain text."""
     report = _as_dict(pattern.report)
@@ -156,6 +159,11 @@ def _verdict_and_summary(pattern: Pattern) -> tuple[bool, str, str, list[tuple[s
                      f" {_num(summary.get('notches'))} notches,"
                      f" worst length mismatch {_num(summary.get('worst_seam_mismatch'))} {units}"
                      f" ({'match' if summary.get('seams_match') else 'DO NOT MATCH'})"))
+    strain = summary.get("max_edge_strain")
+    if isinstance(strain, (int, float)) and strain > ISOMETRIC_STRAIN:
+        # A one-piece method (Gaussian) stretches the material: say so next to the verdict.
+        sentence += (f"; but the pattern is NOT isometric: edges stretch or shrink by up to "
+                     f"{100 * strain:.3g}% when the pieces are bent back")
     return passed, "PASS" if passed else "FAIL", f"{sentence} ({metric} metric).", rows
 
 
