@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .slicing import MeshSlicer, Section
-from .surface import Directrix
+from .surface import Directrix, polyline_required_count
 
 __all__ = ["Track", "SectionSurface", "plane_basis", "align_loop", "resample_polyline"]
 
@@ -185,16 +185,7 @@ class SectionSurface:
         need = 2
         for level in levels:
             _, pts = self.dense_curve(float(level))
-            seg = np.diff(pts, axis=0)
-            length = np.linalg.norm(seg, axis=1)
-            good = length > 1e-12 * max(self.size, 1e-300)
-            if good.sum() < 3:
-                continue
-            unit = seg[good] / length[good, None]
-            turn = np.arccos(np.clip(np.einsum("ij,ij->i", unit[1:], unit[:-1]), -1.0, 1.0))
-            kappa = turn / (0.5 * (length[good][1:] + length[good][:-1]))
-            kappa_max = float(np.percentile(kappa, 99.5)) if len(kappa) > 200 else float(kappa.max())
-            need = max(need, int(np.ceil(float(length.sum()) * np.sqrt(kappa_max / (8.0 * chord_error)))) + 1)
+            need = max(need, polyline_required_count(pts, chord_error, self.size))
         return need
 
     def directrix(self, level: float, count: int) -> Directrix:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline, PPoly
 
-__all__ = ["Directrix", "GridSurface"]
+__all__ = ["Directrix", "GridSurface", "polyline_required_count"]
 
 # Closed directions and poles are detected at this fraction of the bounding-box diagonal.
 COINCIDENT = 1e-9
@@ -70,6 +70,22 @@ def _chord_parameters(points: np.ndarray, axis: int) -> np.ndarray:
         return np.linspace(0.0, 1.0, points.shape[axis])
     t = np.concatenate([[0.0], np.cumsum(np.maximum(steps, 1e-12 * steps.sum()))])
     return t / t[-1]
+
+
+def polyline_required_count(pts: np.ndarray, chord_error: float, size: float) -> int:
+    """Fewest points, equally spaced in arc length, that resample the dense polyline pts (d, 3)
+    with a chord error under chord_error (size: the surface's scale, to ignore repeated points)."""
+    seg = np.diff(pts, axis=0)
+    length = np.linalg.norm(seg, axis=1)
+    good = length > 1e-12 * max(size, 1e-300)
+    if good.sum() < 3:
+        return 2
+    unit = seg[good] / length[good, None]
+    turn = np.arccos(np.clip(np.einsum("ij,ij->i", unit[1:], unit[:-1]), -1.0, 1.0))
+    kappa = turn / (0.5 * (length[good][1:] + length[good][:-1]))
+    kappa_max = float(np.percentile(kappa, 99.5)) if len(kappa) > 200 else float(kappa.max())
+    # chord error of an arc of curvature k over spacing h is about k h^2 / 8
+    return int(np.ceil(float(length.sum()) * np.sqrt(kappa_max / (8.0 * chord_error)))) + 1
 
 
 class GridSurface:
@@ -197,19 +213,7 @@ class GridSurface:
         need = 2
         _, _, dense = self._dense(np.asarray(levels, float))
         for k in range(dense.shape[1]):
-            pts = dense[:, k]
-            seg = np.diff(pts, axis=0)
-            length = np.linalg.norm(seg, axis=1)
-            total = float(length.sum())
-            good = length > 1e-12 * max(self.size, 1e-300)
-            if good.sum() < 3:
-                continue
-            unit = seg[good] / length[good, None]
-            turn = np.arccos(np.clip(np.einsum("ij,ij->i", unit[1:], unit[:-1]), -1.0, 1.0))
-            kappa = turn / (0.5 * (length[good][1:] + length[good][:-1]))
-            kappa_max = float(np.percentile(kappa, 99.5)) if len(kappa) > 200 else float(kappa.max())
-            # chord error of an arc of curvature k over spacing h is about k h^2 / 8
-            need = max(need, int(np.ceil(total * np.sqrt(kappa_max / (8.0 * chord_error)))) + 1)
+            need = max(need, polyline_required_count(dense[:, k], chord_error, self.size))
         return need
 
     def directrix(self, level: float, count: int) -> Directrix:
