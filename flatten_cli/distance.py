@@ -61,6 +61,22 @@ def _pair_distances(points: np.ndarray, tri: np.ndarray, pi: np.ndarray, ti: np.
     return np.linalg.norm(p - q, axis=1)
 
 
+FIRST_CANDIDATES = 4  # nearest lattice samples whose triangles are measured for every point
+
+
+def _measure_candidates(pts: np.ndarray, tri: np.ndarray, cand: np.ndarray, rows: np.ndarray,
+                        best: np.ndarray) -> None:
+    """Lower best[rows] to the distance of each point to its candidate triangles (each once).
+
+    cand : (len(rows), c) int triangle indices for the points pts[rows]
+    """
+    cand = np.sort(cand, axis=1)
+    fresh = np.ones(cand.shape, dtype=bool)
+    fresh[:, 1:] = cand[:, 1:] != cand[:, :-1]
+    pi = np.broadcast_to(rows[:, None], cand.shape)[fresh]
+    np.minimum.at(best, pi, _pair_distances(pts, tri, pi, cand[fresh]))
+
+
 def _triangle_samples(tri: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """Barycentric lattice points on every triangle, fine enough that no point of a triangle is
     farther than `cover` from one of them; long thin triangles get proportionally more.
@@ -115,13 +131,17 @@ def points_to_triangles(points: np.ndarray, tri: np.ndarray, k: int = 16, chunk:
         pts = points[start : start + chunk]
         dist, idx = tree.query(pts, k=k)
         dist, idx = dist.reshape(len(pts), k), idx.reshape(len(pts), k)
-        cand = np.sort(owner[idx], axis=1)
-        fresh = np.ones(cand.shape, dtype=bool)
-        fresh[:, 1:] = cand[:, 1:] != cand[:, :-1]  # measure each candidate triangle once
-        pi = np.broadcast_to(np.arange(len(pts))[:, None], cand.shape)[fresh]
+        # The triangles of the few nearest samples first: any other triangle is at least the next
+        # sample's distance minus the cover away. The rest of the k only where that is not enough.
         ub = np.full(len(pts), np.inf)
-        np.minimum.at(ub, pi, _pair_distances(pts, tri, pi, cand[fresh]))
-        unsure = np.flatnonzero(ub > dist[:, -1] - cover)
+        first = min(FIRST_CANDIDATES, k)
+        _measure_candidates(pts, tri, owner[idx[:, :first]], np.arange(len(pts)), ub)
+        if first < k:
+            again = np.flatnonzero(ub > dist[:, first] - cover)
+            if len(again):
+                _measure_candidates(pts, tri, owner[idx[again, first:]], again, ub)
+        bound = dist[:, -1] - cover  # no triangle outside the k candidates can be nearer
+        unsure = np.flatnonzero(ub > bound)
         if len(unsure):
             lists = tree.query_ball_point(pts[unsure], ub[unsure] + cover, return_sorted=False)
             counts = np.fromiter((len(x) for x in lists), dtype=np.int64, count=len(lists))

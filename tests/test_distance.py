@@ -1,0 +1,49 @@
+"""Exact point-to-triangle distances against brute force."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from flatten_cli.distance import closest_points_on_triangles, points_to_triangles
+
+
+def _brute_force(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    p = np.repeat(points, len(tri), axis=0)
+    t = np.tile(tri, (len(points), 1, 1))
+    q = closest_points_on_triangles(p, t[:, 0], t[:, 1], t[:, 2])
+    return np.linalg.norm(p - q, axis=1).reshape(len(points), len(tri)).min(axis=1)
+
+
+def test_closest_point_is_on_the_triangle_and_nearest_of_dense_samples():
+    rng = np.random.default_rng(3)
+    p, a, b, c = (rng.random((200, 3)) for _ in range(4))
+    q = closest_points_on_triangles(p, a, b, c)
+    s = rng.random((4000, 2))
+    s[s.sum(1) > 1] = 1 - s[s.sum(1) > 1]
+    for k in range(0, 200, 20):
+        dense = a[k] + s[:, :1] * (b[k] - a[k]) + s[:, 1:] * (c[k] - a[k])
+        assert np.linalg.norm(q[k] - p[k]) <= np.linalg.norm(dense - p[k], axis=1).min() + 1e-12
+
+
+@given(st.integers(0, 10_000), st.integers(8, 120), st.floats(0.05, 20.0), st.floats(1e-4, 2.0))
+@settings(max_examples=40, deadline=None)
+def test_thin_strips_of_a_band_are_measured_exactly(seed, count, width, lift):
+    """Stripe-like triangles (long rulings, short edges), points on and just off the band."""
+    rng = np.random.default_rng(seed)
+    theta = np.linspace(0, 2 * np.pi * rng.uniform(0.2, 1.0), count)
+    inner, outer = 50.0, 50.0 + width
+    a = np.column_stack([inner * np.cos(theta), inner * np.sin(theta), np.zeros(count)])
+    b = np.column_stack([outer * np.cos(theta), outer * np.sin(theta), np.full(count, width * 0.3)])
+    tri = np.concatenate([np.stack([a[:-1], b[:-1], a[1:]], 1), np.stack([a[1:], b[:-1], b[1:]], 1)])
+    r = rng.uniform(inner - 1, outer + 1, 600)
+    t = rng.uniform(theta[0], theta[-1], 600)
+    pts = np.column_stack([r * np.cos(t), r * np.sin(t), lift * rng.standard_normal(600)])
+    np.testing.assert_allclose(points_to_triangles(pts, tri), _brute_force(pts, tri), rtol=0, atol=1e-12)
+
+
+def test_random_triangles_are_measured_exactly():
+    rng = np.random.default_rng(0)
+    tri, pts = rng.random((300, 3, 3)), rng.random((1000, 3)) * 1.2
+    np.testing.assert_allclose(points_to_triangles(pts, tri), _brute_force(pts, tri), rtol=0, atol=1e-12)
