@@ -185,7 +185,18 @@ BAD = [
     ("nan.stl", b"solid a\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 nan 0\nvertex 0 1 0\n"
                 b"endloop\nendfacet\nendsolid a\n", "not finite"),
     ("bad.ply", b"ply\nformat ascii 1.0\nelement vertex 99999999\nproperty float x\nend_header\n1\n",
-     "declares more data than the file holds"),
+     "PLY element 'vertex' declares 99999999 records"),
+    ("cut.ply", b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                b"property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n" + b"\0" * 36,
+     "PLY element 'face' declares 1 records of at least 1 bytes (1 bytes) but only 0 bytes follow"),
+    ("range.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                  b"element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n",
+     "PLY face 0 refers to vertex 7.0, but the file has vertices 0 to 2"),
+    ("nan.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                b"element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 nan 0\n0 1 0\n3 0 1 2\n",
+     "PLY vertex 1 is not finite"),
+    ("type.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float128 x\nend_header\n",
+     "PLY header line 4 'property float128 x'"),
     ("text.ply", b"hello", "not a PLY file"),
     ("bad.vtp", b"<VTKFile type='PolyData'><oops", "not a VTK XML file"),
     ("grid.vtp", b'<VTKFile type="StructuredGrid"></VTKFile>', "not a VTK PolyData file"),
@@ -254,7 +265,98 @@ def test_random_bytes_only_input_error(data: bytes, suffix: str) -> None:
         _only_input_error(path)
 
 
+def ply_bytes(fmt: str, vertices: np.ndarray, polygons: list[list[int]], extra: bool = True) -> bytes:
+    """A PLY file written by hand: vertices with a colour, polygons, and (with extra) an element
+    before and after them that a reader must skip, one of them with list properties."""
+    order = {"binary_little_endian": "<", "binary_big_endian": ">"}.get(fmt, "")
+    head = [f"ply\nformat {fmt} 1.0\ncomment made by the tests"]
+    if extra:
+        head.append("element material 2\nproperty list uchar float32 rgb\nproperty int16 id")
+    head.append(f"element vertex {len(vertices)}\nproperty double x\nproperty float32 y\nproperty uchar red\n"
+                "property float z")
+    head.append(f"element face {len(polygons)}\nproperty ushort flags\nproperty list uint8 int32 vertex_indices")
+    if extra:
+        head.append("element edge 1\nproperty int vertex1\nproperty list char uint path\nproperty int vertex2")
+    header = ("\n".join(head) + "\nend_header\n").encode()
+    material = [([0.5, 0.25, 1.0], 7), ([], 8)]
+    if not order:
+        rows = [" ".join([str(len(c))] + [repr(x) for x in c] + [str(i)]) for c, i in material] if extra else []
+        rows += [f"{x!r} {y!r} 200 {z!r}" for x, y, z in vertices.tolist()]
+        rows += [" ".join(["1", str(len(p))] + [str(k) for k in p]) for p in polygons]
+        rows += ["0 2 5 6 1"] if extra else []
+        return header + ("\n".join(rows) + "\n").encode()
+    parts = []
+    if extra:
+        for c, i in material:
+            parts += [struct.pack(order + "B", len(c)), np.asarray(c, order + "f4").tobytes(),
+                      struct.pack(order + "h", i)]
+    rec = np.zeros(len(vertices), dtype=[("x", order + "f8"), ("y", order + "f4"), ("r", "u1"), ("z", order + "f4")])
+    rec["x"], rec["y"], rec["z"], rec["r"] = vertices[:, 0], vertices[:, 1], vertices[:, 2], 200
+    parts.append(rec.tobytes())
+    for p in polygons:
+        parts += [struct.pack(order + "HB", 1, len(p)), np.asarray(p, order + "i4").tobytes()]
+    if extra:
+        parts.append(struct.pack(order + "ib2Ii", 0, 2, 5, 6, 1))
+    return header + b"".join(parts)
+
+
+CUBE_V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]], float)
+# five quads and the top split into two triangles: list lengths change from record to record
+CUBE_POLYS = [[0, 3, 2, 1], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7], [4, 5, 6], [4, 6, 7]]
+CUBE_TRIS = [[0, 3, 2], [0, 2, 1], [0, 1, 5], [0, 5, 4], [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4],
+             [3, 4, 7], [4, 5, 6], [4, 6, 7]]
+PLY_FORMATS = ("ascii", "binary_little_endian", "binary_big_endian")
+
+
+@pytest.mark.parametrize("fmt", PLY_FORMATS)
+@pytest.mark.parametrize("extra", [False, True])
+def test_ply_every_encoding_mixed_polygons_and_skipped_elements(tmp_path: Path, fmt: str, extra: bool) -> None:
+    path = tmp_path / "cube.ply"
+    path.write_bytes(ply_bytes(fmt, CUBE_V, CUBE_POLYS, extra))
+    mesh = read_input(path)
+    assert isinstance(mesh, MeshInput)
+    np.testing.assert_array_equal(mesh.vertices, CUBE_V)
+    np.testing.assert_array_equal(mesh.faces, CUBE_TRIS)
+
+
+@pytest.mark.parametrize("binary", [True, False])
+@pytest.mark.parametrize("shape", ["sphere", "cube"])
+def test_ply_written_by_pyvista_reads_back(tmp_path: Path, binary: bool, shape: str) -> None:
+    import pyvista as pv
+
+    mesh = pv.Sphere(theta_resolution=16, phi_resolution=9) if shape == "sphere" else pv.Cube().clean()
+    path = tmp_path / "m.ply"
+    mesh.save(path, binary=binary)
+    got = read_input(path)
+    assert isinstance(got, MeshInput)
+    np.testing.assert_array_equal(got.vertices, np.asarray(mesh.points, np.float64))
+    polys = np.asarray(mesh.faces).reshape(-1, 5 if shape == "cube" else 4)[:, 1:]
+    if shape == "cube":  # quads fanned from their first corner
+        polys = np.stack([polys[:, [0, 1, 2]], polys[:, [0, 2, 3]]], axis=1).reshape(-1, 3)
+    np.testing.assert_array_equal(got.faces, polys)
+
+
+@pytest.mark.parametrize("name", ["pebble.ply", "truth/hull_panel.ply", "truth/shoe_last.ply"])
+def test_ply_samples_read_as_vtk_reads_them(name: str) -> None:
+    import pyvista as pv
+
+    path = ROOT / "sample_surfaces" / name
+    ref = pv.read(path)
+    got = read_input(path)
+    assert isinstance(got, MeshInput)
+    np.testing.assert_array_equal(got.vertices, np.asarray(ref.points, np.float64))
+    np.testing.assert_array_equal(got.faces, np.asarray(ref.faces).reshape(-1, 4)[:, 1:])
+
+
 def _valid_bytes(kind: str, tmp: Path) -> bytes:
+    if kind == "ply_vtk":
+        import pyvista as pv
+
+        pv.Sphere(theta_resolution=8, phi_resolution=5).save(tmp / "s.ply", binary=True)
+        return (tmp / "s.ply").read_bytes()
+    if kind.startswith("ply_"):
+        fmt = {"ply_ascii": "ascii", "ply_le": "binary_little_endian", "ply_be": "binary_big_endian"}[kind]
+        return ply_bytes(fmt, CUBE_V, CUBE_POLYS)
     if kind == "obj":
         return CUBE_OBJ.encode()
     if kind == "sections":
@@ -274,7 +376,8 @@ def _valid_bytes(kind: str, tmp: Path) -> bytes:
 
 @FUZZ
 @given(
-    st.sampled_from(["obj", "sections", "stl"]),  # ply, vtp: VTK can still abort on damaged files (open)
+    # vtp: VTK can still abort on damaged files (open); ply is read without VTK
+    st.sampled_from(["obj", "sections", "stl", "ply_ascii", "ply_le", "ply_be", "ply_vtk"]),
     st.lists(st.tuples(st.sampled_from(["flip", "cut", "insert"]), st.floats(0.0, 1.0),
                        st.binary(min_size=1, max_size=6)
                        | st.sampled_from([b"9", b"-1", b"nan", b" ", b"/", b"\n", b"f 1 2 99\n"])),
@@ -291,7 +394,7 @@ def test_near_valid_files_only_input_error(kind: str, edits: list[tuple[str, flo
                 del data[at:]
             else:
                 data[at:at] = payload
-        suffix = ".csv" if kind == "sections" else f".{kind}"
+        suffix = ".csv" if kind == "sections" else f".{kind.split('_')[0]}"
         path = Path(tmp) / f"near{suffix}"
         path.write_bytes(bytes(data))
         _only_input_error(path)

@@ -14,8 +14,9 @@ from pathlib import Path
 from ..errors import InputError
 from .base import UNITS, GridInput, MeshInput, SectionsInput, StepFace, StepInput, validate_grid, validate_mesh
 from .csv_files import read_csv
-from .mesh_files import read_obj, read_ply, read_stl, read_vtp
+from .mesh_files import read_obj, read_stl, read_vtp
 from .numpy_files import read_npy, read_npz
+from .ply import read_ply
 from .step_files import read_step
 from .vtk_files import read_vts
 

@@ -1,6 +1,7 @@
 """Triangle meshes: `.obj` and `.stl` decoded here with NumPy (vectorised over the bytes, no loop
-per line), `.ply` and `.vtp` with pyvista after a size check. Polygons are fanned into triangles;
-every reader ends in `validate_mesh`, so all formats fail the same way.
+per line), `.ply` in `ply.py` (NumPy too, no VTK), `.vtp` with pyvista after a size check.
+Polygons are fanned into triangles; every reader ends in `validate_mesh`, so all formats fail
+the same way.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import numpy as np
 
 from ..errors import InputError
 from .base import MeshInput, one_line, read_bytes, validate_mesh
+from .ply import read_ply
 
 __all__ = ["read_obj", "read_stl", "read_ply", "read_vtp", "tokens"]
 
@@ -257,7 +259,7 @@ def _from_corners(path: Path, corners: np.ndarray) -> MeshInput:
     return validate_mesh(path, verts, inverse.reshape(-1, 3), where="triangle")
 
 
-# ----------------------------------------------------------------------------- PLY and VTP (pyvista)
+# ----------------------------------------------------------------------------- VTP (pyvista)
 
 
 def _pyvista_mesh(path: Path, what: str) -> tuple[np.ndarray, np.ndarray]:
@@ -289,71 +291,6 @@ def _pyvista_mesh(path: Path, what: str) -> tuple[np.ndarray, np.ndarray]:
         alert = " ".join(str(catcher.error_events[0].alert).split())[:200]
         raise InputError(path, f"cannot be read as a {what}: {alert}")
     return verts, faces
-
-
-def read_ply(path: str | os.PathLike[str]) -> MeshInput:
-    """Stanford PLY (ASCII or binary), read with VTK after its header's counts are checked
-    against the file's size (VTK trusts them and would allocate without bound)."""
-    p = Path(path)
-    data = read_bytes(p)
-    _check_ply_header(p, data)
-    verts, faces = _pyvista_mesh(p, "PLY mesh")
-    return validate_mesh(p, verts, faces)
-
-
-_PLY_SIZE = {"char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort": 2, "int16": 2, "uint16": 2,
-             "int": 4, "uint": 4, "int32": 4, "uint32": 4, "float": 4, "float32": 4, "double": 8, "float64": 8}
-
-
-def _check_ply_header(path: Path, data: bytes) -> None:
-    if not data.startswith(b"ply"):
-        raise InputError(path, "not a PLY file (it does not start with 'ply')")
-    end = data.find(b"end_header")
-    if end < 0:
-        raise InputError(path, "PLY header without 'end_header' (truncated?)")
-    try:
-        lines = data[:end].decode("ascii").splitlines()
-    except UnicodeDecodeError:
-        raise InputError(path, "PLY header is not ASCII text") from None
-    body = len(data) - (end + len("end_header") + 1)
-    fmt = None
-    minimum = 0
-    elements: list[tuple[str, int, list[list[str]]]] = []
-    for line in lines[1:]:
-        w = line.split()
-        if not w or w[0] in ("comment", "obj_info"):
-            continue
-        if w[0] == "format":
-            fmt = w[1] if len(w) > 1 else ""
-        elif w[0] == "element":
-            if len(w) != 3 or not w[2].isdigit():
-                raise InputError(path, f"PLY header line {line[:60]!r}: expected 'element NAME COUNT'")
-            elements.append((w[1], int(w[2]), []))
-        elif w[0] == "property":
-            if not elements:
-                raise InputError(path, "PLY property before any element")
-            ok = (len(w) == 3 and w[1] in _PLY_SIZE) or (
-                len(w) == 5 and w[1] == "list" and w[2] in _PLY_SIZE and w[3] in _PLY_SIZE)
-            if not ok:
-                raise InputError(path, f"PLY header line {line[:60]!r}: unknown property type")
-            elements[-1][2].append(w[1:])
-        else:
-            raise InputError(path, f"PLY header line {line[:60]!r} is not understood")
-    if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
-        raise InputError(path, f"PLY format {fmt!r}; expected ascii, binary_little_endian or binary_big_endian")
-    names = [e[0] for e in elements]
-    if "vertex" not in names:
-        raise InputError(path, "PLY file without a vertex element")
-    for _, count, props in elements:
-        if fmt == "ascii":
-            minimum += count * max(len(props), 1) * 2  # every value takes at least a digit and a space
-        else:
-            fixed = sum(_PLY_SIZE[pr[0]] for pr in props if pr[0] != "list")
-            lists = sum(_PLY_SIZE[pr[1]] for pr in props if pr[0] == "list")
-            minimum += count * (fixed + lists)
-    if minimum > max(body, 0):
-        raise InputError(path, f"PLY header declares more data than the file holds ({body} bytes after the "
-                               "header): truncated or damaged")
 
 
 def read_vtp(path: str | os.PathLike[str]) -> MeshInput:
