@@ -200,6 +200,16 @@ BAD = [
     ("text.ply", b"hello", "not a PLY file"),
     ("bad.vtp", b"<VTKFile type='PolyData'><oops", "not a VTK XML file"),
     ("grid.vtp", b'<VTKFile type="StructuredGrid"></VTKFile>', "not a VTK PolyData file"),
+    ("offsets.vtp", b'<VTKFile type="PolyData"><PolyData><Piece NumberOfPoints="3" NumberOfPolys="1"><Points>'
+                    b'<DataArray type="Float32" NumberOfComponents="3" format="ascii">0 0 0 1 0 0 0 1 0</DataArray>'
+                    b'</Points><Polys><DataArray type="Int64" Name="connectivity" format="ascii">0 1 2</DataArray>'
+                    b'<DataArray type="Int64" Name="offsets" format="ascii">99999999999</DataArray></Polys></Piece>'
+                    b'</PolyData></VTKFile>', "Polys offsets do not rise from 0 to the connectivity's length 3"),
+    ("index.vtp", b'<VTKFile type="PolyData"><PolyData><Piece NumberOfPoints="3" NumberOfPolys="1"><Points>'
+                  b'<DataArray type="Float32" NumberOfComponents="3" format="ascii">0 0 0 1 0 0 0 1 0</DataArray>'
+                  b'</Points><Polys><DataArray type="Int64" Name="connectivity" format="ascii">0 1 7</DataArray>'
+                  b'<DataArray type="Int64" Name="offsets" format="ascii">3</DataArray></Polys></Piece>'
+                  b'</PolyData></VTKFile>', "Polys refers to a point outside 0 to 2"),
     ("one.csv", SECTION.encode(), "only one section"),
     ("cols.csv", b"section,x,y\n0,1,2\n", "expected the header i,j,x,y,z"),
     ("word.csv", (SECTION + "1,1,abc,2\n").encode(), "line 10, column y: 'abc' is not a number"),
@@ -367,17 +377,41 @@ def _valid_bytes(kind: str, tmp: Path) -> bytes:
         rec["c"] = v[f]
         return b"\0" * 80 + struct.pack("<I", len(f)) + rec.tobytes()
     import pyvista as pv
+    import vtk
 
     faces = np.hstack([np.full((len(f), 1), 3), f]).ravel()
-    path = tmp / f"m.{kind}"
-    pv.PolyData(v, faces).save(str(path), binary=(kind == "ply"))
+    path = tmp / "m.vtp"
+    writer = vtk.vtkXMLPolyDataWriter()
+    writer.SetInputData(pv.PolyData(v, faces))
+    writer.SetFileName(str(path))
+    if kind == "vtp_ascii":
+        writer.SetDataModeToAscii()
+    elif kind == "vtp_raw":  # appended raw bytes, uncompressed
+        writer.SetDataModeToAppended()
+        writer.EncodeAppendedDataOff()
+        writer.SetCompressorTypeToNone()
+    else:  # inline base64, zlib blocks
+        writer.SetDataModeToBinary()
+        writer.SetCompressorTypeToZLib()
+    writer.Write()
     return path.read_bytes()
 
 
-@FUZZ
+NEAR_VALID_KINDS = ["obj", "sections", "stl", "ply_ascii", "ply_le", "ply_be", "ply_vtk", "vtp_ascii", "vtp_raw",
+                    "vtp_zlib"]
+
+
+@pytest.mark.parametrize("kind", NEAR_VALID_KINDS)
+def test_near_valid_bases_read(kind: str, tmp_path: Path) -> None:
+    path = tmp_path / f"m.{'csv' if kind == 'sections' else kind.split('_')[0]}"
+    path.write_bytes(_valid_bytes(kind, tmp_path))
+    read_input(path)
+
+
+@settings(FUZZ, max_examples=200)
 @given(
-    # vtp: VTK can still abort on damaged files (open); ply is read without VTK
-    st.sampled_from(["obj", "sections", "stl", "ply_ascii", "ply_le", "ply_be", "ply_vtk"]),
+    # ply is read without VTK; vtp reaches VTK only after its sizes, offsets and indices are checked
+    st.sampled_from(NEAR_VALID_KINDS),
     st.lists(st.tuples(st.sampled_from(["flip", "cut", "insert"]), st.floats(0.0, 1.0),
                        st.binary(min_size=1, max_size=6)
                        | st.sampled_from([b"9", b"-1", b"nan", b" ", b"/", b"\n", b"f 1 2 99\n"])),

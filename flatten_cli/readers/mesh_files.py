@@ -294,7 +294,8 @@ def _pyvista_mesh(path: Path, what: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def read_vtp(path: str | os.PathLike[str]) -> MeshInput:
-    """VTK XML PolyData (`.vtp`), read with VTK after every declared size is checked."""
+    """VTK XML PolyData (`.vtp`), read with VTK after every declared size, cell offset and point
+    index is checked (`check_vtp_layout`)."""
     p = Path(path)
     from .vts_layout import check_vtp_layout
 

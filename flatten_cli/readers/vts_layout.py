@@ -3,7 +3,8 @@
 VTK trusts the sizes written in a file: a damaged extent, block count or array length makes it
 allocate without bound and abort the whole process (std::bad_alloc), which no Python code can
 catch. So every size VTK will allocate from is checked here against the bytes that are really
-present; the data itself is left for VTK to decode.
+present; the data itself is left for VTK to decode, except the cell arrays of a .vtp: their
+offsets and point indices are decoded and checked too (VTK allocates and reads by them).
 
 Layout facts (VTK XML format, version 0.1 and 1.0):
 - inline `format="binary"`: base64 text; uncompressed it encodes [nbytes, data] as one stream,
@@ -25,6 +26,8 @@ import re
 import struct
 import xml.etree.ElementTree as ET
 import zlib
+
+import numpy as np
 
 from ..errors import InputError
 
@@ -147,16 +150,72 @@ def check_vtp_layout(path: str | os.PathLike[str], data: bytes) -> None:
         n_cells = 0
         for arr in piece.findall("PointData/DataArray") + piece.findall("Points/DataArray"):
             _check_array(layout, arr, n_points)
+        for arr in piece.findall("Points/DataArray"):
+            if _int(layout, arr.get("NumberOfComponents", "1"), "NumberOfComponents") != 3:
+                raise layout.fail("the points array does not have 3 components")
         for section in ("Verts", "Lines", "Strips", "Polys"):
             count = _int(layout, piece.get(f"NumberOf{section}", "0"), f"NumberOf{section}")
             n_cells += count
+            arrays = {}
             for arr in piece.findall(f"{section}/DataArray"):
                 if arr.get("Name") == "offsets":
                     _check_array(layout, arr, count)
                 else:  # connectivity: its length is whatever it stores, checked to be present
                     _check_array(layout, arr, None)
+                arrays[arr.get("Name")] = arr
+            if count or arrays:
+                _check_cells(layout, section, arrays, count, n_points)
         for arr in piece.findall("CellData/DataArray"):
             _check_array(layout, arr, n_cells)
+
+
+_INDEX_TYPE = {"Int8": "i1", "UInt8": "u1", "Int16": "i2", "UInt16": "u2", "Int32": "i4", "UInt32": "u4",
+               "Int64": "i8", "UInt64": "u8"}
+
+
+def _check_cells(layout: _Layout, section: str, arrays: dict[str | None, ET.Element], count: int,
+                 n_points: int) -> None:
+    """VTK trusts the cell arrays: offsets that do not rise to the connectivity's length, or a
+    point index out of range, make it allocate without bound or read past its arrays."""
+    if "offsets" not in arrays or "connectivity" not in arrays:
+        raise layout.fail(f"{section} without both its connectivity and offsets arrays")
+    offsets = _index_values(layout, arrays["offsets"])
+    conn = _index_values(layout, arrays["connectivity"])
+    if len(offsets) != count:
+        raise layout.fail(f"{section} declares {count} cells but its offsets array holds {len(offsets)}")
+    if count and (offsets[0] < 0 or (np.diff(offsets) < 0).any() or offsets[-1] != len(conn)):
+        raise layout.fail(f"{section} offsets do not rise from 0 to the connectivity's length {len(conn)}")
+    if not count and len(conn):
+        raise layout.fail(f"{section} holds connectivity without cells")
+    if len(conn) and (conn.min() < 0 or conn.max() >= n_points):
+        raise layout.fail(f"{section} refers to a point outside 0 to {n_points - 1}")
+
+
+def _index_values(layout: _Layout, arr: ET.Element) -> np.ndarray:
+    """The whole numbers of an offsets or connectivity array (sizes already checked)."""
+    dtype = arr.get("type", "")
+    if dtype not in _INDEX_TYPE or _int(layout, arr.get("NumberOfComponents", "1"), "NumberOfComponents") != 1:
+        raise layout.fail(f"a cell array of type {dtype[:30]!r}; expected one component of whole numbers")
+    fmt = arr.get("format", "")
+    if fmt == "ascii":
+        words = (arr.text or "").split()
+        try:
+            return np.array([int(w) for w in words], dtype=object).astype(np.float64)
+        except (ValueError, OverflowError):
+            raise layout.fail("an ascii cell array holds values that are not whole numbers") from None
+    if fmt == "binary":
+        stream, encoded = "".join((arr.text or "").split()).encode("ascii", "replace"), True
+    elif fmt == "appended" and layout.blob is not None:
+        stream, encoded = layout.blob[_int(layout, arr.get("offset"), "offset") :], not layout.raw
+    else:
+        raise layout.fail(f"unknown array format {fmt[:30]!r}")
+    if layout.compressor == "vtkLZ4DataCompressor":
+        raise layout.fail("cell arrays compressed with LZ4 cannot be checked; save with zlib")
+    _, data = _stored(layout, stream, encoded=encoded, decode=True)
+    item = np.dtype(layout.word[0] + _INDEX_TYPE[dtype])
+    if data is None or len(data) % item.itemsize:
+        raise layout.fail("a cell array stores a part of a value")
+    return np.frombuffer(data, dtype=item).astype(np.float64)
 
 
 def _int(layout: _Layout, text: str | None, what: str) -> int:
