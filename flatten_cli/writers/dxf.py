@@ -18,6 +18,7 @@ pattern always gives the same bytes.
 from __future__ import annotations
 
 import math
+import threading
 from collections import OrderedDict
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -45,15 +46,20 @@ ASTM_LAYERS = {"CUT": "1", "NOTCHES": "4", "GRAIN": "7", "RULINGS": "8", "OUTLIN
 DXF_FLAVORS = {"r2010": "R2010", "r12": "R12", "astm": "R12"}
 
 
+# The switch below is process-wide; threads (a Dask worker with several threads) take turns.
+_METADATA_LOCK = threading.Lock()
+
+
 @contextmanager
 def _fixed_metadata() -> Iterator[None]:
     # ezdxf stamps "now" and random GUIDs into the header unless this switch is on
-    before = ezdxf.options.write_fixed_meta_data_for_testing
-    ezdxf.options.write_fixed_meta_data_for_testing = True
-    try:
-        yield
-    finally:
-        ezdxf.options.write_fixed_meta_data_for_testing = before
+    with _METADATA_LOCK:
+        before = ezdxf.options.write_fixed_meta_data_for_testing
+        ezdxf.options.write_fixed_meta_data_for_testing = True
+        try:
+            yield
+        finally:
+            ezdxf.options.write_fixed_meta_data_for_testing = before
 
 
 def _ascii(text: str) -> str:
