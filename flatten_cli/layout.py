@@ -133,13 +133,7 @@ def layout_rows(
     Raises LayoutError when a piece is wider than the sheet in both orientations, or when the
     pieces need more than ``sheet_length``.
     """
-    if not (math.isfinite(gap) and gap >= 0):
-        raise OptionsError(f"the gap between pieces must be a number >= 0, got {gap}")
-    for name, value in (("sheet width", sheet_width), ("sheet length", sheet_length)):
-        if value is not None and not (math.isfinite(value) and value > 0):
-            raise OptionsError(f"the {name} must be a number > 0, got {value}")
-    if not (math.isfinite(seam_allowance) and seam_allowance >= 0):
-        raise OptionsError(f"the seam allowance must be a number >= 0, got {seam_allowance}")
+    _check_numbers(gap, sheet_width, sheet_length, seam_allowance)
 
     flats = [np.asarray(piece.flat, dtype=float).reshape(-1, 2) for piece in pieces]
     angles = np.zeros(len(pieces))
