@@ -55,13 +55,20 @@ def _error_line(message: str) -> None:
     typer.echo(f"error: {message}", err=True)
 
 
+# Options that `run` and `compare` share.
+OutOption = Annotated[Path, typer.Option("-o", "--out", help="Output folder.")]
+ToleranceOption = Annotated[float, typer.Option("-t", "--tolerance", min=1e-9,
+                                                help="Allowed deviation of the stripes from the surface, input units.")]
+MetricOption = Annotated[Metric, typer.Option(help="max: Hausdorff both ways; mean: the paper's Eq. 4.")]
+UnitsOption = Annotated[Units | None, typer.Option(help="Units of the input coordinates [default: file's, else mm].")]
+
+
 @app.command()
 def run(
     paths: Annotated[list[Path], typer.Argument(help="Input files or directories (recursed).")],
-    out: Annotated[Path, typer.Option("-o", "--out", help="Output folder.")] = Path("flat"),
-    tolerance: Annotated[float, typer.Option("-t", "--tolerance", min=1e-9,
-                                             help="Allowed deviation of the stripes, input units.")] = 0.5,
-    metric: Annotated[Metric, typer.Option(help="max: Hausdorff both ways; mean: the paper's Eq. 4.")] = Metric.max,
+    out: OutOption = Path("flat"),
+    tolerance: ToleranceOption = 0.5,
+    metric: MetricOption = Metric.max,
     method: Annotated[Method, typer.Option(help="Stripe method (dc = divide and conquer).")] = Method.dc,
     split: Annotated[Split, typer.Option(help="adaptive: widest stripe within tolerance; midpoint: Eq. 5.")]
     = Split.adaptive,
@@ -70,8 +77,7 @@ def run(
                                             " principal axis).")] = Axis.auto,
     seam: Annotated[Seam, typer.Option(help="Closed sections are cut open on this side (+y: the back of a"
                                             " model facing -y).")] = Seam.plus_y,
-    units: Annotated[Units | None, typer.Option(help="Units of the input coordinates [default: file's, else mm].")]
-    = None,
+    units: UnitsOption = None,
     formats: Annotated[str, typer.Option("--format", help="Pattern files to write, comma separated.")] = "dxf,svg",
     strict: Annotated[bool, typer.Option(help="Exit 1 when any stripe is outside tolerance.")] = False,
     seam_allowance: Annotated[float, typer.Option(min=0.0, help="CUT = OUTLINE offset outward by this.")] = 0.0,
@@ -230,15 +236,13 @@ def info(path: Annotated[Path, typer.Argument(help="An input file.")]) -> None:
 @app.command()
 def compare(
     path: Annotated[Path, typer.Argument(help="An input grid (.npz, .npy, grid .csv, .vts).")],
-    out: Annotated[Path, typer.Option("-o", "--out", help="Output folder.")] = Path("flat"),
-    tolerance: Annotated[float, typer.Option("-t", "--tolerance", min=1e-9,
-                                             help="Allowed deviation from the surface, input units.")] = 0.5,
-    metric: Annotated[Metric, typer.Option(help="max: Hausdorff both ways; mean: the paper's Eq. 4.")] = Metric.max,
+    out: OutOption = Path("flat"),
+    tolerance: ToleranceOption = 0.5,
+    metric: MetricOption = Metric.max,
     split: Annotated[Split, typer.Option(help="How dc splits a stripe that is too wide.")] = Split.adaptive,
     direction: Annotated[Direction, typer.Option(help="Iso-curve family of dc's and Elber's stripes.")]
     = Direction.auto,
-    units: Annotated[Units | None, typer.Option(help="Units of the input coordinates [default: file's, else mm].")]
-    = None,
+    units: UnitsOption = None,
     quiet: Annotated[bool, typer.Option(help="No table on the terminal.")] = False,
 ) -> None:
     """Every method (dc, elber, hoschek, gaussian) on one input: OUT/NAME/compare.json, compare.md,
@@ -272,17 +276,15 @@ def compare(
 def preview(
     path: Annotated[Path, typer.Argument(help="An input file.")],
     out: Annotated[Path, typer.Option("-o", "--out", help="The picture to write (.png).")],
-    tolerance: Annotated[float, typer.Option("-t", "--tolerance", min=1e-9,
-                                             help="Allowed deviation of the stripes, input units.")] = 0.5,
-    metric: Annotated[Metric, typer.Option(help="max: Hausdorff both ways; mean: the paper's Eq. 4.")] = Metric.max,
+    tolerance: ToleranceOption = 0.5,
+    metric: MetricOption = Metric.max,
     method: Annotated[Method, typer.Option(help="Stripe method (dc = divide and conquer).")] = Method.dc,
     split: Annotated[Split, typer.Option(help="adaptive: widest stripe within tolerance; midpoint: Eq. 5.")]
     = Split.adaptive,
     direction: Annotated[Direction, typer.Option(help="Iso-curve family used as directrices.")] = Direction.auto,
     axis: Annotated[Axis, typer.Option(help="Meshes: slicing axis of the cross-sections.")] = Axis.auto,
     seam: Annotated[Seam, typer.Option(help="Closed sections are cut open on this side.")] = Seam.plus_y,
-    units: Annotated[Units | None, typer.Option(help="Units of the input coordinates [default: file's, else mm].")]
-    = None,
+    units: UnitsOption = None,
 ) -> None:
     """Draw the stripes in 3D, coloured by their distance to the surface, into a PNG (off screen)."""
     from .errors import FlattenError
