@@ -14,7 +14,8 @@ import numpy as np
 
 from .surface import Directrix
 
-__all__ = ["Correspondence", "developability_sine", "optimal_correspondence", "parameter_correspondence"]
+__all__ = ["Correspondence", "developability_sine", "optimal_correspondence", "parameter_correspondence",
+           "parameter_path"]
 
 
 @dataclass(frozen=True)
@@ -106,17 +107,23 @@ def _finish(c1: Directrix, c2: Directrix, path: np.ndarray, fallback: bool) -> C
     return Correspondence(path, sine, _ruling_mask(path, sine), fallback)
 
 
-def parameter_correspondence(c1: Directrix, c2: Directrix) -> Correspondence:
-    """The plain ruled surface u' = u: samples matched by their surface parameter."""
-    m, n = len(c1.points), len(c2.points)
+def parameter_path(params1: np.ndarray, params2: np.ndarray) -> np.ndarray:
+    """(m + n - 1, 2) int monotone path matching two sample sequences by their parameter u' = u.
+
+    params1 : (m,) float, params2 : (n,) float, both increasing
+    """
     # Merge the two parameter sequences; each merged event advances one curve.
-    events = np.concatenate([c1.params[1:], c2.params[1:]])
-    which = np.concatenate([np.zeros(m - 1, dtype=int), np.ones(n - 1, dtype=int)])
-    order = np.argsort(events, kind="stable")
-    steps = which[order]
+    events = np.concatenate([params1[1:], params2[1:]])
+    which = np.concatenate([np.zeros(len(params1) - 1, dtype=int), np.ones(len(params2) - 1, dtype=int)])
+    steps = which[np.argsort(events, kind="stable")]
     i = np.concatenate([[0], np.cumsum(steps == 0)])
     j = np.concatenate([[0], np.cumsum(steps == 1)])
-    return _finish(c1, c2, np.column_stack([i, j]), fallback=True)
+    return np.column_stack([i, j])
+
+
+def parameter_correspondence(c1: Directrix, c2: Directrix) -> Correspondence:
+    """The plain ruled surface u' = u: samples matched by their surface parameter."""
+    return _finish(c1, c2, parameter_path(c1.params, c2.params), fallback=True)
 
 
 def _banded_path(c1: Directrix, c2: Directrix, length_weight: float, half: int) -> np.ndarray | None:

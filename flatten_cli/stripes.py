@@ -11,7 +11,7 @@ import numpy as np
 from .distance import points_to_triangles
 from .errors import OptionsError
 from .options import Metric, Split, StripeSettings
-from .rulings import Correspondence, optimal_correspondence, parameter_correspondence
+from .rulings import Correspondence, optimal_correspondence, parameter_correspondence, parameter_path
 from .surface import Directrix, GridSurface
 from .unroll import strip_triangles
 
@@ -107,7 +107,7 @@ class StripeBuilder:
 
 def _band_triangles(c1: Directrix, c2: Directrix) -> np.ndarray:
     """(t, 3, 3) triangles joining two sampled iso-curves by their surface parameter."""
-    path = parameter_correspondence(c1, c2).path
+    path = parameter_path(c1.params, c2.params)  # only the triangles: no developability needed
     tri, _ = strip_triangles(path, len(c1.points))
     return np.vstack([c1.points, c2.points])[tri]
 
