@@ -17,6 +17,8 @@ from flatten_cli import readers
 from flatten_cli.errors import InputError
 from flatten_cli.readers import GridInput, read_input, register_reader, supported_suffixes, validate_grid
 
+from .fuzzing import assert_reads_or_input_error
+
 SAMPLES = Path(__file__).resolve().parent.parent / "sample_surfaces"
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".vtp", ".step", ".stp")
 
@@ -409,23 +411,13 @@ ALL_SUFFIXES = (".npz", ".npy", ".csv", ".vts", *MESH_SUFFIXES, ".txt")
 FUZZ = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
-def _read_or_input_error(path: Path) -> None:
-    try:
-        grid = read_input(path)
-    except InputError as exc:
-        assert str(exc).startswith(str(path))
-        return
-    assert grid.points.ndim == 3 and grid.points.shape[2] == 3
-    assert np.isfinite(grid.points).all()
-
-
 @FUZZ
 @given(data=st.binary(max_size=600), suffix=st.sampled_from(ALL_SUFFIXES))
 def test_random_bytes_give_input_error(data: bytes, suffix: str) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / f"x{suffix}"
         path.write_bytes(data)
-        _read_or_input_error(path)
+        assert_reads_or_input_error(path)
 
 
 @FUZZ
@@ -461,4 +453,4 @@ def test_corrupted_files_give_input_error(kind: str, edits: list[tuple[str, floa
             else:
                 data[at:at] = payload
         path.write_bytes(bytes(data))
-        _read_or_input_error(path)
+        assert_reads_or_input_error(path)

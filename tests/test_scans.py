@@ -18,6 +18,8 @@ from flatten_cli.errors import InputError
 from flatten_cli.readers import MeshInput, SectionsInput, read_input
 from flatten_cli.slicing import MeshSlicer, chain_segments
 
+from .fuzzing import assert_reads_or_input_error
+
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
 
@@ -257,22 +259,13 @@ def test_info_for_every_kind() -> None:
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
-def _only_input_error(path: Path) -> None:
-    try:
-        data = read_input(path)
-    except InputError as exc:
-        assert str(exc).startswith(str(path))
-        return
-    assert np.isfinite(data.points).all()
-
-
 @FUZZ
 @given(data=st.binary(max_size=800), suffix=st.sampled_from([".obj", ".stl", ".ply", ".vtp", ".csv", ".step"]))
 def test_random_bytes_only_input_error(data: bytes, suffix: str) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / f"x{suffix}"
         path.write_bytes(data)
-        _only_input_error(path)
+        assert_reads_or_input_error(path)
 
 
 def ply_bytes(fmt: str, vertices: np.ndarray, polygons: list[list[int]], extra: bool = True) -> bytes:
@@ -431,4 +424,4 @@ def test_near_valid_files_only_input_error(kind: str, edits: list[tuple[str, flo
         suffix = ".csv" if kind == "sections" else f".{kind.split('_')[0]}"
         path = Path(tmp) / f"near{suffix}"
         path.write_bytes(bytes(data))
-        _only_input_error(path)
+        assert_reads_or_input_error(path)
