@@ -10,6 +10,7 @@ for an all-triangle mesh), so no Python loop goes over vertices or faces.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,6 +31,23 @@ _FORMATS = {"ascii": "", "binary_little_endian": "<", "binary_big_endian": ">"}
 _MAX_TOKEN = 64  # longest ascii value accepted (a double needs about 25 characters)
 _FIRST_WINDOW = 256  # records compared at once when looking for the end of a run
 
+
+
+def _stretch(remaining: int, capacity: int, same: Callable[[int, int], np.ndarray]) -> int:
+    """How many of the next records (at most `remaining`, of which `capacity` fit in what is left)
+    have the same list lengths as the first; same(first, count) compares a window of records,
+    and the windows double so a uniform element is read in a few vectorised steps."""
+    n, window = 0, _FIRST_WINDOW
+    while n < remaining:
+        fit = min(remaining - n, capacity - n, window)
+        if fit <= 0:
+            break
+        bad = np.flatnonzero(~same(n, fit))
+        if bad.size:
+            return n + int(bad[0])
+        n += fit
+        window *= 2
+    return n
 
 @dataclass(frozen=True)
 class _Prop:
@@ -163,7 +181,6 @@ def _binary_element(path: Path, data: bytes, at: int, e: _Element, order: str) -
                                f"({e.count * least} bytes) but only {left} bytes follow: truncated or damaged")
     runs: list[_Run] = []
     done = 0
-    window = _FIRST_WINDOW
     while done < e.count:
         # the list lengths of the next record fix the layout of the run it starts
         fields: list[tuple[str, str] | tuple[str, str, tuple[int]]] = []
@@ -189,22 +206,13 @@ def _binary_element(path: Path, data: bytes, at: int, e: _Element, order: str) -
         dtype = np.dtype(fields)  # type: ignore[call-overload]
         if at + dtype.itemsize > len(data):
             raise InputError(path, f"PLY element '{e.name}' record {done + 1} is cut short (truncated)")
-        n = 0 if lengths else e.count - done  # without lists all records fit: checked above
-        while lengths and done + n < e.count:
-            fit = min(e.count - done - n, (len(data) - at) // dtype.itemsize - n, window)
-            if fit <= 0:
-                break
-            rec = np.frombuffer(data, dtype=dtype, count=fit, offset=at + n * dtype.itemsize)
-            same = np.ones(fit, dtype=bool)
-            for j, k in lengths:
-                same &= rec[f"n{j}"] == k
-            bad = np.flatnonzero(~same)
-            if bad.size:
-                n += int(bad[0])
-                break
-            n += fit
-            window *= 2
-        window = _FIRST_WINDOW
+        def same_lengths(first: int, fit: int, dtype: np.dtype = dtype, at: int = at,
+                         lengths: list = lengths) -> np.ndarray:
+            rec = np.frombuffer(data, dtype=dtype, count=fit, offset=at + first * dtype.itemsize)
+            return np.logical_and.reduce([rec[f"n{j}"] == k for j, k in lengths])
+
+        # without lists all records fit: checked above
+        n = _stretch(e.count - done, (len(data) - at) // dtype.itemsize, same_lengths) if lengths else e.count - done
         rec = np.frombuffer(data, dtype=dtype, count=n, offset=at)
         values = []
         for j, pr in enumerate(e.props):
@@ -263,7 +271,6 @@ def _ascii_body(path: Path, body: bytes, elements: list[_Element]) -> list[list[
 def _ascii_element(path: Path, values: np.ndarray, at: int, e: _Element) -> tuple[list[_Run], int]:
     runs: list[_Run] = []
     done = 0
-    window = _FIRST_WINDOW
     while done < e.count:
         # offsets within one record of each property's values, fixed by the next record's lengths
         spans: list[tuple[int, int]] = []  # (start, length) of property j
@@ -295,21 +302,13 @@ def _ascii_element(path: Path, values: np.ndarray, at: int, e: _Element) -> tupl
             if at + n * width > len(values):
                 raise InputError(path, f"PLY element '{e.name}' declares {e.count} records but the file is "
                                        "cut short (truncated)")
-        while lengths and done + n < e.count:
-            fit = min(e.count - done - n, (len(values) - at) // width - n, window)
-            if fit <= 0:
-                break
-            rec = values[at + n * width : at + (n + fit) * width].reshape(fit, width)
-            same = np.ones(fit, dtype=bool)
-            for off, k in lengths:
-                same &= rec[:, off] == k
-            bad = np.flatnonzero(~same)
-            if bad.size:
-                n += int(bad[0])
-                break
-            n += fit
-            window *= 2
-        window = _FIRST_WINDOW
+        if lengths:
+            def same_counts(first: int, fit: int, at: int = at, width: int = width,
+                            lengths: list = lengths) -> np.ndarray:
+                rec = values[at + first * width : at + (first + fit) * width].reshape(fit, width)
+                return np.logical_and.reduce([rec[:, off] == k for off, k in lengths])
+
+            n = _stretch(e.count - done, (len(values) - at) // width, same_counts)
         rec = values[at : at + n * width].reshape(n, width)
         vals = []
         for pr, (start, k) in zip(e.props, spans, strict=True):
