@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from .distance import points_to_triangles
 from .model import Pattern
 
 __all__ = [
@@ -33,7 +34,6 @@ __all__ = [
     "grid_triangles",
     "refine_triangles",
     "deviation_mesh",
-    "distances_to_triangles",
     "render_preview",
     "flat_drawings",
     "flat_drawings_from_obj",
@@ -154,19 +154,7 @@ def deviation_mesh(pattern: Pattern, surface_tri: np.ndarray | None, max_points:
     order = int(np.clip(np.round(np.sqrt(2.0 * max_points / max(len(tri), 1))), 2, 8))
     points, faces = refine_triangles(tri, order)
     points, faces = _merge_points(points, faces)
-    return points, faces, distances_to_triangles(points, surface_tri), np.repeat(owner, order * order)
-
-
-def distances_to_triangles(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    """Exact distance of every point (n, 3) to the nearest of the triangles (t, 3, 3), with VTK's
-    cell locator (a few times faster here than distance.points_to_triangles, and equal to 1e-13)."""
-    import pyvista as pv
-
-    corners = np.asarray(triangles, float).reshape(-1, 3)
-    faces = np.arange(len(corners)).reshape(-1, 3)
-    mesh: Any = pv.PolyData(corners, np.hstack([np.full((len(faces), 1), 3), faces]).ravel())
-    _, closest = mesh.find_closest_cell(np.asarray(points, float), return_closest_point=True)
-    return np.linalg.norm(np.asarray(points, float) - closest, axis=1)
+    return points, faces, points_to_triangles(points, surface_tri), np.repeat(owner, order * order)
 
 
 def _merge_points(points: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
