@@ -17,6 +17,7 @@ pattern always gives the same bytes.
 
 from __future__ import annotations
 
+import io
 import math
 import threading
 from collections import OrderedDict
@@ -37,7 +38,7 @@ from ..options import UNIT_INSUNITS, UNIT_MM, DxfFlavor, Options, Units
 from .atomic import atomic_output
 from .drawing import cut_points, grain_segments, notch_segments, outline_points, piece_labels, ruling_segments
 
-__all__ = ["LAYERS", "ASTM_LAYERS", "DXF_FLAVORS", "write_dxf", "build_dxf"]
+__all__ = ["LAYERS", "ASTM_LAYERS", "DXF_FLAVORS", "write_dxf", "dxf_text"]
 
 # layer -> ACI colour; distinct so each kind of line can be told apart on screen
 LAYERS = {"OUTLINE": 7, "CUT": 1, "RULINGS": 5, "NOTCHES": 3, "LABELS": 6, "GRAIN": 4}
@@ -93,6 +94,55 @@ class _Sink:
         entity.set_placement(label.at, align=TextEntityAlignment.MIDDLE_CENTER)
 
 
+_LWPOLYLINE = "  0\nLWPOLYLINE\n  5\n%s\n330\n%s\n100\nAcDbEntity\n  8\n%s\n100\nAcDbPolyline\n 90\n%d\n 70\n1\n"
+_VERTEX = " 10\n%r\n 20\n%r\n"
+_LINE = ("  0\nLINE\n  5\n%s\n330\n%s\n100\nAcDbEntity\n  8\n%s\n100\nAcDbLine\n"
+         " 10\n%r\n 20\n%r\n 30\n0.0\n 11\n%r\n 21\n%r\n 31\n0.0\n")
+
+
+class _TextSink(_Sink):
+    """The R2010 sink for the bulk geometry: LWPOLYLINE and LINE entities are formatted straight
+    into DXF text, tag for tag what ezdxf writes for them, with handles from the document's own
+    generator; texts still go through ezdxf. Building and exporting tens of thousands of vertices
+    one ezdxf object at a time took most of a run's writing time."""
+
+    def __init__(self, doc: Drawing, layers: dict[str, str]):
+        super().__init__(doc.modelspace(), False, layers, ascii_only=False)
+        self.handles = doc.entitydb.handles
+        self.owner = doc.modelspace().layout_key
+        self.chunks: list[str] = []
+
+    def _next_handles(self, count: int) -> list[str]:
+        start = int(str(self.handles), 16)
+        self.handles.reset(f"{start + count:X}")
+        return list(map("{:X}".format, range(start, start + count)))
+
+    def loop(self, points: np.ndarray, kind: str) -> None:
+        xy = np.asarray(points, dtype=float).reshape(-1, 2)
+        (handle,) = self._next_handles(1)
+        self.chunks.append(_LWPOLYLINE % (handle, self.owner, self.layers[kind], len(xy)))
+        self.chunks.append((_VERTEX * len(xy)) % tuple(xy.ravel().tolist()))
+
+    def lines(self, segments: np.ndarray, kind: str) -> None:
+        ends = np.asarray(segments, dtype=float).reshape(-1, 4)
+        if not len(ends):
+            return
+        rows = np.empty((len(ends), 7), dtype=object)
+        rows[:, 0] = self._next_handles(len(ends))
+        rows[:, 1] = self.owner
+        rows[:, 2] = self.layers[kind]
+        rows[:, 3:] = ends.tolist()
+        self.chunks.append((_LINE * len(ends)) % tuple(rows.ravel().tolist()))
+
+    def spliced(self, doc: Drawing) -> str:
+        """The document's DXF text with this sink's entities at the end of the ENTITIES section."""
+        stream = io.StringIO()
+        doc.write(stream)
+        text = stream.getvalue()
+        end = text.index("  0\nENDSEC\n", text.index("  2\nENTITIES\n"))
+        return "".join([text[:end], *self.chunks, text[end:]])
+
+
 def _draw_piece(sink: _Sink, piece: FlatPiece, options: Options, units: Units) -> None:
     outline = outline_points(piece)
     sink.loop(cut_points(piece, options.seam_allowance), "CUT")
@@ -115,8 +165,8 @@ def _flavor(options: Options) -> DxfFlavor:
         ) from None
 
 
-def build_dxf(pattern: Pattern, options: Options) -> Drawing:
-    """The DXF document of a pattern (not yet written)."""
+def dxf_text(pattern: Pattern, options: Options) -> tuple[str, str]:
+    """The DXF file of a pattern: (text, encoding)."""
     flavor = _flavor(options)
     units = options.length_units
     # R12 has no $INSUNITS (ezdxf warns and drops it); the report states the units
@@ -129,6 +179,7 @@ def build_dxf(pattern: Pattern, options: Options) -> Drawing:
 
     msp = doc.modelspace()
     r12 = flavor is not DxfFlavor.r2010
+    fast = None if r12 else _TextSink(doc, names)
     for piece in pattern.pieces:
         if astm:
             # one block per piece, in sheet coordinates, inserted once at the origin
@@ -145,7 +196,7 @@ def build_dxf(pattern: Pattern, options: Options) -> Drawing:
                     (x, y - first.height - 1.5 * size * (k + 1)), align=TextEntityAlignment.MIDDLE_CENTER)
             msp.add_blockref(block.name, (0.0, 0.0), dxfattribs={"layer": names["CUT"]})
         else:
-            _draw_piece(_Sink(msp, r12, names, ascii_only=False), piece, options, units)
+            _draw_piece(fast if fast is not None else _Sink(msp, r12, names, ascii_only=False), piece, options, units)
     if len(pattern.pieces):
         # the sheet is the extent a viewer should zoom to; ezdxf copies the layout's extents
         # into the header only when they are not (0, 0, 0), so set both
@@ -153,7 +204,15 @@ def build_dxf(pattern: Pattern, options: Options) -> Drawing:
         msp.reset_extents((0.0, 0.0, 0.0), (width, length, 0.0))
         doc.header["$EXTMIN"] = (0.0, 0.0, 0.0)
         doc.header["$EXTMAX"] = (width, length, 0.0)
-    return doc
+    # ezdxf adds a CLASS per entity type in use in the order of a set, which changes with the
+    # hash seed of each process: register them here, sorted, so the file does not
+    doc.classes.add_required_classes(doc.dxfversion)
+    doc.classes.classes = OrderedDict(sorted(doc.classes.classes.items()))
+    if fast is not None:
+        return fast.spliced(doc), doc.output_encoding
+    stream = io.StringIO()
+    doc.write(stream)
+    return stream.getvalue(), doc.output_encoding
 
 
 def _block_name(piece_id: str) -> str:
@@ -166,10 +225,7 @@ def write_dxf(pattern: Pattern, path: Path, options: Options | None = None) -> N
     """Write the pattern's pieces to a DXF file (R2010 unless options say otherwise)."""
     # ezdxf stamps its marker at creation and at saving: both need the fixed metadata
     with _fixed_metadata():
-        doc = build_dxf(pattern, options if options is not None else Options())
-        # ezdxf adds a CLASS per entity type in use in the order of a set, which changes with
-        # the hash seed of each process: register them here, sorted, so the file does not
-        doc.classes.add_required_classes(doc.dxfversion)
-        doc.classes.classes = OrderedDict(sorted(doc.classes.classes.items()))
-        with atomic_output(path) as tmp:
-            doc.saveas(tmp)
+        text, encoding = dxf_text(pattern, options if options is not None else Options())
+    with atomic_output(path) as tmp:
+        # ezdxf's own replacement writes what the encoding lacks as \U+XXXX
+        Path(tmp).write_text(text, encoding=encoding, errors="dxfreplace")
