@@ -38,6 +38,17 @@ class Correspondence:
         return float(s.max()) if len(s) else 0.0
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (np.cross's general broadcasting costs more than the product)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def _norm(a: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.einsum("...i,...i->...", a, a))
+
+
 def developability_sine(p1: np.ndarray, t1: np.ndarray, p2: np.ndarray, t2: np.ndarray) -> np.ndarray:
     """Sine of the angle between the tangent planes at both ends of the rulings p1 -> p2.
 
@@ -45,16 +56,17 @@ def developability_sine(p1: np.ndarray, t1: np.ndarray, p2: np.ndarray, t2: np.n
     returns        : (...,) float    |n1^ x n2^| with n1 = t1 x r, n2 = t2 x r (Eq. 3, unit normals)
     """
     r = p2 - p1
-    n1 = np.cross(t1, r)
-    n2 = np.cross(t2, r)
-    l1 = np.linalg.norm(n1, axis=-1)
-    l2 = np.linalg.norm(n2, axis=-1)
-    tiny = 1e-12 * np.maximum(np.linalg.norm(r, axis=-1), 1e-300)
+    n1 = _cross(t1, r)
+    n2 = _cross(t2, r)
+    l1 = _norm(n1)
+    l2 = _norm(n2)
+    length = _norm(r)
+    tiny = 1e-12 * np.maximum(length, 1e-300)
     ok = (l1 > tiny) & (l2 > tiny)
     with np.errstate(invalid="ignore", divide="ignore"):
-        s = np.linalg.norm(np.cross(n1, n2), axis=-1) / (l1 * l2)
+        s = _norm(_cross(n1, n2)) / (l1 * l2)
     # A ruling along a tangent has no tangent plane of its own; a zero-length one is no ruling.
-    zero = np.linalg.norm(r, axis=-1) <= 1e-300
+    zero = length <= 1e-300
     return np.where(ok, np.clip(s, 0.0, 1.0), np.where(zero, 0.0, 1.0))
 
 
@@ -63,26 +75,37 @@ def _shortest_path(cost: np.ndarray) -> np.ndarray:
 
     cost : (m, n) float ; returns (m + n - 1, 2) int.
     Row by row, D[i, j] = S[i, j] + min_{k <= j} (D[i-1, k] - S[i, k-1]) with S the running
-    sum of row i: a prefix minimum, so each row is one vectorised pass.
+    sum of row i: a prefix minimum, so each row is one vectorised pass. Only the sums are carried
+    from row to row; where each row was entered is worked out for all rows at once afterwards.
     """
     m, n = cost.shape
-    arange = np.arange(n)
-    came_from = np.zeros((m, n), dtype=np.int32)  # column k at which row i was entered
-    d = np.cumsum(cost[0])
+    total = np.cumsum(cost, axis=1)  # S
+    before = total - cost  # S[i, k-1]
+    entered = np.empty((m, n))  # D[i-1, k] - S[i, k-1]
+    best = np.empty((m, n))  # its prefix minimum
+    d = total[0].copy()
     for i in range(1, m):
-        s = np.cumsum(cost[i])
-        a = d - (s - cost[i])
-        run = np.minimum.accumulate(a)
-        came_from[i] = np.maximum.accumulate(np.where(a <= run, arange, 0))
-        d = s + run
-    nodes = []
+        np.subtract(d, before[i], out=entered[i])
+        np.minimum.accumulate(entered[i], out=best[i])
+        np.add(total[i], best[i], out=d)
+    # column k at which row i was entered: the last k <= j where the prefix minimum was taken
+    came_from = np.maximum.accumulate(np.where(entered[1:] <= best[1:], np.arange(n), 0), axis=1)
+    rows, starts, ends = [], [], []
     j = n - 1
     for i in range(m - 1, 0, -1):
-        k = came_from[i, j]
-        nodes.append(np.column_stack([np.full(j - k + 1, i), np.arange(j, k - 1, -1)]))
+        k = int(came_from[i - 1, j])
+        rows.append(i)
+        starts.append(k)
+        ends.append(j)
         j = k
-    nodes.append(np.column_stack([np.zeros(j + 1, dtype=int), np.arange(j, -1, -1)]))
-    return np.vstack(nodes)[::-1].astype(np.int64)
+    rows.append(0)
+    starts.append(0)
+    ends.append(j)
+    rows_a, starts_a, ends_a = np.array(rows[::-1]), np.array(starts[::-1]), np.array(ends[::-1])
+    counts = ends_a - starts_a + 1
+    first = np.repeat(np.cumsum(counts) - counts, counts)
+    columns = np.repeat(starts_a, counts) + np.arange(int(counts.sum())) - first
+    return np.column_stack([np.repeat(rows_a, counts), columns]).astype(np.int64)
 
 
 def _ruling_mask(path: np.ndarray, sine: np.ndarray) -> np.ndarray:
@@ -138,7 +161,7 @@ def _banded_path(c1: Directrix, c2: Directrix, length_weight: float, half: int) 
     jj = jj[inside]
     t1, t2 = c1.tangents(), c2.tangents()
     sine = developability_sine(c1.points[ii], t1[ii], c2.points[jj], t2[jj])
-    length = np.linalg.norm(c2.points[jj] - c1.points[ii], axis=1)
+    length = _norm(c2.points[jj] - c1.points[ii])
     row_min = np.full(m, np.inf)
     np.minimum.at(row_min, ii, length)
     scale = max(float(row_min.mean()), 1e-300)
