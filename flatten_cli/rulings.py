@@ -154,21 +154,19 @@ def _banded_path(c1: Directrix, c2: Directrix, length_weight: float, half: int) 
     restriction decided the result (the path touches the band's edge)."""
     m, n = len(c1.points), len(c2.points)
     centre = np.rint(np.arange(m) * (n - 1) / max(m - 1, 1)).astype(np.int64)
-    offsets = np.arange(-half, half + 1)
-    jj = centre[:, None] + offsets[None, :]
+    jj = centre[:, None] + np.arange(-half, half + 1)[None, :]  # (m, w): the band, row by row
     inside = (jj >= 0) & (jj < n)
-    ii = np.broadcast_to(np.arange(m)[:, None], jj.shape)[inside]
-    jj = jj[inside]
+    jc = jj.clip(0, n - 1)
     t1, t2 = c1.tangents(), c2.tangents()
-    sine = developability_sine(c1.points[ii], t1[ii], c2.points[jj], t2[jj])
-    length = _norm(c2.points[jj] - c1.points[ii])
-    row_min = np.full(m, np.inf)
-    np.minimum.at(row_min, ii, length)
-    scale = max(float(row_min.mean()), 1e-300)
+    p1, q1 = c1.points[:, None, :], t1[:, None, :]
+    sine = developability_sine(p1, q1, c2.points[jc], t2[jc])
+    length = _norm(c2.points[jc] - p1)
+    scale = max(float(np.where(inside, length, np.inf).min(axis=1).mean()), 1e-300)
     # Outside the band a finite penalty above any ruling's cost: every path has m + n - 1 nodes,
     # so it never pays to leave the band, and the prefix sums stay exact (no inf - inf).
-    cost = np.full((m, n), 10.0 + 2.0 * length_weight * float(length.max()) / scale)
-    cost[ii, jj] = sine + length_weight * length / scale
+    cost = np.full((m, n), 10.0 + 2.0 * length_weight * float(length[inside].max()) / scale)
+    rows = np.broadcast_to(np.arange(m)[:, None], jj.shape)
+    cost[rows[inside], jj[inside]] = (sine + length_weight * length / scale)[inside]
     path = _shortest_path(cost)
     if half < n:
         off = path[:, 1] - centre[path[:, 0]]
