@@ -94,7 +94,7 @@ class StripeBuilder:
         # Points on the stripe: along every path edge and at the triangle centroids.
         path = stripe.rulings.path
         a, b = stripe.lower.points[path[:, 0]], stripe.upper.points[path[:, 1]]
-        t = np.linspace(0.0, 1.0, 7)[1:-1]
+        t = np.linspace(0.0, 1.0, 5)[1:-1]
         on_rulings = (a[:, None, :] * (1 - t)[None, :, None] + b[:, None, :] * t[None, :, None]).reshape(-1, 3)
         on_stripe = np.vstack([on_rulings, tri.mean(axis=1)])
         # Every other level is enough for the surface's triangulation: its chord error across the
