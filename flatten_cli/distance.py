@@ -1,9 +1,14 @@
 """Exact point-to-triangle distances: a vectorised closest point per pair, and the nearest of many
-triangles for many points through VTK's cell locator."""
+triangles for many points (compiled bounding-volume hierarchy, or VTK's cell locator)."""
 
 from __future__ import annotations
 
 import numpy as np
+
+try:  # compiled at install (pyproject.toml: ext-modules); optional
+    from . import _nearest
+except ImportError:  # pragma: no cover - depends on the build
+    _nearest = None
 
 __all__ = ["closest_points_on_triangles", "points_to_triangles"]
 
@@ -61,9 +66,9 @@ def points_to_triangles(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
     tri     : (t, 3, 3) float  triangle corners
     returns : (p,) float
 
-    VTK's cell locator searches its buckets outward until no unvisited bucket can hold a nearer
-    triangle, and measures candidates exactly, all in compiled code (a few times faster than any
-    NumPy candidate search at the sizes of a stripe; tests compare it with brute force).
+    A bounding-volume hierarchy searched in compiled code (flatten_cli/_nearest.c), or where that
+    extension was not built, VTK's cell locator; both measure every candidate exactly and stop
+    only when no unvisited box can hold a nearer triangle (tests compare them with brute force).
     """
     points = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
     tri = np.ascontiguousarray(tri, dtype=float).reshape(-1, 3, 3)
@@ -71,6 +76,14 @@ def points_to_triangles(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
         return np.full(len(points), np.inf)
     if len(points) == 0:
         return np.zeros(0)
+    if _nearest is not None:
+        out = np.empty(len(points))
+        _nearest.nearest(points, tri, out)
+        return out
+    return _vtk_points_to_triangles(points, tri)
+
+
+def _vtk_points_to_triangles(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
     from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
     from vtkmodules.vtkCommonCore import VTK_ID_TYPE, vtkDoubleArray, vtkPoints
     from vtkmodules.vtkCommonDataModel import vtkCellArray, vtkPolyData

@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from flatten_cli import distance
 from flatten_cli.distance import closest_points_on_triangles, points_to_triangles
+
+# the compiled search and the VTK fallback must both be exact
+NEAREST = [points_to_triangles, distance._vtk_points_to_triangles]
 
 
 def _brute_force(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
@@ -27,9 +32,14 @@ def test_closest_point_is_on_the_triangle_and_nearest_of_dense_samples():
         assert np.linalg.norm(q[k] - p[k]) <= np.linalg.norm(dense - p[k], axis=1).min() + 1e-12
 
 
-@given(st.integers(0, 10_000), st.integers(8, 120), st.floats(0.05, 20.0), st.floats(1e-4, 2.0))
+def test_the_compiled_search_was_built():
+    assert distance._nearest is not None, "flatten_cli/_nearest.c was not compiled at install"
+
+
+@pytest.mark.parametrize("nearest", NEAREST)
+@given(seed=st.integers(0, 10_000), count=st.integers(8, 120), width=st.floats(0.05, 20.0), lift=st.floats(1e-4, 2.0))
 @settings(max_examples=40, deadline=None)
-def test_thin_strips_of_a_band_are_measured_exactly(seed, count, width, lift):
+def test_thin_strips_of_a_band_are_measured_exactly(nearest, seed, count, width, lift):
     """Stripe-like triangles (long rulings, short edges), points on and just off the band."""
     rng = np.random.default_rng(seed)
     theta = np.linspace(0, 2 * np.pi * rng.uniform(0.2, 1.0), count)
@@ -40,10 +50,27 @@ def test_thin_strips_of_a_band_are_measured_exactly(seed, count, width, lift):
     r = rng.uniform(inner - 1, outer + 1, 600)
     t = rng.uniform(theta[0], theta[-1], 600)
     pts = np.column_stack([r * np.cos(t), r * np.sin(t), lift * rng.standard_normal(600)])
-    np.testing.assert_allclose(points_to_triangles(pts, tri), _brute_force(pts, tri), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(nearest(pts, tri), _brute_force(pts, tri), rtol=0, atol=1e-12)
 
 
-def test_random_triangles_are_measured_exactly():
+@pytest.mark.parametrize("nearest", NEAREST)
+def test_random_triangles_are_measured_exactly(nearest):
     rng = np.random.default_rng(0)
     tri, pts = rng.random((300, 3, 3)), rng.random((1000, 3)) * 1.2
-    np.testing.assert_allclose(points_to_triangles(pts, tri), _brute_force(pts, tri), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(nearest(pts, tri), _brute_force(pts, tri), rtol=0, atol=1e-12)
+
+
+def test_degenerate_triangles_and_points_on_them():
+    """Zero-area triangles (a pole's fan), repeated corners, and points lying on the triangles."""
+    rng = np.random.default_rng(7)
+    apex = np.zeros(3)
+    ring = np.column_stack([np.cos(np.linspace(0, 6, 40)), np.sin(np.linspace(0, 6, 40)), np.zeros(40)])
+    fan = np.stack([np.broadcast_to(apex, ring[:-1].shape), ring[:-1], ring[1:]], axis=1)
+    flat = np.stack([ring[:-1], ring[:-1], ring[1:]], axis=1)  # segments
+    dots = np.stack([ring, ring, ring], axis=1)  # points
+    tri = np.concatenate([fan, flat, dots])
+    on = fan[:, 0] * 0.2 + fan[:, 1] * 0.5 + fan[:, 2] * 0.3
+    pts = np.vstack([on, rng.normal(size=(300, 3))])
+    got = points_to_triangles(pts, tri)
+    np.testing.assert_allclose(got, _brute_force(pts, tri), rtol=0, atol=1e-12)
+    assert np.all(got[: len(on)] <= 1e-12)
