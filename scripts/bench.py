@@ -56,9 +56,7 @@ def child_lscm(path: Path) -> dict:
 
 
 def child_flatten(path: Path, tolerance: float) -> dict:
-    import vtkmodules.vtkFiltersCore  # noqa: F401  (imports are paid once per process, as igl's is for LSCM)
-
-    import flatten_cli.writers  # noqa: F401
+    import flatten_cli.writers  # noqa: F401  (imports are paid once per process, as igl's is for LSCM)
     from flatten_cli.options import Options
     from flatten_cli.pipeline import flatten_file
 
