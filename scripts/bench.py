@@ -81,6 +81,15 @@ def pebble_subdivided(path: Path, levels: int = 3) -> None:
     write_ply(path, np.asarray(m.points), np.asarray(m.faces).reshape(-1, 4)[:, 1:])
 
 
+def _ply_faces(path: Path) -> int:
+    """The face count in a PLY header."""
+    with open(path, "rb") as f:
+        for line in f:
+            if line.startswith(b"element face"):
+                return int(line.split()[2])
+    return 0
+
+
 def run_child(*args: str) -> dict:
     started = time.perf_counter()
     proc = subprocess.Popen([sys.executable, __file__, "--child", *args], stdout=subprocess.PIPE, text=True)
@@ -119,14 +128,17 @@ def main() -> None:
             rows.append({"case": name, "tolerance": 0.1, "flatten": ours, "lscm": peer,
                          "time_ratio": ours["seconds"] / peer["seconds"]})
             print(f"{name}: done", file=sys.stderr, flush=True)
-        if not quick:  # a scan: the pebble sample subdivided to 1.8M triangles, at 0.5 mm (target 60 s, 4 GB)
-            mesh = Path(tmp) / "pebble_1m.ply"
-            pebble_subdivided(mesh)
-            ours = run_child("flatten", str(mesh), "0.5")
-            scans.append({"case": "pebble mesh 1.8M triangles", "tolerance": 0.5, "flatten": ours})
-            print(f"mesh: {ours['seconds']:.1f} s, {ours['process_seconds']:.1f} s process, "
-                  f"{ours['peak_mb']:.0f} MB peak, {ours['pieces']} pieces, max deviation {ours['max_deviation']:.4f}",
-                  flush=True)
+        if not quick:  # scans: the pebble sample subdivided, at 0.5 mm (target for 1M: 60 s, 4 GB)
+            for levels in (1, 3):
+                mesh = Path(tmp) / f"pebble_{levels}.ply"
+                pebble_subdivided(mesh, levels)
+                ours = run_child("flatten", str(mesh), "0.5")
+                triangles = _ply_faces(mesh)
+                name = f"pebble mesh {triangles / 1e6:.2f}M triangles"
+                scans.append({"case": name, "triangles": triangles, "tolerance": 0.5, "flatten": ours})
+                print(f"{name}: {ours['seconds']:.1f} s, {ours['process_seconds']:.1f} s process, "
+                      f"{ours['peak_mb']:.0f} MB peak, {ours['pieces']} pieces, "
+                      f"max deviation {ours['max_deviation']:.4f}", flush=True)
     header = (f"{'case':<26}{'ours s':>9}{'peak MB':>9}{'pieces':>8}{'max dev':>9}{'edge strain':>13}"
               f"{'LSCM s':>9}{'peak MB':>9}{'LSCM strain':>13}{'ours/LSCM':>11}")
     print(header)
