@@ -322,6 +322,39 @@ def test_ply_every_encoding_mixed_polygons_and_skipped_elements(tmp_path: Path, 
     np.testing.assert_array_equal(mesh.faces, CUBE_TRIS)
 
 
+def _alternating_polygons(count: int, vertices: int) -> list[list[int]]:
+    """Triangles, quads and pentagons in turn, so no two neighbouring faces have one layout."""
+    rng = np.random.default_rng(count)
+    return [rng.choice(vertices, size=3 + k % 3, replace=False).tolist() for k in range(count)]
+
+
+def _fans(polygons: list[list[int]]) -> np.ndarray:
+    return np.array([[p[0], p[i], p[i + 1]] for p in polygons for i in range(1, len(p) - 1)])
+
+
+@pytest.mark.parametrize("fmt", PLY_FORMATS)
+def test_ply_faces_that_change_layout_every_record_are_all_read(tmp_path: Path, fmt: str) -> None:
+    """Past a few runs of equal lengths the faces are walked record by record (in C): the same
+    triangles as the fan of every polygon, and a bad index still names its own face."""
+    vertices = np.random.default_rng(1).random((40, 3))
+    polygons = _alternating_polygons(300, len(vertices))
+    path = tmp_path / "mixed.ply"
+    path.write_bytes(ply_bytes(fmt, vertices, polygons))
+    mesh = read_input(path)
+    assert isinstance(mesh, MeshInput)
+    expected = _fans(polygons)
+    assert len(mesh.faces) == len(expected)
+    np.testing.assert_array_equal(np.unique(mesh.faces, axis=0), np.unique(expected, axis=0))
+    polygons[250][1] = 99
+    path.write_bytes(ply_bytes(fmt, vertices, polygons))
+    with pytest.raises(InputError, match="PLY face 250 refers to vertex 99"):
+        read_input(path)
+    data = ply_bytes(fmt, vertices, polygons, extra=False)
+    path.write_bytes(data[: len(data) - 40])
+    with pytest.raises(InputError, match="truncated|cut short"):
+        read_input(path)
+
+
 @pytest.mark.parametrize("binary", [True, False])
 @pytest.mark.parametrize("shape", ["sphere", "cube"])
 def test_ply_written_by_pyvista_reads_back(tmp_path: Path, binary: bool, shape: str) -> None:

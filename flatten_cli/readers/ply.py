@@ -4,7 +4,9 @@ with NumPy, without VTK: a damaged PLY can only raise InputError, never crash th
 Every count the header declares is checked against the bytes (or ascii values) really present
 before anything is allocated. Records of an element are read as NumPy structured arrays; an
 element with list properties is read in runs of records whose list lengths are equal (one run
-for an all-triangle mesh), so no Python loop goes over vertices or faces.
+for an all-triangle mesh), so no Python loop goes over vertices or faces. Where the lengths keep
+changing (triangles and quads mixed face by face), a small C walk (_ply_records.c) finds where
+every face starts, and the faces are gathered by their list lengths.
 """
 
 from __future__ import annotations
@@ -19,6 +21,11 @@ import numpy as np
 from ..errors import InputError
 from .base import MeshInput, read_bytes, validate_mesh
 
+try:  # compiled at install (pyproject.toml: ext-modules); optional
+    from . import _ply_records
+except ImportError:  # pragma: no cover - depends on the build
+    _ply_records = None
+
 __all__ = ["read_ply"]
 
 _TYPES = {
@@ -30,6 +37,7 @@ _TYPES = {
 _FORMATS = {"ascii": "", "binary_little_endian": "<", "binary_big_endian": ">"}
 _MAX_TOKEN = 64  # longest ascii value accepted (a double needs about 25 characters)
 _FIRST_WINDOW = 256  # records compared at once when looking for the end of a run
+_RUNS_BEFORE_WALK = 16  # runs of equal list lengths after which the faces left are walked in C
 
 
 
@@ -74,6 +82,7 @@ class _Run:
 
     n: int
     values: list[np.ndarray]
+    records: np.ndarray | None = None  # the record numbers, where the run is not consecutive
 
 
 def read_ply(path: str | os.PathLike[str]) -> MeshInput:
@@ -182,6 +191,9 @@ def _binary_element(path: Path, data: bytes, at: int, e: _Element, order: str) -
     runs: list[_Run] = []
     done = 0
     while done < e.count:
+        if len(runs) >= _RUNS_BEFORE_WALK and _ply_records is not None and e.name == "face":
+            walked, at = _walked_runs(path, data, False, at, e, done, order)
+            return runs + walked, at
         # the list lengths of the next record fix the layout of the run it starts
         fields: list[tuple[str, str] | tuple[str, str, tuple[int]]] = []
         lengths: list[tuple[int, int]] = []  # (property, length) of each list
@@ -272,6 +284,9 @@ def _ascii_element(path: Path, values: np.ndarray, at: int, e: _Element) -> tupl
     runs: list[_Run] = []
     done = 0
     while done < e.count:
+        if len(runs) >= _RUNS_BEFORE_WALK and _ply_records is not None and e.name == "face":
+            walked, at = _walked_runs(path, values, True, at, e, done, "")
+            return runs + walked, at
         # offsets within one record of each property's values, fixed by the next record's lengths
         spans: list[tuple[int, int]] = []  # (start, length) of property j
         lengths: list[tuple[int, int]] = []  # (offset of the length value, length)
@@ -319,6 +334,50 @@ def _ascii_element(path: Path, values: np.ndarray, at: int, e: _Element) -> tupl
     return runs, at
 
 
+# ----------------------------------------------------------------------------- faces of many layouts
+
+
+def _walked_runs(path: Path, body: bytes | np.ndarray, ascii: bool, at: int, e: _Element, done: int,
+                 order: str) -> tuple[list[_Run], int]:
+    """The records done.. of e, found by the C walk and gathered into one run per combination of
+    list lengths (each run remembers its record numbers). Returns (runs, where the element ends)."""
+    assert _ply_records is not None
+    n = e.count - done
+    layout = b"".join(bytes([0 if pr.count_type is None else 1, 1 if ascii else np.dtype(pr.type).itemsize,
+                             0 if pr.count_type is None else ord(np.dtype(pr.count_type).char)])
+                      for pr in e.props)
+    starts = np.empty(n + 1, dtype=np.int64)
+    lengths = np.empty((n, sum(pr.is_list for pr in e.props)), dtype=np.int64)
+    walked, status = _ply_records.walk(body, ascii, at, n, layout, order == ">", starts, lengths)
+    if status == 1:
+        raise InputError(path, f"PLY element '{e.name}' record {done + walked + 1} is cut short (truncated)")
+    if status == 2:
+        raise InputError(path, f"PLY element '{e.name}' record {done + walked + 1}: a list length is not a whole "
+                               "number >= 0 that the file can hold")
+    raw = np.frombuffer(body, dtype=np.uint8) if not ascii else np.asarray(body)
+    combos, which = np.unique(lengths, axis=0, return_inverse=True)
+    runs = []
+    for g, combo in enumerate(combos):  # one pass per combination of lengths (a few), not per face
+        records = np.flatnonzero(which.ravel() == g)
+        offset = starts[records]
+        values, k_list = [], 0
+        for pr in e.props:
+            if pr.count_type is not None:
+                offset = offset + (1 if ascii else np.dtype(pr.count_type).itemsize)
+            k = 1 if pr.count_type is None else int(combo[k_list])
+            k_list += pr.count_type is not None
+            size = 1 if ascii else np.dtype(pr.type).itemsize
+            where = offset[:, None] + size * np.arange(k)  # (m, k) first unit of each value
+            if ascii:
+                got = raw[where]
+            else:
+                got = np.ascontiguousarray(raw[where[..., None] + np.arange(size)]).view(order + pr.type)[..., 0]
+            values.append(got[:, 0] if pr.count_type is None else got)
+            offset = offset + size * k
+        runs.append(_Run(len(records), values, done + records))
+    return runs, int(starts[-1])
+
+
 # ----------------------------------------------------------------------------- mesh
 
 
@@ -355,7 +414,8 @@ def _triangles(path: Path, e: _Element, runs: list[_Run], n_verts: int) -> np.nd
         idx = r.values[j]
         k = idx.shape[1]
         if k < 3:
-            raise InputError(path, f"PLY face {first} has {k} vertices; a face needs at least 3")
+            face = int(r.records[0]) if r.records is not None else first
+            raise InputError(path, f"PLY face {face} has {k} vertices; a face needs at least 3")
         with np.errstate(all="ignore"):
             whole = np.isfinite(idx) & (idx == np.floor(idx)) if idx.dtype.kind == "f" else np.ones(idx.shape, bool)
             inside = whole & (idx >= 0) & (idx < n_verts)
@@ -363,7 +423,8 @@ def _triangles(path: Path, e: _Element, runs: list[_Run], n_verts: int) -> np.nd
         if bad.size:
             row = int(bad[0])
             value = idx[row][~inside[row]][0]
-            raise InputError(path, f"PLY face {first + row} refers to vertex {value}, but the file has vertices "
+            face = int(r.records[row]) if r.records is not None else first + row
+            raise InputError(path, f"PLY face {face} refers to vertex {value}, but the file has vertices "
                                    f"0 to {n_verts - 1}")
         idx = idx.astype(np.int64)
         step = np.arange(1, k - 1)
