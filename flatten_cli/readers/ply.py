@@ -22,9 +22,9 @@ from ..errors import InputError
 from .base import MeshInput, read_bytes, validate_mesh
 
 try:  # compiled at install (pyproject.toml: ext-modules); optional
-    from . import _ply_records
+    from ._ply_records import walk as _walk_records
 except ImportError:  # pragma: no cover - depends on the build
-    _ply_records = None
+    _walk_records = None  # type: ignore[assignment]
 
 __all__ = ["read_ply"]
 
@@ -191,7 +191,7 @@ def _binary_element(path: Path, data: bytes, at: int, e: _Element, order: str) -
     runs: list[_Run] = []
     done = 0
     while done < e.count:
-        if len(runs) >= _RUNS_BEFORE_WALK and _ply_records is not None and e.name == "face":
+        if len(runs) >= _RUNS_BEFORE_WALK and _walk_records is not None and e.name == "face":
             walked, at = _walked_runs(path, data, False, at, e, done, order)
             return runs + walked, at
         # the list lengths of the next record fix the layout of the run it starts
@@ -284,7 +284,7 @@ def _ascii_element(path: Path, values: np.ndarray, at: int, e: _Element) -> tupl
     runs: list[_Run] = []
     done = 0
     while done < e.count:
-        if len(runs) >= _RUNS_BEFORE_WALK and _ply_records is not None and e.name == "face":
+        if len(runs) >= _RUNS_BEFORE_WALK and _walk_records is not None and e.name == "face":
             walked, at = _walked_runs(path, values, True, at, e, done, "")
             return runs + walked, at
         # offsets within one record of each property's values, fixed by the next record's lengths
@@ -341,14 +341,14 @@ def _walked_runs(path: Path, body: bytes | np.ndarray, ascii: bool, at: int, e: 
                  order: str) -> tuple[list[_Run], int]:
     """The records done.. of e, found by the C walk and gathered into one run per combination of
     list lengths (each run remembers its record numbers). Returns (runs, where the element ends)."""
-    assert _ply_records is not None
+    assert _walk_records is not None
     n = e.count - done
     layout = b"".join(bytes([0 if pr.count_type is None else 1, 1 if ascii else np.dtype(pr.type).itemsize,
                              0 if pr.count_type is None else ord(np.dtype(pr.count_type).char)])
                       for pr in e.props)
     starts = np.empty(n + 1, dtype=np.int64)
     lengths = np.empty((n, sum(pr.is_list for pr in e.props)), dtype=np.int64)
-    walked, status = _ply_records.walk(body, ascii, at, n, layout, order == ">", starts, lengths)
+    walked, status = _walk_records(body, ascii, at, n, layout, order == ">", starts, lengths)
     if status == 1:
         raise InputError(path, f"PLY element '{e.name}' record {done + walked + 1} is cut short (truncated)")
     if status == 2:

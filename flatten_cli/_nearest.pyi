@@ -1,0 +1,3 @@
+from typing import Any as Buffer  # any object with the buffer protocol (collections.abc.Buffer from 3.12)
+
+def nearest(points: Buffer, triangles: Buffer, out: Buffer) -> None: ...
