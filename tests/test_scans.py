@@ -332,6 +332,12 @@ def _fans(polygons: list[list[int]]) -> np.ndarray:
     return np.array([[p[0], p[i], p[i + 1]] for p in polygons for i in range(1, len(p) - 1)])
 
 
+def test_the_ply_record_walk_was_built() -> None:
+    from flatten_cli.readers import ply
+
+    assert ply._walk_records is not None, "flatten_cli/readers/_ply_records.c was not compiled at install"
+
+
 @pytest.mark.parametrize("fmt", PLY_FORMATS)
 def test_ply_faces_that_change_layout_every_record_are_all_read(tmp_path: Path, fmt: str) -> None:
     """Past a few runs of equal lengths the faces are walked record by record (in C): the same
