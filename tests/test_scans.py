@@ -422,6 +422,10 @@ def _valid_bytes(kind: str, tmp: Path) -> bytes:
         writer.SetDataModeToAppended()
         writer.EncodeAppendedDataOff()
         writer.SetCompressorTypeToNone()
+    elif kind == "vtp_lz4":  # appended raw bytes, LZ4 blocks
+        writer.SetDataModeToAppended()
+        writer.EncodeAppendedDataOff()
+        writer.SetCompressorTypeToLZ4()
     else:  # inline base64, zlib blocks
         writer.SetDataModeToBinary()
         writer.SetCompressorTypeToZLib()
@@ -430,7 +434,7 @@ def _valid_bytes(kind: str, tmp: Path) -> bytes:
 
 
 NEAR_VALID_KINDS = ["obj", "sections", "stl", "ply_ascii", "ply_le", "ply_be", "ply_vtk", "vtp_ascii", "vtp_raw",
-                    "vtp_zlib"]
+                    "vtp_zlib", "vtp_lz4"]
 
 
 @pytest.mark.parametrize("kind", NEAR_VALID_KINDS)

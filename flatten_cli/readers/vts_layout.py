@@ -209,8 +209,6 @@ def _index_values(layout: _Layout, arr: ET.Element) -> np.ndarray:
         stream, encoded = layout.blob[_int(layout, arr.get("offset"), "offset") :], not layout.raw
     else:
         raise layout.fail(f"unknown array format {fmt[:30]!r}")
-    if layout.compressor == "vtkLZ4DataCompressor":
-        raise layout.fail("cell arrays compressed with LZ4 cannot be checked; save with zlib")
     _, data = _stored(layout, stream, encoded=encoded, decode=True)
     item = np.dtype(layout.word[0] + _INDEX_TYPE[dtype])
     if data is None or len(data) % item.itemsize:
@@ -384,9 +382,19 @@ def _decompress(layout: _Layout, chunk: bytes, n: int) -> bytes:
         elif layout.compressor == "vtkLZMADataCompressor":
             out = lzma.LZMADecompressor().decompress(chunk, n + 1)
         else:
-            raise layout.fail("string arrays compressed with LZ4 cannot be checked; save with zlib")
+            out = _lz4_block(layout, chunk, n)
     except (zlib.error, lzma.LZMAError):
         raise layout.fail("a compressed block does not decompress") from None
     if len(out) != n:
         raise layout.fail("a compressed block does not hold its declared size")
     return out
+
+
+def _lz4_block(layout: _Layout, chunk: bytes, n: int) -> bytes:
+    """VTK's LZ4 compressor writes raw LZ4 blocks (no frame); their size is in the header."""
+    import lz4.block  # lazy: only LZ4-compressed files need it
+
+    try:
+        return lz4.block.decompress(chunk, uncompressed_size=n) if n else b""
+    except lz4.block.LZ4BlockError:
+        raise layout.fail("a compressed block does not decompress") from None
