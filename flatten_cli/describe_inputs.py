@@ -36,6 +36,23 @@ def mesh_curvature(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray,
     return (2 * np.pi - angle_sum[used]) / area_sum[used], int(len(boundary))
 
 
+def _integrated_estimate(grid: np.ndarray, tol: float) -> int:
+    """Stripes across a (nv, nu, 3) grid of sections: a stripe of width w deviates by about
+    k w^2 / 8, so the count is the integral of sqrt(k / (8 tol)) along v, with k at each level
+    the largest normal curvature across the sections there."""
+    from .inspect import curvatures
+    from .surface import GridSurface
+
+    if min(grid.shape[:2]) < 3:
+        return 1
+    _, _, k_v = curvatures(GridSurface(grid))
+    step = np.linalg.norm(np.diff(grid, axis=0), axis=-1)  # (nv - 1, nu)
+    k = np.nan_to_num(np.abs(k_v), nan=0.0)
+    k_mid = 0.5 * (k[1:] + k[:-1])
+    per_level = (np.sqrt(k_mid / (8 * tol)) * step).max(axis=1)
+    return max(1, int(np.ceil(per_level.sum())))
+
+
 def _estimate(length: float, kmax: float, tol: float) -> int:
     # a band of width w deviates by about k w^2 / 8
     return max(1, int(np.ceil(length * np.sqrt(kmax / (8 * tol))))) if kmax > 0 else 1
@@ -68,21 +85,23 @@ def describe_other(path: Any, data: Any) -> list[str]:
     units = data.units or "not stated (mm assumed)"
     lines = [f"file: {path}"]
     if data.kind == "mesh":
-        from .bodies import axis_vector
+        from .bodies import axis_vector, mesh_runs, seam_vector
         from .slicing import mesh_components
 
         v, f = data.vertices, data.faces
         parts, _, _ = mesh_components(len(v), f)
         K, boundary = mesh_curvature(v, f)
         axis = axis_vector(v, "auto", f)
-        curv, kabs = _curvature_lines(K, size)
-        length = float(np.ptp(v @ axis))
+        curv, _ = _curvature_lines(K, size)
+        runs, _ = mesh_runs(data, axis, seam_vector(Options().seam.value), tol)
+        bands = sum(_integrated_estimate(r.surface.points, tol) for r in runs)
+        caps = sum(end == "cap" for r in runs for end in r.ends)
         lines += [f"kind: mesh, {len(v)} vertices, {len(f)} triangles, {parts} connected part(s)",
                   f"units: {units}", _box(pts),
                   f"closed: {'yes (no boundary edges)' if boundary == 0 else f'no ({boundary} boundary edges)'}",
                   f"slicing axis (auto): [{', '.join(f'{x:.4g}' for x in axis)}]", *curv,
-                  f"estimated stripes at tolerance {tol:g}: about {_estimate(length, np.sqrt(kabs), tol)}"
-                  " (sections along the auto axis, plus caps)"]
+                  f"estimated stripes at tolerance {tol:g}: about {bands + caps} ({len(runs)} run(s) of "
+                  f"sections along the auto axis: {bands} stripes, plus {caps} cap(s))"]
     elif data.kind == "sections":
         from .section_parts import section_grid
         from .surface import GridSurface

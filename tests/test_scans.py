@@ -254,6 +254,22 @@ def test_info_for_every_kind() -> None:
         assert "estimated stripes" in result.output and "bounding box" in result.output
 
 
+def test_info_estimates_the_stripe_count_of_a_scan(tmp_path: Path) -> None:
+    """The estimate integrates the curvature across the sections of every run: within 30 % of
+    what a run at the same (default) tolerance gives."""
+    import json
+    import re
+
+    pebble = str(ROOT / "sample_surfaces" / "pebble.ply")
+    info = runner.invoke(app, ["info", pebble])
+    found = re.search(r"estimated stripes at tolerance [\d.]+: about (\d+)", info.output)
+    assert found, info.output
+    result = runner.invoke(app, ["run", pebble, "-o", str(tmp_path), "--quiet"])
+    assert result.exit_code == 0, result.output
+    actual = json.loads((tmp_path / "pebble" / "pebble.report.json").read_text())["summary"]["stripe_count"]
+    assert 0.7 * actual <= int(found.group(1)) <= 1.3 * actual
+
+
 # ----------------------------------------------------------------------------- fuzzing
 
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
