@@ -86,7 +86,7 @@ def _event(slicer: MeshSlicer, comp: int, a: float, b: float, n_a: int, iteratio
             a = m
         else:
             b = m
-        if b - a <= 1e-12 * max(abs(a), abs(b), 1.0):
+        if abs(b - a) <= 1e-12 * max(abs(a), abs(b), 1.0):  # a > b for an event below the run
             break
     return 0.5 * (a + b)
 
