@@ -179,6 +179,26 @@ def _adaptive(builder: StripeBuilder, metric: Metric, cap: int | None) -> list[S
         d_ok = _measure(ok, metric)
         target = tol * (1 + s.accept_fraction) / 2
         guess = ok_w * float(np.clip(np.sqrt(target / d_ok), 0.8, 1.25)) if d_ok > 0 else 2 * ok_w
+    return _without_final_sliver(builder, metric, stripes)
+
+
+SLIVER_FRACTION = 0.25  # a last stripe narrower than this share of the one before is merged into it
+
+
+def _without_final_sliver(builder: StripeBuilder, metric: Metric, stripes: list[Stripe]) -> list[Stripe]:
+    """The widest-first walk leaves whatever remains to the last stripe, sometimes a sliver (a run
+    that stops just short of a junction). The last two then share their range equally: each is
+    narrower than the one before was, so within tolerance (confirmed by measuring), and no piece
+    is a thread too thin to cut, sew or align with its neighbours."""
+    if len(stripes) < 2:
+        return stripes
+    (a, b), (_, c) = stripes[-2].v_range, stripes[-1].v_range
+    if c - b >= SLIVER_FRACTION * (b - a):
+        return stripes
+    middle = 0.5 * (a + c)
+    pair = [builder.build(a, middle), builder.build(middle, c)]
+    if all(_measure(p, metric) <= builder.budget for p in pair):
+        return stripes[:-2] + pair
     return stripes
 
 
