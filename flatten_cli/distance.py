@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 try:  # compiled at install (pyproject.toml: ext-modules); optional
-    from . import _nearest
+    from ._nearest import nearest as _nearest
 except ImportError:  # pragma: no cover - depends on the build
-    _nearest = None
+    _nearest = None  # type: ignore[assignment]
 
 __all__ = ["closest_points_on_triangles", "points_to_triangles"]
 
@@ -78,7 +78,7 @@ def points_to_triangles(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
         return np.zeros(0)
     if _nearest is not None:
         out = np.empty(len(points))
-        _nearest.nearest(points, tri, out)
+        _nearest(points, tri, out)
         return out
     return _vtk_points_to_triangles(points, tri)
 
