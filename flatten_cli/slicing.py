@@ -15,7 +15,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-__all__ = ["Section", "MeshSlicer", "mesh_components", "chain_segments"]
+__all__ = ["Section", "MeshSlicer", "mesh_components", "chain_segments", "clip_beyond"]
 
 
 @dataclass(eq=False)
@@ -194,3 +194,40 @@ class MeshSlicer:
                 continue
             out.append(Section(p, closed and len(p) >= 3, int(comp_of_node[nodes[0]])))
         return out
+
+
+def clip_beyond(vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray, level: float, upper: bool
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """The mesh beyond the plane x . axis = level, cut exactly at it: an open mesh whose boundary
+    is the section at that level (the same points MeshSlicer computes there).
+
+    vertices : (n, 3) float ; faces : (t, 3) int ; axis : (3,) unit vector
+    upper    : True keeps x . axis > level, False keeps the rest (the classification of MeshSlicer)
+    returns  : (vertices (n', 3), faces (t', 3)) of the kept side, faces keeping their winding
+    """
+    h = vertices @ axis
+    kept = (h[faces] > level) == upper  # (t, 3)
+    n_kept = kept.sum(axis=1)
+    whole = faces[n_kept == 3]
+    crossing = (n_kept == 1) | (n_kept == 2)
+    fc, kc = faces[crossing], kept[crossing]
+    # turn every crossing face so that its lone corner (the one alone on its side) comes first
+    alone = np.where((kc.sum(axis=1) == 1)[:, None], kc, ~kc)
+    first = np.argmax(alone, axis=1)
+    turned = fc[np.arange(len(fc))[:, None], (first[:, None] + np.arange(3)) % 3]
+    a, b, c = turned[:, 0], turned[:, 1], turned[:, 2]
+    # one point per crossing mesh edge, shared by the two faces beside it, by MeshSlicer's formula
+    ends = np.sort(np.concatenate([np.column_stack([a, b]), np.column_stack([a, c])]), axis=1)
+    edges, which = np.unique(ends, axis=0, return_inverse=True)
+    which = which.reshape(-1)
+    p, q = edges[:, 0], edges[:, 1]
+    t = (level - h[p]) / (h[q] - h[p])
+    points = vertices[p] + t[:, None] * (vertices[q] - vertices[p])
+    n = len(vertices)
+    on_ab, on_ac = n + which[: len(fc)], n + which[len(fc):]
+    lone_kept = kc[np.arange(len(fc)), first]
+    tips = np.column_stack([a, on_ab, on_ac])[lone_kept]  # the lone corner is kept: a triangle
+    quads = np.column_stack([on_ab, b, c, on_ac])[~lone_kept]  # the other two are kept: a quad
+    tri = np.vstack([whole, tips, quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    used, tri = np.unique(tri, return_inverse=True)
+    return np.vstack([vertices, points])[used], tri.reshape(-1, 3)
