@@ -4,10 +4,16 @@ two legs, a handle) a run ends, and every run between such events becomes one Se
 
 The ends of a run are one of:
 - "pole":     the sections shrink to a point (a dome): the last stripe is a fan;
-- "cap":      the sections end in a flat face across the axis (a sole, a base): a planar piece
-              of its own, cut exactly from the run's last section;
+- "cap":      the sections end in a face across the axis (a sole, a base, a lid): everything
+              beyond the run's last section; a planar piece of its own, cut exactly from that
+              section, or, where the face is curved, stripes along another axis (caps.py);
 - "junction": the sections split or merge (a crotch, a handle): the run stops a hair before.
 - "open":     the mesh has a boundary there.
+
+A face across the axis at an extreme of a part is found from its facets (end_face_levels): it
+faces along the axis and meets the part's walls at a rim, so a curved end face (a saddle, a
+cupped base) ends its run where its rim begins, while a dome, which turns gradually, stays a
+run of stripes to its pole.
 """
 
 from __future__ import annotations
@@ -15,17 +21,22 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from .readers.base import MeshInput
 from .sections import SectionSurface, Track
 from .slicing import MeshSlicer, Section, mesh_components
 
-__all__ = ["AXES", "SEAMS", "Run", "axis_vector", "seam_vector", "mesh_runs", "PROFILE_LEVELS"]
+__all__ = ["AXES", "SEAMS", "Run", "axis_vector", "seam_vector", "mesh_runs", "end_face_levels", "PROFILE_LEVELS"]
 
 AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
 SEAMS = {f"{s}{a}": (1.0 if s == "+" else -1.0) * v for a, v in AXES.items() for s in "+-"}
 PROFILE_LEVELS = 96  # sections per connected part when looking for splits and ends
 TIP_FRACTION = 0.2  # a dome's tip becomes a planar cap this share of the tolerance below its top
+FACING_COS = np.cos(np.radians(45.0))  # a facet whose normal is within 45 degrees of the axis faces an end
+WALL_SIN = np.sin(np.radians(30.0))  # a facet within 30 degrees of parallel to the axis is wall
+RIM_SHARE = 0.9  # an end face meets walls along this share of its boundary at least (a rim, not a dome)
 
 
 def axis_vector(vertices: np.ndarray, name: str, faces: np.ndarray | None = None) -> np.ndarray:
@@ -139,6 +150,72 @@ def _end(slicer: MeshSlicer, comp: int, track: Track, event: float, sign: float,
     return "pole", event, sec.points.mean(axis=0)
 
 
+def _edge_pairs(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The faces on both sides of every interior edge, and the faces owning a boundary edge.
+
+    faces : (t, 3) int ; returns (f1 (e,), f2 (e,), edge ends (e, 2) int, boundary owners (b,))
+    """
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    owner = np.tile(np.arange(len(faces)), 3)
+    key = np.sort(e, axis=1)
+    order = np.lexsort((key[:, 1], key[:, 0]))
+    ks = key[order]
+    equal = np.all(ks[1:] == ks[:-1], axis=1)
+    same = np.flatnonzero(equal)
+    lone = ~np.concatenate([[False], equal]) & ~np.concatenate([equal, [False]])
+    return owner[order[same]], owner[order[same + 1]], ks[same], owner[order[lone]]
+
+
+def end_face_levels(vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray, inset: float
+                    ) -> tuple[float | None, float | None]:
+    """The levels where the runs of one closed part end in a face across the axis, at its lower
+    and upper extreme (None where there is none).
+
+    vertices : (n, 3) float ; faces : (t, 3) int, the part's ; axis : (3,) unit vector
+    inset    : how far inside the face's innermost point the run ends (a hair of wall, so that the
+               run's last section is a clean loop of the wall)
+    An end face is the edge-connected set of facets facing along the axis (normals within 45
+    degrees, either winding) that holds the part's extreme vertex, and it is bounded by a rim:
+    across RIM_SHARE of its boundary length at least, the neighbour is a wall facet. Flat or
+    curved, everything beyond the returned level is that face and the wall up to its rim.
+    """
+    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    normal = np.cross(b - a, c - a)
+    size = np.linalg.norm(normal, axis=1)
+    degenerate = size <= 1e-12 * max(float(size.max()), 1e-300)
+    along = np.abs(normal @ axis) / np.where(degenerate, 1.0, size)
+    facing = (along >= FACING_COS) | degenerate  # a sliver does not break a face in two
+    wall = (along <= WALL_SIN) & ~degenerate
+    f1, f2, ends, open_owner = _edge_pairs(faces)
+    join = facing[f1] & facing[f2]
+    graph = coo_matrix((np.ones(int(join.sum()), dtype=np.int8), (f1[join], f2[join])), shape=(len(faces),) * 2)
+    _, label = connected_components(graph, directed=False)
+    length = np.linalg.norm(vertices[ends[:, 1]] - vertices[ends[:, 0]], axis=1)
+    h = vertices @ axis
+    levels: list[float | None] = []
+    for sign in (-1.0, 1.0):  # lower end (outward -axis), upper end
+        out = sign * h
+        corners = out[faces]
+        tip = faces.ravel()[int(np.argmax(corners))]
+        at_tip = np.flatnonzero((faces == tip).any(axis=1) & facing & ~degenerate)
+        if len(at_tip) == 0:
+            levels.append(None)
+            continue
+        face = np.isin(label, label[at_tip])
+        rim = face[f1] != face[f2]
+        outer = np.where(face[f1], f2, f1)
+        rim_length = float(length[rim].sum())
+        if face[open_owner].any() or rim_length <= 0 or \
+                float(length[rim & wall[outer]].sum()) < RIM_SHARE * rim_length:
+            levels.append(None)
+            continue
+        levels.append(sign * (float(corners[face].min()) - inset))
+    lo, hi = levels
+    if lo is not None and hi is not None and not lo < hi:
+        return None, None
+    return lo, hi
+
+
 def facet_gap(vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray) -> float:
     """How far the mesh's facets can stand out of its sections sampled between them: where two
     faces meet at an angle theta across an edge that runs across the sections, the sections
@@ -188,7 +265,13 @@ def mesh_runs(mesh: MeshInput, axis: np.ndarray, seam: np.ndarray, tolerance: fl
         if span <= 1e-9 * max(abs(h_lo), abs(h_hi), 1.0):
             dropped.append(f"part {comp + 1}: flat across the axis (use another --axis)")
             continue
-        levels = h_lo + span * (np.arange(PROFILE_LEVELS) + 0.5) / PROFILE_LEVELS
+        # the runs reaching an end face end at its rim: the face beyond is a cap (caps.py)
+        face_levels = [lvl if lvl is not None and len(loops := _count(slicer, lvl, comp)) == 1
+                       and loops[0].closed else None
+                       for lvl in end_face_levels(v, f[fc], slicer.axis, flat)]
+        p_lo = face_levels[0] if face_levels[0] is not None else h_lo
+        p_hi = face_levels[1] if face_levels[1] is not None else h_hi
+        levels = p_lo + (p_hi - p_lo) * (np.arange(PROFILE_LEVELS) + 0.5) / PROFILE_LEVELS
         profile = [_count(slicer, float(x), comp) for x in levels]
         counts = np.array([len(p) for p in profile])
         k = 0
@@ -200,9 +283,9 @@ def mesh_runs(mesh: MeshInput, axis: np.ndarray, seam: np.ndarray, tolerance: fl
             while k1 + 1 < len(levels) and counts[k1 + 1] == counts[k]:
                 k1 += 1
             n = int(counts[k])
-            lo_event = _event(slicer, comp, float(levels[k]), float(levels[k - 1]), n) if k > 0 else h_lo
+            lo_event = _event(slicer, comp, float(levels[k]), float(levels[k - 1]), n) if k > 0 else p_lo
             hi_event = _event(slicer, comp, float(levels[k1]), float(levels[k1 + 1]), n) \
-                if k1 + 1 < len(levels) else h_hi
+                if k1 + 1 < len(levels) else p_hi
             # follow each of the n sections through the interval by nearest centroid
             tracks = [[profile[k][j].points.mean(axis=0)] for j in range(n)]
             closed = [profile[k][j].closed for j in range(n)]
@@ -224,10 +307,14 @@ def mesh_runs(mesh: MeshInput, axis: np.ndarray, seam: np.ndarray, tolerance: fl
                 for side, event, outer_level in ((0, lo_event, lo_event - 1e-6 * span),
                                                  (1, hi_event, hi_event + 1e-6 * span)):
                     sign = 1.0 if side == 0 else -1.0
-                    kind, bound, tip = _end(slicer, comp, Track(comp, lv, path, lv[0], lv[-1], closed[j]),
-                                            event, sign, span, outer_level, (h_lo, h_hi), (e1, e2),
-                                            float(profile[k if side == 0 else k1][0].length), spacing, flat,
-                                            tolerance)
+                    at_face = face_levels[side] if (k == 0 if side == 0 else k1 + 1 == len(levels)) else None
+                    if at_face is not None:
+                        kind, bound, tip = "cap", at_face, None
+                    else:
+                        kind, bound, tip = _end(slicer, comp, Track(comp, lv, path, lv[0], lv[-1], closed[j]),
+                                                event, sign, span, outer_level, (h_lo, h_hi), (e1, e2),
+                                                float(profile[k if side == 0 else k1][0].length), spacing,
+                                                flat, tolerance)
                     ends.append(kind)
                     bounds.append(bound)
                     points.append(tip)

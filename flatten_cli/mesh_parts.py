@@ -1,4 +1,6 @@
-"""A mesh divided into parts: one band of section stripes per run, a planar piece per flat cap."""
+"""A mesh divided into parts: one band of section stripes per run; at a run's end in a face
+across the axis, a planar piece where the face is flat, stripes along another axis where it is
+curved (caps.py)."""
 
 from __future__ import annotations
 
@@ -7,14 +9,31 @@ from typing import Any
 import numpy as np
 
 from .bodies import axis_vector, mesh_runs, seam_vector
+from .caps import CURVED_CAP_FRACTION, cap_axis, cap_region, standout
 from .distance import points_to_triangles
 from .errors import InputError
 from .options import Direction, Options
 from .parts import CapPiece, Part, planar_cap
 from .readers.base import MeshInput
+from .sections import plane_basis
 from .stripes import Stripe
 
 __all__ = ["mesh_parts"]
+
+
+def _to_planar_piece(points: np.ndarray, cap: CapPiece) -> np.ndarray:
+    """Exact distance from points (p, 3) to a planar piece: its plane's offset and, beside its
+    outline, the distance in the plane (shapely, vectorised)."""
+    import shapely
+
+    centre = cap.points.mean(axis=0)
+    _, _, vt = np.linalg.svd(cap.points - centre, full_matrices=False)
+    e1, e2, normal = vt
+    ring = cap.points[cap.outline] - centre
+    polygon = shapely.Polygon(np.column_stack([ring @ e1, ring @ e2]))
+    rel = points - centre
+    beside = shapely.distance(shapely.points(rel @ e1, rel @ e2), polygon)
+    return np.hypot(rel @ normal, beside)
 
 
 def _cap_builder(mesh: MeshInput, axis: np.ndarray, component_faces: np.ndarray, level: float, side: str):
@@ -42,7 +61,8 @@ def _cap_builder(mesh: MeshInput, axis: np.ndarray, component_faces: np.ndarray,
             corners = np.unique(region)
             corners = corners[sign * (h[corners] - level) >= 0]
             samples = np.vstack([v[corners], v[inside].mean(axis=1)]) if len(inside) else v[corners]
-            d1 = points_to_triangles(samples, tri) if len(samples) else np.zeros(1)
+            # the distance to a plane polygon is convex: its largest over a mesh triangle is at a corner
+            d1 = _to_planar_piece(samples, cap) if len(samples) else np.zeros(1)
             on_cap = np.vstack([cap.points, tri.mean(axis=1)])
             d2 = points_to_triangles(on_cap, mesh_tri)
             cap.max_deviation = float(max(d1.max(), d2.max()))
@@ -50,6 +70,31 @@ def _cap_builder(mesh: MeshInput, axis: np.ndarray, component_faces: np.ndarray,
         return cap
 
     return build
+
+
+def _curved_cap_parts(mesh: MeshInput, band: Part, name: str, end: str, faces: np.ndarray, level: float,
+                      options: Options) -> tuple[list[Part], dict[str, Any]] | None:
+    """The parts of a curved cap: the mesh beyond the band's last section, in runs of sections
+    along an axis in the cap's plane; None when that region is not a disk (it stays planar)."""
+    axis = band.surface.axis
+    region = cap_region(mesh, faces, axis, level, upper=end == "hi")
+    if region is None:
+        return None
+    across = cap_axis(region, axis, plane_basis(axis, band.surface.e1))
+    outward = axis if end == "hi" else -axis
+    runs, division = mesh_runs(region, across, outward, options.tolerance)
+    if not runs:
+        return None
+    parts = []
+    for k, run in enumerate(runs):
+        part_name = f"{band.name}-{name}" + (chr(ord("a") + k) if len(runs) > 1 else "")
+        parts.append(Part(part_name, "band", run.surface, Direction.v, margin=run.surface.interpolation_gap(),
+                          info={"cap_of": band.name, "end": end, "axis": [float(x) for x in across],
+                                "ends": list(run.ends), "levels": list(run.surface.v_range),
+                                "closed": run.surface.closed_u, "mesh_part": band.info["mesh_part"]},
+                          rim_of=(band, end)))
+    return parts, {"axis": [float(x) for x in across], "runs": [p.name for p in parts],
+                   "not_covered": division["not_covered"]}
 
 
 def mesh_parts(mesh: MeshInput, options: Options) -> tuple[list[Part], dict[str, Any]]:
@@ -60,6 +105,7 @@ def mesh_parts(mesh: MeshInput, options: Options) -> tuple[list[Part], dict[str,
         raise InputError(mesh.path, "no cross-sections along the axis: the mesh is flat across it "
                                     "(choose another --axis)")
     parts = []
+    caps = []
     from .slicing import mesh_components
 
     _, _, face_comp = mesh_components(len(mesh.vertices), mesh.faces)
@@ -67,11 +113,27 @@ def mesh_parts(mesh: MeshInput, options: Options) -> tuple[list[Part], dict[str,
         part = Part(run.name, "band", run.surface, Direction.v, margin=run.surface.interpolation_gap(),
                     info={"ends": list(run.ends), "levels": list(run.surface.v_range),
                           "closed": run.surface.closed_u, "mesh_part": run.component + 1})
+        cap_parts: list[Part] = []
         for end, kind, level in (("lo", run.ends[0], run.surface.v_range[0]),
                                  ("hi", run.ends[1], run.surface.v_range[1])):
-            if kind == "cap":
-                faces = np.flatnonzero(face_comp == run.component)
-                part.caps.append((end, "C1" if end == "lo" else "C2",
-                                  _cap_builder(mesh, run.surface.axis, faces, level, end)))
+            if kind != "cap":
+                continue
+            name = "C1" if end == "lo" else "C2"
+            faces = mesh.faces[face_comp == run.component]
+            height = standout(mesh.vertices, faces, run.surface.axis, level, upper=end == "hi")
+            entry: dict[str, Any] = {"id": f"{run.name}-{name}", "run": run.name, "end": end, "level": level,
+                                     "standout": height}
+            curved = _curved_cap_parts(mesh, part, name, end, faces, level, options) \
+                if height > CURVED_CAP_FRACTION * options.tolerance else None
+            if curved is None:
+                part.caps.append((end, name, _cap_builder(mesh, run.surface.axis, np.flatnonzero(
+                    face_comp == run.component), level, end)))
+                entry["as"] = "planar"
+            else:
+                cap_parts += curved[0]
+                entry.update({"as": "stripes", **curved[1]})
+            caps.append(entry)
         parts.append(part)
+        parts += cap_parts  # after their band: they end on its last directrix
+    division["caps"] = caps
     return parts, division

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from .caps import SEAM_REACH
 from .errors import InputError
 from .model import FlatPiece, PieceStats
 from .options import Direction, Options
@@ -46,6 +47,9 @@ class Part:
     margin: float = 0.0
     caps: list[tuple[str, str, Any]] = field(default_factory=list)  # (end "lo"/"hi", name, builder)
     info: dict[str, Any] = field(default_factory=dict)
+    # (band, end "lo"/"hi"): this part is a curved cap sewn to that band's last directrix; it is
+    # flattened after the band (caps.py)
+    rim_of: tuple[Part, str] | None = None
 
 
 @dataclass
@@ -124,6 +128,45 @@ def _cap_flat_piece(name: str, cap: CapPiece, tolerance: float, offset: int) -> 
                      cap.outline.copy(), np.zeros((0, 2), dtype=np.int64), stats)
 
 
+def _sew_band(pieces: list[FlatPiece], band: range, rim: tuple[np.ndarray, np.ndarray, np.ndarray],
+              corners: np.ndarray, ids: np.ndarray) -> None:
+    """Insert the cap's section ends that lie on the rim between its vertices into the band's
+    pieces (in place), so the seam has the same vertices on both sides.
+    corners (p, 3), ids (p,): the cap's vertices and their global ids"""
+    from .caps import on_rim, split_rim_edges
+
+    points, rim_ids, _ = rim
+    on, position, vertex = on_rim(corners, points)
+    between = on & (vertex < 0)
+    ids, first = np.unique(ids[between], return_index=True)
+    position = position[between][first]
+    segment = np.floor(position).astype(np.int64)
+    for k in band:
+        pieces[k] = split_rim_edges(pieces[k], rim_ids, segment, position - segment, ids)
+
+
+def _rim(part: Part, flattened: dict[int, tuple[list[Stripe], np.ndarray, int, range]]
+         ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """For a curved cap: the band's last directrix it is sewn to, (k, 3) without the loop's
+    repeated point, the global vertex ids (k,) of those points, and the band's axis."""
+    if part.rim_of is None or id(part.rim_of[0]) not in flattened:
+        return None
+    band, end = part.rim_of
+    stripes, pts, offset, _ = flattened[id(band)]
+    if not stripes:
+        return None
+    d = stripes[0].lower if end == "lo" else stripes[-1].upper
+    if d.is_point or not d.closed:
+        return None
+    from scipy.spatial import cKDTree
+
+    rim = d.points[:-1]
+    gap, at = cKDTree(pts).query(rim)
+    if gap.max() > 0:  # pragma: no cover - _assemble writes every directrix point as it is
+        return None
+    return rim, offset + at, band.surface.axis
+
+
 def flatten_parts(data: Any, options: Options) -> PartsResult:
     """Stripes and caps of every part of a mesh, sections or STEP input, as one set of pieces."""
     from .pipeline import _assemble, flatten_surface
@@ -151,19 +194,46 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
     gap = 0.0
     named = len(parts) > 1 or data.kind == "step"  # STEP pieces always say their face
     piece_parts: dict[str, list[str]] = {}
+    # id(part): its stripes, vertex table, the table's offset and where its pieces are in `pieces`
+    flattened: dict[int, tuple[list[Stripe], np.ndarray, int, range]] = {}
     for part in parts:
         ids: list[str] = []
         stripes: list[Stripe] = []
         if part.surface is not None:
+            rim = _rim(part, flattened)
+            margin = part.margin
+            if rim is not None:
+                from .caps import rim_gap, widen_remainder
+
+                part.surface.end_on(rim[0], SEAM_REACH * options.tolerance)
+                margin += rim_gap(part.surface.slicer.vertices, rim[0], rim[2])
             opts = options if part.direction is None else dataclasses.replace(options, direction=part.direction)
-            stripes, direction = flatten_surface(part.surface, opts, margin=part.margin)
+            stripes, direction = flatten_surface(part.surface, opts, margin=margin)
+            if rim is not None:
+                stripes = widen_remainder(part.surface, stripes, opts, margin)
             directions.append(direction)
-            gap = max(gap, part.margin)
+            gap = max(gap, margin)
             pts, group = _assemble(stripes, options)
+            corners = [pts[piece.vertex_ids] for piece in group]
             for piece in group:
                 piece.vertex_ids = piece.vertex_ids + total
+            if rim is not None and part.rim_of is not None:
+                from .caps import junction_marks, measure_sealed, seal_to_rim, with_marks
+
+                marks = junction_marks(stripes, rim[0], SEAM_REACH * options.tolerance)
+                mark_ids = total + len(pts) + np.arange(len(marks))
+                sewn = (*with_marks(rim[0], rim[1], marks, mark_ids), rim[2])
+                group = [seal_to_rim(piece, at, *sewn) for piece, at in zip(group, corners, strict=True)]
+                table = np.vstack([*tables, pts, marks])
+                group = measure_sealed(group, [table[p.vertex_ids] for p in group], part.surface, options)
+                _sew_band(pieces, flattened[id(part.rim_of[0])][3], rim, np.vstack([*corners, marks]),
+                          np.concatenate([*(p.vertex_ids[: len(c)] for p, c in zip(group, corners, strict=True)),
+                                          mark_ids]))
+                pts = np.vstack([pts, marks])
+            for piece in group:
                 piece.id = f"{part.name}-{piece.id}" if named else piece.id
                 ids.append(piece.id)
+            flattened[id(part)] = (stripes, pts, total, range(len(pieces), len(pieces) + len(group)))
             tables.append(pts)
             total += len(pts)
             pieces += group

@@ -18,7 +18,7 @@ import numpy as np
 from .slicing import MeshSlicer, Section
 from .surface import Directrix, polyline_required_count
 
-__all__ = ["Track", "SectionSurface", "plane_basis", "align_loop", "resample_polyline"]
+__all__ = ["Track", "SectionSurface", "plane_basis", "align_loop", "resample_polyline", "closest_on_loop"]
 
 
 def plane_basis(axis: np.ndarray, seam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -96,6 +96,58 @@ def resample_polyline(points: np.ndarray, count: int) -> tuple[np.ndarray, np.nd
     return out, target / total
 
 
+def closest_on_loop(points: np.ndarray, loop: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The closest point of a closed polyline to each point: (distance (p,), segment (p,) int,
+    t (p,) float), the closest point being loop[segment] + t (loop[segment + 1] - loop[segment]).
+
+    points : (p, 3) float ; loop : (k, 3) float, its first point not repeated
+    """
+    a = loop[None, :, :]
+    ab = np.roll(loop, -1, axis=0)[None, :, :] - a
+    ap = points[:, None, :] - a
+    t = np.clip(np.einsum("pki,pki->pk", ap, np.broadcast_to(ab, ap.shape))
+                / np.maximum(np.einsum("ki,ki->k", ab[0], ab[0]), 1e-300)[None, :], 0.0, 1.0)
+    gap = np.linalg.norm(ap - t[:, :, None] * ab, axis=2)
+    segment = np.argmin(gap, axis=1)
+    rows = np.arange(len(points))
+    return gap[rows, segment], segment, t[rows, segment]
+
+
+CORNER_DEGREES = 15.0  # a section turning by more than this at one of its points has a corner there
+JUNCTION_SHARE = 0.999  # of the reach: where a cap's section and the rim get a point beside a junction
+
+
+def _with_corners(d: Directrix, polyline: np.ndarray, rim: np.ndarray | None = None, away: float = 0.0
+                  ) -> Directrix:
+    """The resampled curve d with the sharp corners of the polyline it was sampled from (k, 3)
+    inserted in order of arc length (params: the same normalised arc length); with a rim (r, 3),
+    only the corners farther than `away` from it."""
+    if len(polyline) < 3 or d.is_point:
+        return d
+    step = np.diff(polyline, axis=0)
+    size = np.linalg.norm(step, axis=1)
+    live = size > 0
+    step, size = step[live], size[live]
+    points = np.vstack([polyline[:1], polyline[1:][live]])
+    if len(step) < 2:
+        return d
+    turn = np.einsum("ij,ij->i", step[1:], step[:-1]) / (size[1:] * size[:-1])
+    corner = np.flatnonzero(turn < np.cos(np.radians(CORNER_DEGREES))) + 1
+    if len(corner) == 0:
+        return d
+    arc = np.concatenate([[0.0], np.cumsum(size)])
+    at = arc[corner] / arc[-1]
+    fresh = np.abs(at[:, None] - d.params[None, :]).min(axis=1) > 1e-9  # not on a sample already
+    if rim is not None:
+        fresh &= closest_on_loop(points[corner], rim)[0] > away
+    corner, at = corner[fresh], at[fresh]
+    if len(corner) == 0:
+        return d
+    params = np.concatenate([d.params, at])
+    order = np.argsort(params, kind="stable")
+    return Directrix(d.level, np.vstack([d.points, points[corner]])[order], params[order], closed=d.closed)
+
+
 @dataclass
 class Track:
     """Which section of a level belongs to one run of stripes.
@@ -139,6 +191,18 @@ class SectionSurface:
         self._curves: OrderedDict[float, np.ndarray] = OrderedDict()
         self._cache = cache
         self._grid: np.ndarray | None = None
+        self._rim: tuple[np.ndarray, float, float] | None = None  # rim, its step, reach
+
+    def end_on(self, rim: np.ndarray, reach: float) -> None:
+        """Let every open section end exactly on rim (k, 3), the loop this surface's boundary is
+        sewn to (a band's last directrix around a curved cap), at the rim's closest point (within
+        the rim's chord error of the section's own end; an end farther than a rim step stays
+        where it is). A section lying all within `reach` of the rim is the tip of the surface
+        there: it becomes the rim point closest to it, the next stripe a fan."""
+        rim = np.asarray(rim, float)
+        step = float(np.median(np.linalg.norm(np.roll(rim, -1, axis=0) - rim, axis=1)))
+        self._rim = (rim, step, reach)
+        self._grid = None
 
     # -- the protocol of GridSurface ------------------------------------------------------------
 
@@ -190,7 +254,38 @@ class SectionSurface:
 
     def directrix(self, level: float, count: int) -> Directrix:
         """The section at this level resampled to `count` points equally spaced in arc length;
-        params = normalised arc length from the seam."""
+        params = normalised arc length from the seam. On a curved cap (end_on), an open section
+        also keeps its sharp corners away from the rim (a stripe's edge follows the crease it
+        crosses) and ends on the rim it is sewn to; the surface samples (curves) keep the
+        section's own ends."""
+        if self._rim is None or self.closed_u:
+            return self._resampled(level, count)
+        rim, step, reach = self._rim
+        # corners near the rim stay off: a short first step there would cross the seam's reach
+        found = _with_corners(self._resampled(level, count), self.curve(level), rim, 2 * reach)
+        if found.is_point:
+            return found
+        pts = found.points
+        gap, segment, along = closest_on_loop(pts, rim)
+        start, end = rim[segment], np.roll(rim, -1, axis=0)[segment]
+        on_rim = start + along[:, None] * (end - start)
+        if gap.max() <= reach:
+            middle = int(np.argmin(np.linalg.norm(pts - pts.mean(axis=0), axis=1)))
+            return Directrix(float(level), on_rim[middle : middle + 1], np.zeros(1), closed=False)
+        pts[[0, -1]] = np.where((gap[[0, -1]] <= step)[:, None], on_rim[[0, -1]], pts[[0, -1]])
+        # a point just inside the reach along the section from either end: by proximity, the
+        # section, the band and both cap pieces then have the same length of seam at the
+        # junction (caps.junction_marks puts the same on the rim)
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+        at = np.array([JUNCTION_SHARE * reach, arc[-1] - JUNCTION_SHARE * reach])
+        if not at[0] < at[1] or np.abs(at[:, None] - arc[None, :]).min() <= 1e-9 * arc[-1]:
+            return found
+        extra = np.column_stack([np.interp(at, arc, pts[:, k]) for k in range(3)])
+        params = np.concatenate([found.params, np.interp(at, arc, found.params)])
+        order = np.argsort(np.concatenate([arc, at]), kind="stable")
+        return Directrix(float(level), np.vstack([pts, extra])[order], params[order], closed=False)
+
+    def _resampled(self, level: float, count: int) -> Directrix:
         c = self.curve(level)
         if len(c) == 1:
             return Directrix(float(level), c.copy(), np.zeros(1), closed=False)
@@ -202,7 +297,9 @@ class SectionSurface:
     def curves(self, levels: np.ndarray, counts: np.ndarray | None = None,
                spacing: float | None = None) -> list[Directrix]:
         """Sections at the levels, each resampled equally in arc length, to counts[k] points or to
-        the fewest points no farther apart than `spacing` (at least 5)."""
+        the fewest points no farther apart than `spacing` (at least 5). On a curved cap (end_on),
+        resampled by spacing (the surface samples a stripe is measured against), a section keeps
+        its sharp corners too: where it crosses the rim's crease, a chord's error is largest."""
         out = []
         for k, level in enumerate(np.atleast_1d(np.asarray(levels, float))):
             c = self.curve(float(level))
@@ -211,7 +308,8 @@ class SectionSurface:
             else:
                 length = float(np.linalg.norm(np.diff(c, axis=0), axis=1).sum()) if len(c) > 1 else 0.0
                 n = max(5, int(np.ceil(length / max(spacing or self.spacing, 1e-300))) + 1)
-            out.append(self.directrix(float(level), n))
+            found = self._resampled(float(level), n)
+            out.append(found if counts is not None or self._rim is None else _with_corners(found, c))
         return out
 
     @property
@@ -219,7 +317,7 @@ class SectionSurface:
         """(33, 65, 3) sections resampled on a coarse grid (for reports and summaries)."""
         if self._grid is None:
             levels = np.linspace(*self.v_range, 33)
-            self._grid = np.stack([self.directrix(float(v), 65).points if len(self.curve(float(v))) > 1
+            self._grid = np.stack([self._resampled(float(v), 65).points if len(self.curve(float(v))) > 1
                                    else np.repeat(self.curve(float(v)), 65, axis=0) for v in levels])
         return self._grid
 

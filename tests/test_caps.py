@@ -1,0 +1,155 @@
+"""Curved caps: a run that ends in a curved face across its axis is closed by stripes along an
+axis in the face's plane, cut exactly at the run's last section; a flat face stays one planar
+piece. Checked against the closed forms of the body and by the independent acceptance checker."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from flatten_cli.cli import app
+from flatten_cli.slicing import MeshSlicer, clip_beyond
+
+ROOT = Path(__file__).resolve().parents[1]
+CHECKER = ROOT.parent / "shared" / "tools" / "check_pattern.py"
+runner = CliRunner()
+
+RADIUS, HEIGHT = 40.0, 120.0
+
+
+def capped_cylinder(top: Callable[[np.ndarray, np.ndarray], np.ndarray], n_theta: int = 160, n_z: int = 20,
+                    n_rings: int = 30) -> tuple[np.ndarray, np.ndarray]:
+    """A closed, watertight, outward-wound cylinder of RADIUS: a flat base at z = 0 and the top
+    face z = top(x, y), both triangulated on the same rings, the wall up to the top's rim.
+    returns vertices (n, 3), faces (t, 3)"""
+    theta = np.linspace(0, 2 * np.pi, n_theta, endpoint=False)
+    cx, cy = RADIUS * np.cos(theta), RADIUS * np.sin(theta)
+    share = np.linspace(0, 1, n_z + 1)[:, None]
+    wall = np.stack([np.broadcast_to(cx, (n_z + 1, n_theta)), np.broadcast_to(cy, (n_z + 1, n_theta)),
+                     share * top(cx, cy)[None]], axis=-1).reshape(-1, 3)
+    rho = (np.arange(1, n_rings) / n_rings)[:, None]
+    rx, ry = rho * cx[None], rho * cy[None]
+    centre = np.zeros((1, 2))
+    vertices = np.vstack([wall, np.stack([rx, ry, top(rx, ry)], -1).reshape(-1, 3),
+                          np.stack([rx, ry, np.zeros_like(rx)], -1).reshape(-1, 3),
+                          [[0.0, 0.0, float(top(centre[:, 0], centre[:, 1])[0])]], [[0.0, 0.0, 0.0]]])
+    rows = np.arange(len(wall)).reshape(n_z + 1, n_theta)
+    lids = len(wall) + np.arange(2 * (n_rings - 1) * n_theta).reshape(2, n_rings - 1, n_theta)
+    top_centre, base_centre = len(vertices) - 2, len(vertices) - 1
+
+    def band(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # two rings of quads, wound a -> b
+        return np.vstack([np.column_stack([a, np.roll(a, -1), np.roll(b, -1)]),
+                          np.column_stack([a, np.roll(b, -1), b])])
+
+    top_rings = [*lids[0], rows[-1]]
+    base_rings = [*lids[1], rows[0]]
+    faces = [band(rows[k], rows[k + 1]) for k in range(n_z)]
+    faces += [band(top_rings[k], top_rings[k + 1])[:, ::-1] for k in range(n_rings - 1)]
+    faces += [band(base_rings[k], base_rings[k + 1]) for k in range(n_rings - 1)]
+    faces += [np.column_stack([np.full(n_theta, top_centre), top_rings[0], np.roll(top_rings[0], -1)]),
+              np.column_stack([np.full(n_theta, base_centre), np.roll(base_rings[0], -1), base_rings[0]])]
+    return vertices, np.vstack(faces)
+
+
+def saddle(amplitude: float) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    return lambda x, y: HEIGHT + amplitude * (x**2 - y**2) / RADIUS**2
+
+
+def write_stl(path: Path, vertices: np.ndarray, faces: np.ndarray) -> Path:
+    import pyvista as pv
+
+    pv.PolyData(vertices, np.hstack([np.full((len(faces), 1), 3), faces]).ravel()).save(path)
+    return path
+
+
+def run(path: Path, out: Path, tolerance: float) -> dict:
+    result = runner.invoke(app, ["run", str(path), "-o", str(out), "-t", str(tolerance), "--quiet"])
+    assert result.exit_code == 0, result.output
+    return json.loads((out / path.stem / f"{path.stem}.report.json").read_text())
+
+
+def test_test_body_is_closed_and_has_the_volume_of_its_closed_form() -> None:
+    v, f = capped_cylinder(saddle(1.0))
+    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    _, uses = np.unique(edges, axis=0, return_counts=True)
+    assert (uses == 2).all()  # watertight and manifold
+    directed = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    assert len(np.unique(directed, axis=0)) == len(directed)  # one winding throughout
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    volume = np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6
+    # the saddle's mean height over the disk is HEIGHT; the facets cut the circle's segments
+    polygon = 0.5 * 160 * RADIUS**2 * np.sin(2 * np.pi / 160)
+    assert volume == pytest.approx(polygon * HEIGHT, rel=2e-3)
+
+
+def test_clip_beyond_cuts_exactly_at_the_section() -> None:
+    v, f = capped_cylinder(saddle(2.0))
+    axis = np.array([0.0, 0.0, 1.0])
+    level = 117.99
+    (section,) = MeshSlicer(v, f, axis).sections(level)
+    upper_v, upper_f = clip_beyond(v, f, axis, level, upper=True)
+    lower_v, lower_f = clip_beyond(v, f, axis, level, upper=False)
+
+    def area(p: np.ndarray, t: np.ndarray) -> float:
+        return float(0.5 * np.linalg.norm(np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]]), axis=1).sum())
+
+    assert area(upper_v, upper_f) + area(lower_v, lower_f) == pytest.approx(area(v, f), rel=1e-12)
+    for p, t in ((upper_v, upper_f), (lower_v, lower_f)):
+        edges, uses = np.unique(np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1),
+                                axis=0, return_counts=True)
+        assert len(p) - len(edges) + len(t) == 1  # each side is a disk
+        rim = np.unique(edges[uses == 1])
+        # its one boundary is the section: the same points, exactly on the plane
+        assert len(rim) == len(section.points)
+        np.testing.assert_allclose(np.sort(p[rim], axis=0), np.sort(section.points, axis=0), atol=1e-12)
+
+
+@pytest.mark.skipif(not CHECKER.exists(), reason="shared acceptance checker absent")
+def test_saddle_top_is_flattened_in_stripes_across_the_axis(tmp_path: Path) -> None:
+    tolerance = 0.5
+    path = write_stl(tmp_path / "saddle.stl", *capped_cylinder(saddle(4 * tolerance)))
+    report = run(path, tmp_path / "out", tolerance)
+    division = report["surface"]["division"]
+    (band,) = division["runs"]
+    assert band["ends"] == ["cap", "cap"]
+    # the band ends just inside the saddle's lowest rim point, HEIGHT - amplitude
+    assert band["levels"][1] == pytest.approx(HEIGHT - 2.0 - 0.02 * tolerance, abs=1e-9)
+    caps = {c["id"]: c for c in division["caps"]}
+    assert caps["B1-C1"]["as"] == "planar" and caps["B1-C1"]["standout"] < 0.1 * tolerance
+    top = caps["B1-C2"]
+    assert top["as"] == "stripes" and top["standout"] == pytest.approx(4.0 + 0.02 * tolerance)
+    assert abs(float(np.dot(top["axis"], [0.0, 0.0, 1.0]))) < 1e-9  # sections along another axis
+    pieces = {s["id"]: s for s in report["stripes"]}
+    cap_pieces = [k for k in pieces if k.startswith("B1-C2-S")]
+    assert len(cap_pieces) >= 4 and "B1-C1" in pieces and "B1-C2" not in pieces
+    assert next(p for p in division["parts"] if p["id"] == "B1-C2")["pieces"] == cap_pieces
+    for piece in pieces.values():
+        assert piece["max_deviation"] <= tolerance and piece["within_tolerance"], piece
+    # the cap's pieces cover the region beyond the band exactly: its area, up to facets' chords
+    cap_area = sum(pieces[k]["area_3d"] for k in cap_pieces)
+    v, f = capped_cylinder(saddle(2.0))
+    beyond_v, beyond_f = clip_beyond(v, f, np.array([0.0, 0.0, 1.0]), band["levels"][1], upper=True)
+    a = beyond_v[beyond_f]
+    beyond = float(0.5 * np.linalg.norm(np.cross(a[:, 1] - a[:, 0], a[:, 2] - a[:, 0]), axis=1).sum())
+    assert cap_area == pytest.approx(beyond, rel=5e-3)
+    check = subprocess.run([sys.executable, str(CHECKER), str(tmp_path / "out" / "saddle"), "--surface", str(path),
+                            "--tolerance", str(tolerance), "--samples", "60000"], capture_output=True, text=True)
+    assert check.returncode == 0, check.stdout
+
+
+def test_gently_curved_top_within_the_fraction_stays_one_planar_piece(tmp_path: Path) -> None:
+    tolerance = 0.5
+    amplitude = 0.3 * tolerance  # stands out 2 * amplitude + inset = 0.31 tolerance: below 0.9
+    path = write_stl(tmp_path / "lid.stl", *capped_cylinder(saddle(amplitude)))
+    report = run(path, tmp_path / "out", tolerance)
+    assert [s["id"] for s in report["stripes"]] == ["S01", "C1", "C2"]
+    top = report["stripes"][2]
+    assert top["max_deviation"] == pytest.approx(2 * amplitude + 0.02 * tolerance, rel=0.05)
+    assert top["within_tolerance"] and top["max_edge_strain"] < 1e-9
