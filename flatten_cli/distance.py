@@ -1,14 +1,11 @@
 """Exact point-to-triangle distances: a vectorised closest point per pair, and the nearest of many
-triangles for many points (compiled bounding-volume hierarchy, or VTK's cell locator)."""
+triangles for many points (a compiled bounding-volume hierarchy)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-try:  # compiled at install (pyproject.toml: ext-modules); optional
-    from ._nearest import nearest as _nearest
-except ImportError:  # pragma: no cover - depends on the build
-    _nearest = None  # type: ignore[assignment]
+from ._nearest import nearest as _nearest  # compiled at install (pyproject.toml: ext-modules)
 
 __all__ = ["closest_points_on_triangles", "points_to_triangles"]
 
@@ -66,9 +63,10 @@ def points_to_triangles(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
     tri     : (t, 3, 3) float  triangle corners
     returns : (p,) float
 
-    A bounding-volume hierarchy searched in compiled code (flatten_cli/_nearest.c), or where that
-    extension was not built, VTK's cell locator; both measure every candidate exactly and stop
-    only when no unvisited box can hold a nearer triangle (tests compare them with brute force).
+    A bounding-volume hierarchy searched in compiled code (flatten_cli/_nearest.c): every
+    candidate is measured exactly, and the search stops only when no unvisited box can hold a
+    nearer triangle (tests compare it with brute force). VTK's implicit distance, tried before,
+    is wrong on flat triangle sets (7.1 instead of 0.012 on a planar cap).
     """
     points = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
     tri = np.ascontiguousarray(tri, dtype=float).reshape(-1, 3, 3)
@@ -76,30 +74,6 @@ def points_to_triangles(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
         return np.full(len(points), np.inf)
     if len(points) == 0:
         return np.zeros(0)
-    if _nearest is not None:
-        out = np.empty(len(points))
-        _nearest(points, tri, out)
-        return out
-    return _vtk_points_to_triangles(points, tri)
-
-
-def _vtk_points_to_triangles(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
-    from vtkmodules.vtkCommonCore import VTK_ID_TYPE, vtkDoubleArray, vtkPoints
-    from vtkmodules.vtkCommonDataModel import vtkCellArray, vtkPolyData
-    from vtkmodules.vtkFiltersCore import vtkImplicitPolyDataDistance
-
-    corners = vtkPoints()
-    corners.SetData(numpy_to_vtk(tri.reshape(-1, 3), deep=True))
-    cells = vtkCellArray()
-    cells.SetData(numpy_to_vtk(np.arange(0, 3 * len(tri) + 1, 3, dtype=np.int64), deep=True, array_type=VTK_ID_TYPE),
-                  numpy_to_vtk(np.arange(3 * len(tri), dtype=np.int64), deep=True, array_type=VTK_ID_TYPE))
-    mesh = vtkPolyData()
-    mesh.SetPoints(corners)
-    mesh.SetPolys(cells)
-    distance = vtkImplicitPolyDataDistance()
-    distance.SetInput(mesh)
-    values = vtkDoubleArray()
-    distance.FunctionValue(numpy_to_vtk(points, deep=True), values)
-    # the value is signed by the side of the nearest triangle; its size is the distance
-    return np.abs(vtk_to_numpy(values)).astype(float, copy=True)
+    out = np.empty(len(points))
+    _nearest(points, tri, out)
+    return out

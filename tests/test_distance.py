@@ -3,15 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from flatten_cli import distance
 from flatten_cli.distance import closest_points_on_triangles, points_to_triangles
-
-# the compiled search and the VTK fallback must both be exact
-NEAREST = [points_to_triangles, distance._vtk_points_to_triangles]
 
 
 def _brute_force(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
@@ -32,14 +27,9 @@ def test_closest_point_is_on_the_triangle_and_nearest_of_dense_samples():
         assert np.linalg.norm(q[k] - p[k]) <= np.linalg.norm(dense - p[k], axis=1).min() + 1e-12
 
 
-def test_the_compiled_search_was_built():
-    assert distance._nearest is not None, "flatten_cli/_nearest.c was not compiled at install"
-
-
-@pytest.mark.parametrize("nearest", NEAREST)
 @given(seed=st.integers(0, 10_000), count=st.integers(8, 120), width=st.floats(0.05, 20.0), lift=st.floats(1e-4, 2.0))
 @settings(max_examples=40, deadline=None)
-def test_thin_strips_of_a_band_are_measured_exactly(nearest, seed, count, width, lift):
+def test_thin_strips_of_a_band_are_measured_exactly(seed, count, width, lift):
     """Stripe-like triangles (long rulings, short edges), points on and just off the band."""
     rng = np.random.default_rng(seed)
     theta = np.linspace(0, 2 * np.pi * rng.uniform(0.2, 1.0), count)
@@ -50,14 +40,24 @@ def test_thin_strips_of_a_band_are_measured_exactly(nearest, seed, count, width,
     r = rng.uniform(inner - 1, outer + 1, 600)
     t = rng.uniform(theta[0], theta[-1], 600)
     pts = np.column_stack([r * np.cos(t), r * np.sin(t), lift * rng.standard_normal(600)])
-    np.testing.assert_allclose(nearest(pts, tri), _brute_force(pts, tri), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(points_to_triangles(pts, tri), _brute_force(pts, tri), rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("nearest", NEAREST)
-def test_random_triangles_are_measured_exactly(nearest):
+def test_random_triangles_are_measured_exactly():
     rng = np.random.default_rng(0)
     tri, pts = rng.random((300, 3, 3)), rng.random((1000, 3)) * 1.2
-    np.testing.assert_allclose(nearest(pts, tri), _brute_force(pts, tri), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(points_to_triangles(pts, tri), _brute_force(pts, tri), rtol=0, atol=1e-12)
+
+
+def test_points_over_a_flat_cap_are_measured_exactly():
+    """A planar fan with points above and beside it: a flat set of triangles (where VTK's
+    implicit distance fails)."""
+    rng = np.random.default_rng(11)
+    angle = np.sort(rng.uniform(0, 2 * np.pi, 60))
+    rim = np.column_stack([40 * np.cos(angle), 40 * np.sin(angle), np.zeros(60)])
+    tri = np.stack([np.zeros((60, 3)), rim, np.roll(rim, -1, axis=0)], axis=1)
+    pts = np.column_stack([rng.uniform(-50, 50, (2000, 2)), rng.uniform(-0.05, 0.05, 2000)])
+    np.testing.assert_allclose(points_to_triangles(pts, tri), _brute_force(pts, tri), rtol=0, atol=1e-12)
 
 
 def test_degenerate_triangles_and_points_on_them():
