@@ -210,6 +210,24 @@ def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResul
     if options.preview and out_dir is not None:
         from .preview import write_previews
 
-        outputs += write_previews(pattern, out_dir, surface)
+        outputs += write_previews(pattern, out_dir, _reference(grid, surface))
     report["summary"]["seconds"] = time.perf_counter() - started
-    return RunResult(pattern, outputs, surface)
+    return RunResult(pattern, outputs, _reference(grid, surface))
+
+
+@dataclass
+class _Triangles:
+    vertices: np.ndarray
+    faces: np.ndarray
+
+
+def _reference(data: Any, surface: Any) -> Any:
+    """What a picture measures the stripes against: a mesh input itself (its runs and curved caps
+    are parts of it), every face's own triangulation of a STEP file, else the surface flattened."""
+    if getattr(data, "kind", None) == "mesh":
+        return data
+    if getattr(data, "kind", None) == "step":
+        offsets = np.cumsum([0] + [len(f.mesh_vertices) for f in data.faces])
+        return _Triangles(np.vstack([f.mesh_vertices for f in data.faces]),
+                          np.vstack([f.mesh_triangles + o for f, o in zip(data.faces, offsets, strict=False)]))
+    return surface

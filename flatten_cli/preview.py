@@ -140,21 +140,32 @@ def deviation_mesh(pattern: Pattern, surface_tri: np.ndarray | None, max_points:
     returns points (n, 3), faces (f, 3) int, deviation (n,) float, piece (f,) int (index into
     pattern.pieces). With surface_tri (t, 3, 3) the deviation is each point's exact distance to
     it, on a lattice as fine as max_points allows; without, every point of a piece carries the
-    piece's reported maximum deviation.
+    piece's reported maximum deviation. A planar cap (a piece at one level, without rulings)
+    always carries its reported deviation: it was measured against the part of the input beyond
+    its section, which the surface given here need not include (a section CSV's cap is its own).
     """
     corners = [pattern.points_3d[p.vertex_ids[p.triangles]] for p in pattern.pieces]
-    counts = np.array([len(c) for c in corners])
-    tri = np.concatenate(corners) if corners else np.zeros((0, 3, 3))
+    counts = np.array([len(c) for c in corners], dtype=int)
     owner = np.repeat(np.arange(len(corners)), counts)
+    tri = np.concatenate(corners) if corners else np.zeros((0, 3, 3))
+    reported = np.repeat([p.stats.max_deviation for p in pattern.pieces], counts).astype(float)
+    planar = np.repeat([_is_planar_cap(p) for p in pattern.pieces], counts).astype(bool)
     if surface_tri is None or len(tri) == 0:
-        points, faces = refine_triangles(tri, 1)
-        values = np.repeat([p.stats.max_deviation for p in pattern.pieces], counts * 3).astype(float)
-        return points, faces, values, owner
+        planar = np.ones(len(tri), dtype=bool)
     # once merged, a lattice of order q has about q**2 / 2 points per triangle
-    order = int(np.clip(np.round(np.sqrt(2.0 * max_points / max(len(tri), 1))), 2, 8))
-    points, faces = refine_triangles(tri, order)
+    order = int(np.clip(np.round(np.sqrt(2.0 * max_points / max((~planar).sum(), 1))), 2, 8))
+    points, faces = refine_triangles(tri[~planar], order)
     points, faces = _merge_points(points, faces)
-    return points, faces, points_to_triangles(points, surface_tri), np.repeat(owner, order * order)
+    values = points_to_triangles(points, surface_tri) if len(points) and surface_tri is not None else np.zeros(0)
+    flat_points, flat_faces = refine_triangles(tri[planar], 1)
+    return (np.vstack([points, flat_points]), np.vstack([faces, flat_faces + len(points)]),
+            np.concatenate([values, np.repeat(reported[planar], 3)]),
+            np.concatenate([np.repeat(owner[~planar], order * order), owner[planar]]))
+
+
+def _is_planar_cap(piece: Any) -> bool:
+    v0, v1 = piece.stats.v_range
+    return v0 == v1 and piece.stats.rulings == 0
 
 
 def _merge_points(points: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -84,6 +84,23 @@ def test_without_a_surface_each_stripe_has_its_reported_maximum(ball_result):
     assert np.array_equal(per_face, expected)
 
 
+def test_planar_caps_carry_their_reported_deviation_and_scans_are_measured_against_the_mesh():
+    """A section CSV's caps close its end sections (nothing beyond them to measure against); a
+    mesh's pieces are measured against the whole mesh, its caps and every run included."""
+    root = Path(__file__).resolve().parents[1] / "sample_surfaces"
+    last = flatten_file(root / "shoe_last.csv", None, Options(tolerance=0.5))
+    points, faces, values, owner = deviation_mesh(last.pattern, surface_triangles(last.surface))
+    caps = [k for k, p in enumerate(last.pattern.pieces) if p.stats.v_range[0] == p.stats.v_range[1]]
+    assert caps
+    for k in caps:
+        np.testing.assert_array_equal(values[faces[owner == k]], last.pattern.pieces[k].stats.max_deviation)
+    assert values.max() <= 0.5
+    pebble = flatten_file(root / "pebble.ply", None, Options(tolerance=0.5))
+    assert pebble.surface.kind == "mesh"
+    _, _, values, _ = deviation_mesh(pebble.pattern, surface_triangles(pebble.surface))
+    assert values.max() <= 0.5
+
+
 def test_surface_triangles_of_grids_meshes_and_unknowns():
     grid = np.zeros((3, 4, 3))
     grid[..., 0], grid[..., 1] = np.meshgrid(np.arange(4.0), np.arange(3.0))
