@@ -7,7 +7,9 @@ The ends of a run are one of:
 - "cap":      the sections end in a face across the axis (a sole, a base, a lid): everything
               beyond the run's last section; a planar piece of its own, cut exactly from that
               section, or, where the face is curved, stripes along another axis (caps.py);
-- "junction": the sections split or merge (a crotch, a handle): the run stops a hair before.
+- "junction": the sections split or merge (a crotch, a handle): the run stops a hair before;
+              where one loop splits into two, the three runs meet at one level on the merged
+              side and share its section vertex for vertex (join_junctions).
 - "open":     the mesh has a boundary there.
 
 A face across the axis at an extreme of a part is found from its facets (end_face_levels): it
@@ -28,7 +30,8 @@ from .readers.base import MeshInput
 from .sections import SectionSurface, Track
 from .slicing import MeshSlicer, Section, mesh_components
 
-__all__ = ["AXES", "SEAMS", "Run", "axis_vector", "seam_vector", "mesh_runs", "end_face_levels", "PROFILE_LEVELS"]
+__all__ = ["AXES", "SEAMS", "Run", "axis_vector", "seam_vector", "mesh_runs", "end_face_levels", "join_junctions",
+           "PROFILE_LEVELS"]
 
 AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
 SEAMS = {f"{s}{a}": (1.0 if s == "+" else -1.0) * v for a, v in AXES.items() for s in "+-"}
@@ -323,8 +326,12 @@ def mesh_runs(mesh: MeshInput, axis: np.ndarray, seam: np.ndarray, tolerance: fl
                     dropped.append(f"part {comp + 1}: a run too short to cut ({bounds[0]:.6g}..{bounds[1]:.6g})")
                     continue
                 surface = SectionSurface(slicer, track, seam, spacing, gap=gap)
-                runs.append(Run(f"B{len(runs) + 1}", surface, comp, (ends[0], ends[1]), n))
+                runs.append(Run(f"B{len(runs) + 1}", surface, comp, (ends[0], ends[1]), n,
+                                extra={"events": (lo_event, hi_event)}))
             k = k1 + 1
+    from .caps import SEAM_REACH
+
+    junctions = join_junctions(runs, SEAM_REACH * tolerance)
     summary = {
         "axis": [float(x) for x in slicer.axis],
         "parts": n_comp,
@@ -332,6 +339,122 @@ def mesh_runs(mesh: MeshInput, axis: np.ndarray, seam: np.ndarray, tolerance: fl
         "runs": [{"id": r.name, "part": r.component + 1, "levels": list(r.surface.v_range),
                   "ends": list(r.ends), "sections_at_level": r.loops, "closed": r.surface.closed_u}
                  for r in runs],
+        "junctions": junctions,
         "not_covered": dropped,
     }
     return runs, summary
+
+
+def _split_at_neck(loop: np.ndarray, lobes: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, int] | None:
+    """Where a loop is two lobes merged by a neck: the loop's points (k, 3) without the repeated
+    one, with a neck point inserted where it passes from nearer one lobe to nearer the other
+    (equally far from both), the two neck indices (2,) int cutting it into the arcs nearest either
+    lobe, and which lobe (0/1) the arc from neck[0] forward to neck[1] is nearest; None unless the
+    points nearest each lobe form one arc.
+
+    loop : (k + 1, 3) a closed section, first point repeated ; lobes : two closed sections (m, 3)
+    """
+    from .sections import closest_on_loop
+
+    points = loop[:-1]
+    excess = closest_on_loop(points, lobes[0][:-1])[0] - closest_on_loop(points, lobes[1][:-1])[0]
+    change = np.flatnonzero((excess > 0) != np.roll(excess > 0, -1))  # edges (i, i + 1) across the neck
+    if len(change) != 2:
+        return None
+    after = (change + 1) % len(points)
+    # not at a vertex: no edge of zero length beside the neck
+    t = np.clip(excess[change] / (excess[change] - excess[after]), 0.02, 0.98)
+    neck_points = points[change] + t[:, None] * (points[after] - points[change])
+    points = np.insert(points, change + 1, neck_points, axis=0)
+    neck = change + 1 + np.arange(2)
+    return points, neck, int(excess[change[0] + 1 if change[0] + 1 < len(excess) else 0] > 0)
+
+
+def _marked(points: np.ndarray, neck: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The loop's points (k, 3), its neck indices (2,) and the chord's inner points (c, 3), from
+    neck[0] to neck[1], with a point just inside the reach from either neck point along the loop
+    and along the chord (JUNCTION_SHARE, as caps.junction_marks does where a cap meets its band)."""
+    from .sections import JUNCTION_SHARE
+
+    ring = np.vstack([points, points[:1]])
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ring, axis=0), axis=1))])
+    total = float(arc[-1])
+    where = np.mod((arc[neck][:, None] + np.array([-1.0, 1.0]) * JUNCTION_SHARE * reach).ravel(), total)
+    where = np.unique(where[np.abs(where[:, None] - arc[None, :]).min(axis=1) > 1e-6 * total])  # not on a vertex
+    marks = np.column_stack([np.interp(where, arc, ring[:, j]) for j in range(3)])
+    points = np.insert(points, np.searchsorted(arc, where, side="right"), marks, axis=0)
+    neck = neck + np.searchsorted(where, arc[neck])  # the marks before each neck point
+    a, b = points[neck[0]], points[neck[1]]
+    share = JUNCTION_SHARE * reach / max(float(np.linalg.norm(b - a)), 1e-300)
+    chord = a + np.array([share, 1.0 - share])[:, None] * (b - a) if share < 0.45 else np.zeros((0, 3))
+    return points, neck, chord
+
+
+def _with_points(loop: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """The closed loop (k + 1, 3) with those of the points (p, 3) that lie on one of its segments,
+    but not at a vertex, inserted there in order."""
+    from .sections import closest_on_loop
+
+    ring = loop[:-1]
+    gap, segment, t = closest_on_loop(points, ring)
+    size = max(float(np.ptp(ring, axis=0).max()), 1e-300)
+    at_vertex = np.linalg.norm(ring[:, None, :] - points[None, :, :], axis=2).min(axis=0) <= 1e-12 * size
+    fresh = (gap <= 1e-9 * size) & ~at_vertex
+    order = np.lexsort((t[fresh], segment[fresh]))
+    ring = np.insert(ring, segment[fresh][order] + 1, points[fresh][order], axis=0)
+    return np.vstack([ring, ring[:1]])
+
+
+def join_junctions(runs: list[Run], reach: float) -> list[dict]:
+    """Where one loop splits into two (a leg, a ring sliced across), let the three runs meet at
+    one level: the merged run's first section there (the mesh's own, exact on its facets) is cut
+    at its neck into the two arcs nearest either lobe, each closed by the chord across the neck;
+    both split runs end on their arc and chord, exactly these vertices (SectionSurface.end_at).
+    So each seam has the same polyline on both sides; the chord, shared by the split runs, spans
+    the neck (its height, a hair from the saddle, stays far within tolerance). The three seams
+    meet at both neck points; each gets a vertex just inside `reach` of them (_marked), so a seam
+    check by proximity counts the same length there on every side. Other events (three
+    loops at once, a loop beside the split) keep runs ending a hair apart.
+
+    returns one entry per joined junction for the report's division (levels, runs, the chord)
+    """
+    from .sections import align_loop
+
+    joined = []
+    ends = [(run, side, float(run.extra["events"][side])) for run in runs for side in (0, 1)
+            if run.ends[side] == "junction" and "events" in run.extra]
+    for merged, m_side, event in ends:
+        near = [(r, side) for r, side, e in ends if r.component == merged.component
+                and abs(e - event) <= 1e-9 * max(abs(event), merged.surface.size, 1.0)]
+        split = [(r, side) for r, side in near if side != m_side]
+        if len(split) != 2 or len(near) != 3 or merged.loops != 1 or not merged.surface.closed_u \
+                or not all(r.surface.closed_u for r, _ in split):
+            continue
+        level = merged.surface.v_range[m_side]
+        lobes = [r.surface.curve(r.surface.v_range[side]) for r, side in split]
+        section = merged.surface.curve(level)
+        cut = _split_at_neck(section, lobes)
+        if cut is None:
+            continue
+        points, neck, first_lobe = cut
+        loop = np.vstack([points, points[:1]])
+        points, neck, chord = _marked(points, neck, reach)
+        loop = np.vstack([points, points[:1]])
+        k = len(points)
+        forward = points[(neck[0] + np.arange((neck[1] - neck[0]) % k + 1)) % k]
+        backward = points[(neck[1] + np.arange((neck[0] - neck[1]) % k + 1)) % k]
+        # each arc closed by the chord, back from its last neck point to its first
+        closed_arcs = [np.vstack([forward, chord[::-1]]), np.vstack([backward, chord])]
+        arcs = closed_arcs if first_lobe == 0 else closed_arcs[::-1]
+        surfaces = [r.surface for r, _ in split]
+        loops = [align_loop(arc, True, s.axis, s.e1, s.e2) for s, arc in zip(surfaces, arcs, strict=True)]
+        # each split loop starts where its seam leaves it, on a segment of the others: a vertex there too
+        starts = np.vstack([own[:1] for own in loops])
+        loop, loops = _with_points(loop, starts), [_with_points(own, starts) for own in loops]
+        merged.surface.end_at(m_side, level, loop)
+        for (run, side), own in zip(split, loops, strict=True):
+            run.surface.end_at(side, level, own)
+        joined.append({"level": level, "event": event, "merged": merged.name,
+                       "split": [r.name for r, _ in split],
+                       "neck": float(np.linalg.norm(points[neck[1]] - points[neck[0]]))})
+    return joined

@@ -192,6 +192,23 @@ class SectionSurface:
         self._cache = cache
         self._grid: np.ndarray | None = None
         self._rim: tuple[np.ndarray, float, float] | None = None  # rim, its step, reach
+        self._fixed: dict[float, np.ndarray] = {}  # level -> the directrix there, vertex for vertex
+
+    def end_at(self, end: int, level: float, loop: np.ndarray) -> None:
+        """Let the run end (end 0: lower, 1: upper) at this level with exactly this directrix
+        (k, 3), a loop repeating its first point: at a junction the runs that meet there share
+        one polyline (bodies.join_junctions), so their seam has the same vertices on both sides."""
+        if end == 0:
+            self.track.lo = float(level)
+        else:
+            self.track.hi = float(level)
+        self._fixed[float(level)] = np.asarray(loop, float)
+        self._curves.clear()
+        self._grid = None
+
+    def _fixed_at(self, level: float) -> np.ndarray | None:
+        span = max(self.track.hi - self.track.lo, 1e-300)
+        return next((c for at, c in self._fixed.items() if abs(at - level) <= 1e-12 * span), None)
 
     def end_on(self, rim: np.ndarray, reach: float) -> None:
         """Let every open section end exactly on rim (k, 3), the loop this surface's boundary is
@@ -222,6 +239,9 @@ class SectionSurface:
         """(k, 3) the aligned section at this level (a loop repeats its first point); one point
         where the run's section collapses to a pole."""
         level = float(level)
+        fixed = self._fixed_at(level)
+        if fixed is not None:
+            return fixed
         found = self._curves.get(level)
         if found is None:
             found = self._curve(level)
@@ -257,7 +277,12 @@ class SectionSurface:
         params = normalised arc length from the seam. On a curved cap (end_on), an open section
         also keeps its sharp corners away from the rim (a stripe's edge follows the crease it
         crosses) and ends on the rim it is sewn to; the surface samples (curves) keep the
-        section's own ends."""
+        section's own ends. At a junction's level (end_at), the directrix is the shared loop
+        itself, whatever the count."""
+        fixed = self._fixed_at(level)
+        if fixed is not None:
+            arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(fixed, axis=0), axis=1))])
+            return Directrix(float(level), fixed.copy(), arc / max(arc[-1], 1e-300), closed=self.closed_u)
         if self._rim is None or self.closed_u:
             return self._resampled(level, count)
         rim, step, reach = self._rim

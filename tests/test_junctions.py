@@ -1,8 +1,12 @@
 """Bodies whose sections split and merge: a torus sliced across its ring is one loop at both
-ends and two loops in between, so it is divided into four runs that meet at two junctions."""
+ends and two loops in between, so it is divided into four runs that meet at two junctions,
+where the three runs share one section vertex for vertex. Checked against the ring's closed
+form and by the independent acceptance checker."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +18,7 @@ from flatten_cli.pipeline import flatten_file
 from flatten_cli.stripes import SLIVER_FRACTION
 
 TOLERANCE = 0.5
+CHECKER = Path(__file__).resolve().parents[2] / "shared" / "tools" / "check_pattern.py"
 
 
 @pytest.fixture(scope="module")
@@ -21,9 +26,10 @@ def torus(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, np.ndarray, o
     import pyvista as pv
 
     mesh = pv.ParametricTorus(ringradius=60, crosssectionradius=20, u_res=160, v_res=80).triangulate().clean()
-    path = tmp_path_factory.mktemp("torus") / "ring.ply"
+    folder = tmp_path_factory.mktemp("torus")
+    path = folder / "ring.ply"
     mesh.save(path, binary=True)
-    result = flatten_file(path, None, Options(tolerance=TOLERANCE, axis=Axis.x))
+    result = flatten_file(path, folder / "out", Options(tolerance=TOLERANCE, axis=Axis.x))
     triangles = np.asarray(mesh.points)[np.asarray(mesh.faces).reshape(-1, 4)[:, 1:]]
     return path, triangles, result
 
@@ -34,10 +40,39 @@ def test_a_ring_sliced_across_is_four_runs_meeting_at_junctions(torus) -> None:
     assert [r["sections_at_level"] for r in runs] == [1, 2, 2, 1]
     assert [r["ends"] for r in runs][1:3] == [["junction", "junction"]] * 2
     lo_two, hi_two = runs[1]["levels"]
-    # the two-loop runs start and stop a hair inside the split: at the ring's inner radius, 40
-    # (to the facets of the mesh)
+    # the two-loop runs start and stop a hair beyond the split, at the ring's inner radius, 40
+    # (to the facets of the mesh), where the one-loop runs meet them
     assert abs(lo_two + 40.0) < 0.05 and abs(hi_two - 40.0) < 0.05
-    assert runs[0]["levels"][1] < lo_two and runs[3]["levels"][0] > hi_two
+    assert runs[0]["levels"][1] == lo_two and runs[3]["levels"][0] == hi_two
+    junctions = result.pattern.report["surface"]["division"]["junctions"]
+    assert [(j["merged"], j["split"]) for j in junctions] == [("B1", ["B2", "B3"]), ("B4", ["B2", "B3"])]
+
+
+def test_the_runs_meeting_at_a_junction_share_its_section(torus) -> None:
+    """The merged run's first directrix is the union of the two split runs' last ones, less the
+    chord across the neck that those two share: the same polyline on both sides of every seam."""
+    _, _, result = torus
+    pattern = result.pattern
+    points = np.asarray(pattern.points_3d)
+
+    def boundary_edges(prefix: str) -> set[tuple[tuple[float, ...], tuple[float, ...]]]:
+        edges: set[tuple[tuple[float, ...], tuple[float, ...]]] = set()
+        for piece in pattern.pieces:
+            if piece.id.startswith(prefix):
+                loop = points[np.asarray(piece.vertex_ids)[np.asarray(piece.outline)]]
+                ends = np.round(np.stack([loop, np.roll(loop, -1, axis=0)], axis=1), 9)
+                edges |= {tuple(sorted((tuple(a), tuple(b)))) for a, b in ends}  # type: ignore[misc]
+        return edges
+
+    level = result.pattern.report["surface"]["division"]["junctions"][1]["level"]
+
+    def at_level(edges: set) -> set:
+        return {e for e in edges if abs(e[0][0] - level) < 1e-9 and abs(e[1][0] - level) < 1e-9}
+
+    merged, left, right = (at_level(boundary_edges(f"{run}-S")) for run in ("B4", "B2", "B3"))
+    neck = left & right
+    assert len(neck) >= 1
+    assert left ^ right == merged  # split runs' edges there, but for their common chord: the merged run's
 
 
 def test_the_runs_cover_the_ring_within_tolerance_both_ways(torus) -> None:
@@ -62,3 +97,13 @@ def test_no_run_ends_in_a_sliver(torus) -> None:
         if len(widths) >= 2:
             (a, b), (_, c) = widths[-2], widths[-1]
             assert c - b >= SLIVER_FRACTION * (b - a) * 0.999, part["id"]
+
+
+@pytest.mark.skipif(not CHECKER.exists(), reason="shared acceptance checker absent")
+def test_the_ring_passes_the_acceptance_checker(torus) -> None:
+    """Mating edges included: at the junctions the seams are exact, not two loops a hair apart."""
+    path, _, _ = torus
+    check = subprocess.run([sys.executable, str(CHECKER), str(path.parent / "out"), "--surface", str(path),
+                            "--tolerance", str(TOLERANCE)], capture_output=True, text=True)
+    assert check.returncode == 0, check.stdout
+    assert "PASS mating edges agree in length" in check.stdout
