@@ -371,22 +371,35 @@ def _split_at_neck(loop: np.ndarray, lobes: list[np.ndarray]) -> tuple[np.ndarra
 
 
 def _marked(points: np.ndarray, neck: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The loop's points (k, 3), its neck indices (2,) and the chord's inner points (c, 3), from
-    neck[0] to neck[1], with a point just inside the reach from either neck point along the loop
-    and along the chord (JUNCTION_SHARE, as caps.junction_marks does where a cap meets its band)."""
+    """The loop's points (k, 3) and neck indices (2,) with marks along the loop beside both neck
+    points, and the chord's inner points (c, 3) from neck[0] to neck[1].
+
+    A seam check by proximity counts, beside a neck point, whatever of the other seams there lies
+    within `reach`. A chord longer than twice the reach gets a point just inside it from either
+    end (JUNCTION_SHARE, as caps.junction_marks), and so does the loop; a shorter chord counts
+    whole, so the loop's marks lie half its length from either neck point. Beyond each mark the
+    loop's next vertex is put far enough that its edge from the mark does not count.
+    """
     from .sections import JUNCTION_SHARE
 
+    a, b = points[neck[0]], points[neck[1]]
+    chord_length = float(np.linalg.norm(b - a))
+    long_chord = chord_length >= 2.1 * reach
+    near = JUNCTION_SHARE * reach if long_chord else 0.5 * chord_length
+    far = 3.0 * reach - near  # the middle of the edge from `near` to `far` lies well beyond the reach
     ring = np.vstack([points, points[:1]])
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(ring, axis=0), axis=1))])
     total = float(arc[-1])
-    where = np.mod((arc[neck][:, None] + np.array([-1.0, 1.0]) * JUNCTION_SHARE * reach).ravel(), total)
-    where = np.unique(where[np.abs(where[:, None] - arc[None, :]).min(axis=1) > 1e-6 * total])  # not on a vertex
+    along = (arc[:-1][None, :] - arc[neck][:, None] + 0.5 * total) % total - 0.5 * total  # (2, k) from each neck
+    keep = ~((np.abs(along) > near) & (np.abs(along) < far)).any(axis=0)
+    where = np.mod((arc[neck][:, None] + np.array([-far, -near, near, far])).ravel(), total)
+    kept_arc = arc[:-1][keep]
+    where = np.unique(where[np.abs(where[:, None] - kept_arc[None, :]).min(axis=1) > 1e-6 * total])
     marks = np.column_stack([np.interp(where, arc, ring[:, j]) for j in range(3)])
-    points = np.insert(points, np.searchsorted(arc, where, side="right"), marks, axis=0)
-    neck = neck + np.searchsorted(where, arc[neck])  # the marks before each neck point
-    a, b = points[neck[0]], points[neck[1]]
-    share = JUNCTION_SHARE * reach / max(float(np.linalg.norm(b - a)), 1e-300)
-    chord = a + np.array([share, 1.0 - share])[:, None] * (b - a) if share < 0.45 else np.zeros((0, 3))
+    neck = np.cumsum(keep)[neck] - 1 + np.searchsorted(where, arc[neck])  # past the marks before it
+    points = np.insert(points[keep], np.searchsorted(kept_arc, where, side="right"), marks, axis=0)
+    share = near / max(chord_length, 1e-300)
+    chord = a + np.array([share, 1.0 - share])[:, None] * (b - a) if long_chord else np.zeros((0, 3))
     return points, neck, chord
 
 
@@ -413,7 +426,8 @@ def join_junctions(runs: list[Run], reach: float) -> list[dict]:
     So each seam has the same polyline on both sides; the chord, shared by the split runs, spans
     the neck (its height, a hair from the saddle, stays far within tolerance). The three seams
     meet at both neck points; each gets a vertex just inside `reach` of them (_marked), so a seam
-    check by proximity counts the same length there on every side. Other events (three
+    check by proximity counts the same length there on every side. The seams of the three runs
+    are turned away from the neck (along the line between the lobes). Other events (three
     loops at once, a loop beside the split) keep runs ending a hair apart.
 
     returns one entry per joined junction for the report's division (levels, runs, the chord)
@@ -421,6 +435,7 @@ def join_junctions(runs: list[Run], reach: float) -> list[dict]:
     from .sections import align_loop
 
     joined = []
+    reseamed: set[str] = set()  # a run's seam is set at its first junction
     ends = [(run, side, float(run.extra["events"][side])) for run in runs for side in (0, 1)
             if run.ends[side] == "junction" and "events" in run.extra]
     for merged, m_side, event in ends:
@@ -431,6 +446,15 @@ def join_junctions(runs: list[Run], reach: float) -> list[dict]:
                 or not all(r.surface.closed_u for r, _ in split):
             continue
         level = merged.surface.v_range[m_side]
+        lobes = [r.surface.curve(r.surface.v_range[side]) for r, side in split]
+        # seams away from the neck: there a seam's ends would count as seam with the other pieces
+        apart = lobes[0][:-1].mean(axis=0) - lobes[1][:-1].mean(axis=0)
+        for (run, _), away in zip(split, (apart, -apart), strict=True):
+            if run.name not in reseamed:
+                run.surface.seam_towards(away)
+        if merged.name not in reseamed:
+            merged.surface.seam_towards(apart if np.dot(apart, merged.surface.e1) >= 0 else -apart)
+        reseamed |= {merged.name, *(r.name for r, _ in split)}
         lobes = [r.surface.curve(r.surface.v_range[side]) for r, side in split]
         section = merged.surface.curve(level)
         cut = _split_at_neck(section, lobes)

@@ -206,6 +206,14 @@ class SectionSurface:
         self._curves.clear()
         self._grid = None
 
+    def seam_towards(self, direction: np.ndarray) -> None:
+        """Let the sections start where a ray from their centroid along this direction (3,),
+        within their planes, leaves them (instead of the seam side given at construction)."""
+        self.e1, self.e2 = plane_basis(self.axis, np.asarray(direction, float) / max(float(np.linalg.norm(direction)),
+                                                                                       1e-300))
+        self._curves.clear()
+        self._grid = None
+
     def _fixed_at(self, level: float) -> np.ndarray | None:
         span = max(self.track.hi - self.track.lo, 1e-300)
         return next((c for at, c in self._fixed.items() if abs(at - level) <= 1e-12 * span), None)
