@@ -107,3 +107,22 @@ def test_the_ring_passes_the_acceptance_checker(torus) -> None:
                             "--tolerance", str(TOLERANCE)], capture_output=True, text=True)
     assert check.returncode == 0, check.stdout
     assert "PASS mating edges agree in length" in check.stdout
+
+
+@pytest.mark.skipif(not CHECKER.exists(), reason="shared acceptance checker absent")
+def test_a_lopsided_ring_passes_the_acceptance_checker(tmp_path: Path) -> None:
+    """A ring bent out of its symmetry: the lobes meet off its middle plane and the neck is a
+    chord shorter than the seam check's reach (0.04 here, against 1.6 on the round ring)."""
+    import pyvista as pv
+
+    mesh = pv.ParametricTorus(ringradius=60, crosssectionradius=20, u_res=160, v_res=80).triangulate().clean()
+    x, y, z = np.asarray(mesh.points).T
+    mesh.points = np.column_stack([x + 0.004 * y**2 + 0.05 * z, y + 0.003 * y**2, z + 0.002 * x * y])
+    path = tmp_path / "lopsided.ply"
+    mesh.save(path, binary=True)
+    result = flatten_file(path, tmp_path / "out", Options(tolerance=TOLERANCE, axis=Axis.x))
+    necks = [j["neck"] for j in result.pattern.report["surface"]["division"]["junctions"]]
+    assert len(necks) == 2 and max(necks) < TOLERANCE
+    check = subprocess.run([sys.executable, str(CHECKER), str(tmp_path / "out"), "--surface", str(path),
+                            "--tolerance", str(TOLERANCE)], capture_output=True, text=True)
+    assert check.returncode == 0, check.stdout
