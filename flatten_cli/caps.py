@@ -12,6 +12,10 @@ again (measure_sealed).
 A flat face stays one exact planar piece: a cap is curved when the mesh beyond the run's last
 section stands out of that section's plane by more than CURVED_CAP_FRACTION of the tolerance.
 
+Where the wall stands above the cap's level at an extreme of the cap along its slicing axis, the
+cap's section there leaves the rim and comes back to the same point, a fold within one piece
+with no seam of the band to match: its vertices near the rim are left out (sections._cleared_fold).
+
 Limits: where the wall stands above the cap's level at an extreme of the cap along its slicing
 axis (a tilted, wavy or dished face), the cap's last section there folds up and down that wall and
 its stripe can miss the tolerance; where a section meets the rim at a grazing angle (near the

@@ -115,6 +115,31 @@ def closest_on_loop(points: np.ndarray, loop: np.ndarray) -> tuple[np.ndarray, n
 
 CORNER_DEGREES = 15.0  # a section turning by more than this at one of its points has a corner there
 JUNCTION_SHARE = 0.999  # of the reach: where a cap's section and the rim get a point beside a junction
+# of the reach: how far from the rim a fold's first vertex beyond its end lies (_cleared_fold)
+FOLD_CLEARANCE = 2.2
+
+
+def _cleared_fold(d: Directrix, gap: np.ndarray, reach: float) -> Directrix:
+    """A cap's section that leaves the rim and comes back to the same point, or within the reach
+    of it (at an extreme of the cap along its slicing axis, up a wall standing above the cap's
+    level and down again), without its vertices near that point, nor repeated ones.
+
+    Both halves of such a fold lie in one piece, and the rim runs on into that piece on either
+    side, so the band has no seam there to match what a seam check by proximity counts of the
+    fold's first edges. From each end the fold goes straight to its first vertex farther than
+    FOLD_CLEARANCE * reach from the rim: that edge's midpoint lies beyond the reach. A fold all
+    within that distance becomes its end, the tip of the cap.
+    gap : (n,) each point's distance from the rim
+    """
+    clear = np.flatnonzero(gap[1:-1] > FOLD_CLEARANCE * reach) + 1
+    if len(clear) == 0:  # a low wall: the tip of the cap, as a section all within the reach
+        return Directrix(d.level, d.points[:1].copy(), np.zeros(1), closed=False)
+    kept = np.concatenate([[0], np.arange(clear[0], clear[-1] + 1), [len(d.points) - 1]])
+    # a point repeated (up to rounding, where the section passes a mesh vertex) would make a flat
+    # edge of no length, on which the piece's outline touches itself
+    step = np.linalg.norm(np.diff(d.points[kept], axis=0), axis=1)
+    kept = kept[np.concatenate([step > 1e-9 * max(float(step.sum()), 1e-300), [True]])]
+    return Directrix(d.level, d.points[kept], d.params[kept], closed=False)
 
 
 def _with_corners(d: Directrix, polyline: np.ndarray, rim: np.ndarray | None = None, away: float = 0.0
@@ -306,6 +331,8 @@ class SectionSurface:
             middle = int(np.argmin(np.linalg.norm(pts - pts.mean(axis=0), axis=1)))
             return Directrix(float(level), on_rim[middle : middle + 1], np.zeros(1), closed=False)
         pts[[0, -1]] = np.where((gap[[0, -1]] <= step)[:, None], on_rim[[0, -1]], pts[[0, -1]])
+        if np.linalg.norm(pts[0] - pts[-1]) <= reach:
+            return _cleared_fold(found, gap, reach)
         # a point just inside the reach along the section from either end: by proximity, the
         # section, the band and both cap pieces then have the same length of seam at the
         # junction (caps.junction_marks puts the same on the rim)

@@ -153,3 +153,29 @@ def test_gently_curved_top_within_the_fraction_stays_one_planar_piece(tmp_path: 
     top = report["stripes"][2]
     assert top["max_deviation"] == pytest.approx(2 * amplitude + 0.02 * tolerance, rel=0.05)
     assert top["within_tolerance"] and top["max_edge_strain"] < 1e-9
+
+
+# Faces whose extreme along the cap's slicing axis is a wall standing above the cap's level: there
+# the cap's first or last section leaves the rim and comes back to the same point (a fold).
+FOLDED_TOPS = {
+    "tilt": (lambda x, y: HEIGHT + 0.1 * x + 0 * y, []),  # --axis auto tilts: the flat base folds too
+    "tilt_axis_z": (lambda x, y: HEIGHT + 0.1 * x + 0 * y, ["--axis", "z"]),
+    "dish": (lambda x, y: HEIGHT - 3.0 * (1 - (x**2 + y**2) / RADIUS**2) + 0 * x, []),
+    "wavy": (lambda x, y: HEIGHT + 1.5 * np.sin(x / 10) + 0 * y, []),  # a wall lower than the seam's clearance
+}
+
+
+@pytest.mark.skipif(not CHECKER.exists(), reason="shared acceptance checker absent")
+@pytest.mark.parametrize("name", sorted(FOLDED_TOPS))
+def test_folded_cap_passes_the_acceptance_checker(tmp_path: Path, name: str) -> None:
+    tolerance = 0.5
+    top, extra = FOLDED_TOPS[name]
+    path = write_stl(tmp_path / f"{name}.stl", *capped_cylinder(top))
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["run", str(path), "-o", str(out), "-t", str(tolerance), "--quiet", *extra])
+    assert result.exit_code == 0, result.output
+    report = json.loads((out / name / f"{name}.report.json").read_text())
+    assert any(c["as"] == "stripes" for c in report["surface"]["division"]["caps"])
+    check = subprocess.run([sys.executable, str(CHECKER), str(out / name), "--surface", str(path),
+                            "--tolerance", str(tolerance), "--samples", "60000"], capture_output=True, text=True)
+    assert check.returncode == 0, check.stdout
