@@ -293,6 +293,7 @@ def seal_to_rim(piece: FlatPiece, corners: np.ndarray, rim: np.ndarray, rim_ids:
     winding = 1.0 if signed.sum() >= 0 else -1.0
     new_ids, new_flat, new_tri = [ids], [flat], [tri]
     inserts: list[tuple[int, np.ndarray]] = []
+    dropped: list[int] = []  # triangles replaced by their fans
     added = 0.0
     count = len(flat)
     for pos in chords:  # a stripe has a chord on either side of the rim at most
@@ -311,8 +312,24 @@ def seal_to_rim(piece: FlatPiece, corners: np.ndarray, rim: np.ndarray, rim_ids:
         # the rim runs counter-clockwise about the normal: its inside is left of a forward chord
         inside = 1.0 if forward else -1.0
         flat_enough = 1e-9 * max(float(st[-1, 0]), 1e-300)
+        if (np.abs(bulge) <= flat_enough).all():
+            # the rim runs along the chord: its points (a junction's marks) split the edge, the
+            # triangle on it a fan from its third corner, exact in the plane
+            owner = int(np.flatnonzero(has_ab)[0])
+            corner = tri[owner]
+            at = int(np.flatnonzero(corner == ia)[0])
+            index = count + np.arange(n)
+            chain = np.concatenate([[ia], index, [ib]]) if corner[(at + 1) % 3] == ib \
+                else np.concatenate([[ib], index[::-1], [ia]])
+            dropped.append(owner)
+            new_ids.append(rim_ids[arc_idx])
+            new_flat.append(flat[ia] + st[1:-1, :1] * (flat[ib] - flat[ia]) / max(float(st[-1, 0]), 1e-300))
+            new_tri.append(np.column_stack([chain[:-1], chain[1:], np.full(n + 1, third)]))
+            inserts.append((int(pos) + 1, index))
+            count += n
+            continue
         if abs(extreme) <= flat_enough or extreme * inside >= 0 or (bulge * np.sign(extreme) < -flat_enough).any():
-            continue  # the rim runs along the chord, bends inwards or crosses it: left as is
+            continue  # the rim bends inwards or crosses the chord: left as is
         # the lens in the plane: along the chord's flat image, on the side away from the piece
         fa, fb = flat[ia], flat[ib]
         along = (fb - fa) / max(float(np.linalg.norm(fb - fa)), 1e-300)
@@ -338,7 +355,7 @@ def seal_to_rim(piece: FlatPiece, corners: np.ndarray, rim: np.ndarray, rim_ids:
     stats = dataclasses.replace(piece.stats, area_3d=piece.stats.area_3d + added,
                                 area_flat=piece.stats.area_flat + added)
     return dataclasses.replace(piece, vertex_ids=np.concatenate(new_ids), flat=np.vstack(new_flat),
-                               triangles=np.vstack(new_tri), outline=outline, stats=stats)
+                               triangles=np.delete(np.vstack(new_tri), dropped, axis=0), outline=outline, stats=stats)
 
 
 def split_rim_edges(piece: FlatPiece, rim_ids: np.ndarray, segment: np.ndarray, t: np.ndarray,

@@ -160,6 +160,8 @@ def test_gently_curved_top_within_the_fraction_stays_one_planar_piece(tmp_path: 
 FOLDED_TOPS = {
     "tilt": (lambda x, y: HEIGHT + 0.1 * x + 0 * y, []),  # --axis auto tilts: the flat base folds too
     "tilt_axis_z": (lambda x, y: HEIGHT + 0.1 * x + 0 * y, ["--axis", "z"]),
+    # the fold's ends a hair apart, the rim straight from there past a junction's mark
+    "tilt_steep": (lambda x, y: HEIGHT + 0.15 * x + 0 * y, []),
     "dish": (lambda x, y: HEIGHT - 3.0 * (1 - (x**2 + y**2) / RADIUS**2) + 0 * x, []),
     "wavy": (lambda x, y: HEIGHT + 1.5 * np.sin(x / 10) + 0 * y, []),  # a wall lower than the seam's clearance
 }
