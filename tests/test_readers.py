@@ -17,7 +17,7 @@ from flatten_cli import readers
 from flatten_cli.errors import InputError
 from flatten_cli.readers import GridInput, read_input, register_reader, supported_suffixes, validate_grid
 
-from .fuzzing import assert_reads_or_input_error
+from .fuzzing import assert_reads_or_input_error, edited
 
 SAMPLES = Path(__file__).resolve().parent.parent / "sample_surfaces"
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".vtp", ".step", ".stp")
@@ -443,14 +443,5 @@ def test_corrupted_files_give_input_error(kind: str, edits: list[tuple[str, floa
             write_vts(path, points, units="mm", mode=kind.split("-")[1].capitalize())
         else:
             WRITERS[suffix](path, points)
-        data = bytearray(path.read_bytes())
-        for op, where, payload in edits:
-            at = min(int(where * len(data)), max(len(data) - 1, 0))
-            if op == "flip" and data:
-                data[at] ^= payload[0] or 0xFF
-            elif op == "cut":
-                del data[at:]
-            else:
-                data[at:at] = payload
-        path.write_bytes(bytes(data))
+        path.write_bytes(edited(path.read_bytes(), edits))
         assert_reads_or_input_error(path)

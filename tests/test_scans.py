@@ -18,7 +18,7 @@ from flatten_cli.errors import InputError
 from flatten_cli.readers import MeshInput, SectionsInput, read_input
 from flatten_cli.slicing import MeshSlicer, chain_segments
 
-from .fuzzing import assert_reads_or_input_error
+from .fuzzing import assert_reads_or_input_error, edited
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
@@ -471,16 +471,8 @@ def test_near_valid_bases_read(kind: str, tmp_path: Path) -> None:
 )
 def test_near_valid_files_only_input_error(kind: str, edits: list[tuple[str, float, bytes]]) -> None:
     with tempfile.TemporaryDirectory() as tmp:
-        data = bytearray(_valid_bytes(kind, Path(tmp)))
-        for op, where, payload in edits:
-            at = min(int(where * len(data)), max(len(data) - 1, 0))
-            if op == "flip" and data:
-                data[at] ^= payload[0] or 0xFF
-            elif op == "cut":
-                del data[at:]
-            else:
-                data[at:at] = payload
+        data = edited(_valid_bytes(kind, Path(tmp)), edits)
         suffix = ".csv" if kind == "sections" else f".{kind.split('_')[0]}"
         path = Path(tmp) / f"near{suffix}"
-        path.write_bytes(bytes(data))
+        path.write_bytes(data)
         assert_reads_or_input_error(path)
