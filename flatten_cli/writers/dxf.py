@@ -139,7 +139,7 @@ class _TextSink(_Sink):
         stream = io.StringIO()
         doc.write(stream)
         text = stream.getvalue()
-        end = text.index("  0\nENDSEC\n", text.index("  2\nENTITIES\n"))
+        end = text.index("  0\nENDSEC\n", text.index("  0\nSECTION\n  2\nENTITIES\n"))
         return "".join([text[:end], *self.chunks, text[end:]])
 
 
