@@ -168,6 +168,18 @@ def _is_planar_cap(piece: Any) -> bool:
     return v0 == v1 and piece.stats.rulings == 0
 
 
+def _headline(pattern: Pattern, noun: str, units: str, tolerance: float | None, tolerance_unit: str) -> str:
+    """'NAME: N nouns, max deviation D units (tolerance T)': the first line of either picture."""
+    report = pattern.report if isinstance(pattern.report, dict) else {}
+    summary = report.get("summary", {}) if isinstance(report.get("summary"), dict) else {}
+    text = f"{pattern.name}: {_count(len(pattern.pieces), noun)}"
+    if summary.get("max_deviation") is not None:
+        text += f", max deviation {summary['max_deviation']:.3g} {units}"
+    if tolerance:
+        text += f" (tolerance {float(tolerance):g}{tolerance_unit})"
+    return text
+
+
 def _merge_points(points: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Points equal to round-off (1e-9 of the size) made one, so the mesh is connected and each
     lattice point along a shared edge is measured once."""
@@ -231,12 +243,7 @@ def render_preview(pattern: Pattern, png: Path, surface_tri: np.ndarray | None =
                 loops.append(np.vstack([ring, ring[:1]]))
             if loops:
                 plotter.add_mesh(_polylines(pv, loops), color=BOUNDARY_COLOUR, line_width=2.0)
-            summary = report.get("summary", {}) if isinstance(report.get("summary"), dict) else {}
-            caption = f"{pattern.name}: {_count(len(pattern.pieces), 'stripe')}"
-            if summary.get("max_deviation") is not None:
-                caption += f", max deviation {summary['max_deviation']:.3g} {units}"
-            if tolerance:
-                caption += f" (tolerance {tolerance:g} {units})"
+            caption = _headline(pattern, "stripe", units, tolerance, f" {units}")
             if surface_tri is None:
                 caption += " - colour: each stripe's maximum"
             plotter.add_text(caption, position="upper_left", font_size=12, color="black")
@@ -431,12 +438,7 @@ def draw_pattern(pattern: Pattern, png: Path, rulings: bool = True) -> Path:
     report = pattern.report if isinstance(pattern.report, dict) else {}
     units = str(report.get("units") or "mm")
     tolerance = report.get("tolerance")
-    summary = report.get("summary", {}) if isinstance(report.get("summary"), dict) else {}
-    title = f"{pattern.name}: {_count(len(pattern.pieces), 'developable piece')}"
-    if summary.get("max_deviation") is not None:
-        title += f", max deviation {summary['max_deviation']:.3g} {units}"
-    if tolerance:
-        title += f" (tolerance {float(tolerance):g})"
+    title = _headline(pattern, "developable piece", units, tolerance, "")
     sheet = np.asarray(pattern.sheet, float).reshape(-1)
     return draw_flat(flat_drawings(pattern), png, title, sheet=sheet if sheet.size == 2 else None,
                      tolerance=float(tolerance) if tolerance else None, units=units, rulings=rulings)

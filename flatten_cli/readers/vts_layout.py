@@ -203,17 +203,22 @@ def _index_values(layout: _Layout, arr: ET.Element) -> np.ndarray:
             return np.array([int(w) for w in words], dtype=object).astype(np.float64)
         except (ValueError, OverflowError):
             raise layout.fail("an ascii cell array holds values that are not whole numbers") from None
-    if fmt == "binary":
-        stream, encoded = "".join((arr.text or "").split()).encode("ascii", "replace"), True
-    elif fmt == "appended" and layout.blob is not None:
-        stream, encoded = layout.blob[_int(layout, arr.get("offset"), "offset") :], not layout.raw
-    else:
-        raise layout.fail(f"unknown array format {fmt[:30]!r}")
+    stream, encoded = _array_stream(layout, arr)
     _, data = _stored(layout, stream, encoded=encoded, decode=True)
     item = np.dtype(layout.word[0] + _INDEX_TYPE[dtype])
     if data is None or len(data) % item.itemsize:
         raise layout.fail("a cell array stores a part of a value")
     return np.frombuffer(data, dtype=item).astype(np.float64)
+
+
+def _array_stream(layout: _Layout, arr: ET.Element) -> tuple[bytes, bool]:
+    """The stored bytes of a binary (inline base64) or appended array, and whether they are base64."""
+    fmt = arr.get("format", "")
+    if fmt == "binary":
+        return "".join((arr.text or "").split()).encode("ascii", "replace"), True
+    if fmt == "appended" and layout.blob is not None:
+        return layout.blob[_int(layout, arr.get("offset"), "offset") :], not layout.raw
+    raise layout.fail(f"unknown array format {fmt[:30]!r}")
 
 
 def _int(layout: _Layout, text: str | None, what: str) -> int:
@@ -264,13 +269,7 @@ def _check_array(layout: _Layout, arr: ET.Element, n_tuples: int | None) -> None
             raise layout.fail("a string array where indices were expected")
         if arr.get("format", "") == "ascii":
             return
-        stream_fmt = arr.get("format", "")
-        if stream_fmt == "binary":
-            stream, encoded = "".join((arr.text or "").split()).encode("ascii", "replace"), True
-        elif stream_fmt == "appended" and layout.blob is not None:
-            stream, encoded = layout.blob[_int(layout, arr.get("offset"), "offset") :], not layout.raw
-        else:
-            raise layout.fail(f"unknown array format {stream_fmt[:30]!r}")
+        stream, encoded = _array_stream(layout, arr)
         nbytes, _ = _stored(layout, stream, encoded=encoded, decode=False)
         if nbytes % (n_comp * _ITEM_SIZE[dtype]):
             raise layout.fail("an array stores a part of a value")
