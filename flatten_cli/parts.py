@@ -196,6 +196,7 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
     piece_parts: dict[str, list[str]] = {}
     # id(part): its stripes, vertex table, the table's offset and where its pieces are in `pieces`
     flattened: dict[int, tuple[list[Stripe], np.ndarray, int, range]] = {}
+    sewn_caps: set[int] = set()  # the pieces of curved caps and of the bands they are sewn to
     for part in parts:
         ids: list[str] = []
         stripes: list[Stripe] = []
@@ -226,6 +227,8 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
                 group = [seal_to_rim(piece, at, *sewn) for piece, at in zip(group, corners, strict=True)]
                 table = np.vstack([*tables, pts, marks])
                 group = measure_sealed(group, [table[p.vertex_ids] for p in group], part.surface, options)
+                sewn_caps.update(flattened[id(part.rim_of[0])][3])
+                sewn_caps.update(range(len(pieces), len(pieces) + len(group)))
                 _sew_band(pieces, flattened[id(part.rim_of[0])][3], rim, np.vstack([*corners, marks]),
                           np.concatenate([*(p.vertex_ids[: len(c)] for p, c in zip(group, corners, strict=True)),
                                           mark_ids]))
@@ -251,6 +254,14 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
         part.info["pieces"] = ids
     if not pieces:
         raise InputError(data.path, "nothing to flatten: no part of the input is a usable surface")
+    if sewn_caps:
+        from .seam_ends import refine_near_junctions
+
+        chosen = sorted(sewn_caps)
+        table, refined = refine_near_junctions(np.vstack(tables), [pieces[k] for k in chosen], options.tolerance)
+        tables = [table]
+        for k, piece in zip(chosen, refined, strict=True):
+            pieces[k] = piece
     surface = next((p.surface for p in parts if p.surface is not None), None)
     direction = directions[0] if directions and len(set(directions)) == 1 else ("v" if not directions else "mixed")
     division["parts"] = [{"id": p.name, "kind": p.kind, **p.info} for p in parts]

@@ -18,7 +18,8 @@ import numpy as np
 from .slicing import MeshSlicer, Section
 from .surface import Directrix, polyline_required_count
 
-__all__ = ["Track", "SectionSurface", "plane_basis", "align_loop", "resample_polyline", "closest_on_loop"]
+__all__ = ["Track", "SectionSurface", "plane_basis", "align_loop", "resample_polyline", "closest_on_loop",
+           "squared_ends", "SQUARE_DEPTH"]
 
 
 def plane_basis(axis: np.ndarray, seam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -142,6 +143,67 @@ def _cleared_fold(d: Directrix, gap: np.ndarray, reach: float) -> Directrix:
     return Directrix(d.level, d.points[kept], d.params[kept], closed=False)
 
 
+SQUARE_DEPTH = 1.5  # of the reach: how far from the rim a cap's section turns to meet it square
+
+
+def _on_mesh(points: np.ndarray, tri: np.ndarray, boxes: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """(p, 3) the closest point of the mesh to each of a few points (p, 3) close to it.
+    tri : (t, 3, 3) the mesh's triangles ; boxes : their (t, 3) lower and upper corners"""
+    from .distance import closest_points_on_triangles
+
+    margin = float(np.ptp(points, axis=0).max()) + 1e-9
+    lo, hi = points.min(axis=0) - margin, points.max(axis=0) + margin
+    near = np.flatnonzero(((boxes[1] >= lo) & (boxes[0] <= hi)).all(axis=1))
+    if len(near) == 0:
+        return points
+    tri = tri[near]
+    p = np.repeat(points, len(tri), axis=0)
+    t = np.tile(tri, (len(points), 1, 1))
+    q = closest_points_on_triangles(p, t[:, 0], t[:, 1], t[:, 2]).reshape(len(points), len(tri), 3)
+    best = np.argmin(np.linalg.norm(q - points[:, None, :], axis=2), axis=1)
+    return q[np.arange(len(points)), best]
+
+
+def squared_ends(curve: np.ndarray, rim: np.ndarray, depth: float, tri: np.ndarray,
+                 boxes: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """A cap's open section (k, 3) whose ends meet the rim loop (r, 3) at right angles.
+
+    Where a section reaches the rim at a slant, the two cap pieces on either side of it have a
+    sharp and a blunt corner there, and the sharp one runs on along the rim, within a seam's
+    reach of the other piece, for much longer than the blunt one does. From the point where the
+    section is `depth` from the rim, it goes instead the shortest way to the rim, over the mesh
+    (tri (t, 3, 3), their boxes): every corner at the rim is square.
+    A section within depth of the rim throughout, or folding back to where it started, stays.
+    """
+    if len(curve) < 3 or np.linalg.norm(curve[0] - curve[-1]) <= 2 * depth:
+        return curve
+    gap = np.full(len(curve), np.nan)
+
+    def first_far(order: np.ndarray) -> int | None:
+        for chunk in np.array_split(order, max(len(order) // 32, 1)):  # from the end, until one is far
+            gap[chunk] = closest_on_loop(curve[chunk], rim)[0]
+            far = chunk[gap[chunk] >= depth]
+            if len(far):
+                return int(far[0])
+        return None
+
+    start = first_far(np.arange(len(curve)))
+    stop = first_far(np.arange(len(curve))[::-1]) if start is not None else None
+    if start is None or stop is None or not 0 < start <= stop < len(curve) - 1:
+        return curve
+    ends = []
+    for i, before in ((start, start - 1), (stop, stop + 1)):
+        share = (depth - gap[before]) / max(gap[i] - gap[before], 1e-300)
+        turn = curve[before] + np.clip(share, 0.0, 1.0) * (curve[i] - curve[before])
+        gap_t, segment, along = closest_on_loop(turn[None, :], rim)
+        foot = rim[segment[0]] + along[0] * (np.roll(rim, -1, axis=0)[segment[0]] - rim[segment[0]])
+        count = max(int(np.ceil(float(gap_t[0]) / max(depth / 4, 1e-300))), 2)
+        path = foot + np.linspace(0.0, 1.0, count + 1)[1:-1, None] * (turn - foot)
+        ends.append((foot, _on_mesh(path, tri, boxes) if len(path) else path, turn))
+    (foot0, path0, turn0), (foot1, path1, turn1) = ends
+    return np.vstack([foot0, path0, turn0, curve[start : stop + 1], turn1, path1[::-1], foot1])
+
+
 def _with_corners(d: Directrix, polyline: np.ndarray, rim: np.ndarray | None = None, away: float = 0.0
                   ) -> Directrix:
     """The resampled curve d with the sharp corners of the polyline it was sampled from (k, 3)
@@ -218,6 +280,7 @@ class SectionSurface:
         self._grid: np.ndarray | None = None
         self._rim: tuple[np.ndarray, float, float] | None = None  # rim, its step, reach
         self._fixed: dict[float, np.ndarray] = {}  # level -> the directrix there, vertex for vertex
+        self._triangles: tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None  # with their boxes
 
     def end_at(self, end: int, level: float, loop: np.ndarray) -> None:
         """Let the run end (end 0: lower, 1: upper) at this level with exactly this directrix
@@ -252,6 +315,7 @@ class SectionSurface:
         rim = np.asarray(rim, float)
         step = float(np.median(np.linalg.norm(np.roll(rim, -1, axis=0) - rim, axis=1)))
         self._rim = (rim, step, reach)
+        self._curves.clear()
         self._grid = None
 
     # -- the protocol of GridSurface ------------------------------------------------------------
@@ -278,6 +342,12 @@ class SectionSurface:
         found = self._curves.get(level)
         if found is None:
             found = self._curve(level)
+            if self._rim is not None and not self.closed_u:
+                rim, _, reach = self._rim
+                if self._triangles is None:
+                    tri = self.slicer.vertices[self.slicer.faces]
+                    self._triangles = (tri, (tri.min(axis=1), tri.max(axis=1)))
+                found = squared_ends(found, rim, SQUARE_DEPTH * reach, *self._triangles)
             self._curves[level] = found
             if len(self._curves) > self._cache:
                 self._curves.popitem(last=False)
@@ -320,7 +390,7 @@ class SectionSurface:
             return self._resampled(level, count)
         rim, step, reach = self._rim
         # corners near the rim stay off: a short first step there would cross the seam's reach
-        found = _with_corners(self._resampled(level, count), self.curve(level), rim, 2 * reach)
+        found = _with_corners(self._resampled(level, count), self.curve(level), rim, reach)
         if found.is_point:
             return found
         pts = found.points

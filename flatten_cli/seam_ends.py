@@ -1,0 +1,231 @@
+"""Outlines resolved finely where pieces meet.
+
+Near a junction (where three pieces meet: a cap's section ending on the band's rim, the chord
+across a body's neck) and where a piece's side leaves a seam at a grazing angle, a piece's
+outline runs close to a neighbour's boundary without lying on it. There its edges are cut into
+short ones, at most REFINED_SHARE of the tolerance long, so that whatever compares the pieces'
+outlines by proximity (a seam check, a nesting clearance) sees the same length on both sides of a
+seam, to within a short edge, whatever the angle at which the two boundaries part.
+
+The new points lie on the edges, in 3D and in the plane, so nothing moves and every edge keeps
+its length: the triangle on a cut edge becomes a fan from its third corner. Pieces sharing an
+edge get the same points, with the same vertex ids, so seams stay sewn vertex for vertex.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .model import FlatPiece
+
+__all__ = ["NEAR_SHARE", "REFINED_SHARE", "refine_near_junctions"]
+
+NEAR_SHARE = 1.0  # of the tolerance: an edge this close to a piece it does not border is refined there
+REFINED_SHARE = 0.02  # of the tolerance: the longest edge there
+FOLD_SHARE = 0.01  # of the reach: a piece's outline coming back this close to itself folds there
+_SEARCH_STEPS = 60  # of the ternary and bisection searches along an edge (each shrinks by a third or half)
+
+
+def _point_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(m,) distance of each point (m, 3) to its segment a-b (m, 3 each)."""
+    ab = b - a
+    t = np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
+    return np.linalg.norm(p - (a + np.clip(t, 0.0, 1.0)[:, None] * ab), axis=1)
+
+
+def _near_interval(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, reach: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where along each segment a-b the segment c-d is within reach: (near (m,) bool, t0, t1),
+    the interval [t0, t1] of a + t (b - a). The distance is convex in t (distance to a convex
+    set along a line), so the set is one interval around the minimum, found by ternary search,
+    with its ends by bisection."""
+
+    def gap(t: np.ndarray) -> np.ndarray:
+        return _point_segment(a + t[:, None] * (b - a), c, d)
+
+    lo, hi = np.zeros(len(a)), np.ones(len(a))
+    for _ in range(_SEARCH_STEPS):
+        m1, m2 = lo + (hi - lo) / 3, hi - (hi - lo) / 3
+        lower = gap(m1) < gap(m2)
+        lo, hi = np.where(lower, lo, m1), np.where(lower, m2, hi)
+    best = 0.5 * (lo + hi)
+    near = gap(best) <= reach
+
+    def edge_of(inside: np.ndarray, outside: np.ndarray) -> np.ndarray:
+        for _ in range(_SEARCH_STEPS):
+            middle = 0.5 * (inside + outside)
+            within = gap(middle) <= reach
+            inside, outside = np.where(within, middle, inside), np.where(within, outside, middle)
+        return inside
+
+    zeros, ones = np.zeros(len(a)), np.ones(len(a))
+    t0 = np.where(gap(zeros) <= reach, 0.0, edge_of(best, zeros))
+    t1 = np.where(gap(ones) <= reach, 1.0, edge_of(best, ones))
+    return near, t0, t1
+
+
+def _outline_edges(pieces: list[FlatPiece]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every outline edge of every piece: (piece (e,), position in its outline (e,), the vertex
+    ids of its two ends (e,) each)."""
+    piece, position, start, end = [], [], [], []
+    for k, p in enumerate(pieces):
+        ids, outline = np.asarray(p.vertex_ids, dtype=np.int64), np.asarray(p.outline, dtype=np.int64)
+        piece.append(np.full(len(outline), k))
+        position.append(np.arange(len(outline)))
+        start.append(ids[outline])
+        end.append(ids[np.roll(outline, -1)])
+    return tuple(np.concatenate(x) for x in (piece, position, start, end))  # type: ignore[return-value]
+
+
+def _refined_params(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, owners: np.ndarray, slit: np.ndarray,
+                    reach: float) -> dict[int, tuple[float, float]]:
+    """For each edge (lo[e], hi[e]) of the outlines (unique), owned by the pieces owners[e] (2,)
+    (-1: none), the interval of its parameter (from lo to hi) lying within reach of an edge of a
+    piece that does not own it, where the two do not simply coincide. slit (e,) bool: the edge
+    is on both sides of a cut within one piece (a closed band's seam), left as it is."""
+    from scipy.spatial import cKDTree
+
+    a, b = points[lo], points[hi]
+    length = np.linalg.norm(b - a, axis=1)
+    # samples no farther apart than the reach: two edges within reach have samples within twice it
+    count = np.maximum(np.ceil(length / reach).astype(np.int64) + 1, 2)
+    edge = np.repeat(np.arange(len(lo)), count)
+    first = np.concatenate([[0], np.cumsum(count)[:-1]])
+    t = (np.arange(len(edge)) - np.repeat(first, count)) / np.repeat(count - 1, count)
+    samples = a[edge] + t[:, None] * (b - a)[edge]
+    pairs = cKDTree(samples).query_pairs(2.0 * reach, output_type="ndarray")
+    e, f = edge[pairs[:, 0]], edge[pairs[:, 1]]
+    e, f = np.concatenate([e, f]), np.concatenate([f, e])
+    foreign = ((owners[f] >= 0) & (owners[f] != owners[e][:, :1]) & (owners[f] != owners[e][:, 1:])).any(axis=1)
+    scale = 1e-9 * max(float(np.ptp(points, axis=0).max()), 1e-300)
+    # a fold of one piece's outline (a section up a wall and back, closed by a dart): both sides
+    # are that piece's, so no neighbour has a seam to match there; its edges stay as they are
+    own = (e != f) & (owners[e] == owners[f]).all(axis=1)
+    middle = 0.5 * (a + b)
+    folded = np.unique(e[own][_point_segment(middle[e[own]], a[f[own]], b[f[own]]) <= FOLD_SHARE * reach])
+    keep = foreign & ~np.isin(e, folded) & ~slit[e]
+    e, f = e[keep], f[keep]
+    if len(e) == 0:
+        return {}
+    both = np.unique(np.column_stack([e, f]), axis=0)
+    e, f = both[:, 0], both[:, 1]
+    near, t0, t1 = _near_interval(a[e], b[e], a[f], b[f], reach)
+    # an edge lying on the other piece's (a seam with other vertices) is counted whole either way
+    on = (_point_segment(a[e], a[f], b[f]) <= scale) & (_point_segment(b[e], a[f], b[f]) <= scale)
+    keep = near & ~on
+    found: dict[int, tuple[float, float]] = {}
+    for k, start, stop in zip(e[keep].tolist(), t0[keep].tolist(), t1[keep].tolist(), strict=True):
+        was = found.get(k)
+        found[k] = (start, stop) if was is None else (min(was[0], start), max(was[1], stop))
+    return found
+
+
+def _split_piece(piece: FlatPiece, splits: list[tuple[int, np.ndarray, np.ndarray]]) -> FlatPiece:
+    """The piece with points inserted into outline edges. splits: (outline position, params (n,)
+    ascending along the outline's direction in (0, 1), their vertex ids (n,))."""
+    ids = np.asarray(piece.vertex_ids, dtype=np.int64)
+    flat = np.asarray(piece.flat, dtype=float)
+    outline = np.asarray(piece.outline, dtype=np.int64)
+    triangles = np.asarray(piece.triangles, dtype=np.int64)
+    following = np.roll(outline, -1)
+    wanted = {(min(int(outline[p]), int(following[p])), max(int(outline[p]), int(following[p]))) for p, _, _ in splits}
+    # the triangle on each edge to split, and on the other edges of those triangles
+    corner_pairs = np.sort(triangles[:, [[0, 1], [1, 2], [2, 0]]], axis=2)
+    code = corner_pairs[..., 0] * (len(flat) + 1) + corner_pairs[..., 1]
+    wanted_code = np.array([u * (len(flat) + 1) + w for u, w in wanted], dtype=np.int64)
+    rows = np.flatnonzero(np.isin(code, wanted_code).any(axis=1))
+    owner: dict[tuple[int, int], int] = {}
+    for r in rows.tolist():
+        for i, j in ((0, 1), (1, 2), (2, 0)):
+            a, b = int(triangles[r, i]), int(triangles[r, j])
+            owner[(min(a, b), max(a, b))] = r
+    tri_list = triangles.tolist()
+    dropped: set[int] = set()
+    new_flat, new_ids, inserts = [flat], [ids], []
+    count = len(flat)
+    for position, params, point_ids in splits:
+        u, w = int(outline[position]), int(following[position])
+        found = owner.get((min(u, w), max(u, w)))
+        if found is None:
+            continue
+        corner = tri_list[found]
+        c = next(x for x in corner if x != u and x != w)
+        added = list(range(count, count + len(params)))
+        new_flat.append(flat[u] + params[:, None] * (flat[w] - flat[u]))
+        new_ids.append(point_ids)
+        count += len(params)
+        at = corner.index(u)
+        chain = [u, *added, w] if corner[(at + 1) % 3] == w else [w, *added[::-1], u]
+        first_fan = len(tri_list)
+        tri_list += [[chain[i], chain[i + 1], c] for i in range(len(chain) - 1)]
+        dropped.add(found)
+        # the triangle's other two edges now lie in the fan's first and last triangles
+        owner[(min(chain[0], c), max(chain[0], c))] = first_fan
+        owner[(min(chain[-1], c), max(chain[-1], c))] = len(tri_list) - 1
+        inserts.append((position + 1, np.asarray(added, dtype=np.int64)))
+    if not inserts:
+        return piece
+    for place, extra in sorted(inserts, key=lambda item: -item[0]):
+        outline = np.insert(outline, place, extra)
+    kept = np.array([i for i in range(len(tri_list)) if i not in dropped], dtype=np.int64)
+    return dataclasses.replace(piece, vertex_ids=np.concatenate(new_ids), flat=np.vstack(new_flat),
+                               triangles=np.asarray(tri_list, dtype=np.int64)[kept], outline=outline)
+
+
+def refine_near_junctions(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
+                          ) -> tuple[np.ndarray, list[FlatPiece]]:
+    """The pattern's 3D points (with the new ones appended) and its pieces, their outline edges
+    cut short where they run within NEAR_SHARE * tolerance of a piece they do not border.
+
+    points_3d : (n, 3) float, the table the pieces' vertex_ids index
+    """
+    if len(pieces) < 2 or not tolerance > 0:
+        return points_3d, pieces
+    reach, step = NEAR_SHARE * tolerance, REFINED_SHARE * tolerance
+    piece, position, start, end = _outline_edges(pieces)
+    lo, hi = np.minimum(start, end), np.maximum(start, end)
+    keys, edge = np.unique(np.column_stack([lo, hi]), axis=0, return_inverse=True)
+    edge = edge.ravel()
+    # up to two owners per edge (its pieces on either side), the smallest and the largest index
+    smallest = np.full(len(keys), len(pieces), dtype=np.int64)
+    largest = np.full(len(keys), -1, dtype=np.int64)
+    np.minimum.at(smallest, edge, piece)
+    np.maximum.at(largest, edge, piece)
+    owners = np.column_stack([smallest, np.where(largest != smallest, largest, -1)])
+    # an edge twice in one piece's outline: the two sides of a cut within it
+    pair_keys, uses = np.unique(np.column_stack([edge, piece]), axis=0, return_counts=True)
+    slit = np.zeros(len(keys), dtype=bool)
+    slit[pair_keys[uses > 1, 0]] = True
+    found = _refined_params(points_3d, keys[:, 0], keys[:, 1], owners, slit, reach)
+    if not found:
+        return points_3d, pieces
+    length = np.linalg.norm(points_3d[keys[:, 1]] - points_3d[keys[:, 0]], axis=1)
+    params: dict[int, np.ndarray] = {}
+    point_ids: dict[int, np.ndarray] = {}
+    new_points = []
+    total = len(points_3d)
+    for k, (t0, t1) in found.items():
+        n = max(int(np.ceil((t1 - t0) * length[k] / step)), 1)
+        t = t0 + (t1 - t0) * np.arange(n + 1) / n
+        t = t[(t > 1e-9) & (t < 1 - 1e-9)]
+        if len(t) == 0:
+            continue
+        params[k], point_ids[k] = t, total + np.arange(len(t))
+        total += len(t)
+        a, b = points_3d[keys[k, 0]], points_3d[keys[k, 1]]
+        new_points.append(a + t[:, None] * (b - a))
+    if not new_points:
+        return points_3d, pieces
+    per_piece: dict[int, list[tuple[int, np.ndarray, np.ndarray]]] = {}
+    for i in np.flatnonzero(np.isin(edge, np.fromiter(params, dtype=np.int64))).tolist():
+        k = int(edge[i])
+        t, ids = params[k], point_ids[k]
+        if start[i] != keys[k, 0]:  # the outline walks this edge from hi to lo
+            t, ids = 1.0 - t[::-1], ids[::-1]
+        per_piece.setdefault(int(piece[i]), []).append((int(position[i]), t, ids))
+    refined = list(pieces)
+    for k, splits in per_piece.items():
+        refined[k] = _split_piece(pieces[k], splits)
+    return np.vstack([points_3d, *new_points]), refined
