@@ -35,12 +35,13 @@ def _point_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.linalg.norm(p - (a + np.clip(t, 0.0, 1.0)[:, None] * ab), axis=1)
 
 
-def _near_interval(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, reach: float
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Where along each segment a-b the segment c-d is within reach: (near (m,) bool, t0, t1),
-    the interval [t0, t1] of a + t (b - a). The distance is convex in t (distance to a convex
-    set along a line), so the set is one interval around the minimum, found by ternary search,
-    with its ends by bisection."""
+def _near_intervals(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, reach: float, touch: float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Where along each segment a-b the segment c-d is within reach but does not touch it (is
+    farther than touch): (near (m,) bool, spans (m, 2, 2) the two intervals [t0, t1] of
+    a + t (b - a), either of which may be empty (t0 > t1)). The distance is convex in t (distance
+    to a convex set along a line): each level set is one interval around the minimum, found by
+    ternary search, its ends by bisection."""
 
     def gap(t: np.ndarray) -> np.ndarray:
         return _point_segment(a + t[:, None] * (b - a), c, d)
@@ -51,19 +52,23 @@ def _near_interval(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, r
         lower = gap(m1) < gap(m2)
         lo, hi = np.where(lower, lo, m1), np.where(lower, m2, hi)
     best = 0.5 * (lo + hi)
-    near = gap(best) <= reach
+    least = gap(best)
 
-    def edge_of(inside: np.ndarray, outside: np.ndarray) -> np.ndarray:
+    def edge_of(inside: np.ndarray, outside: np.ndarray, level: float) -> np.ndarray:
+        fixed = gap(outside) <= level  # the whole side is within
         for _ in range(_SEARCH_STEPS):
             middle = 0.5 * (inside + outside)
-            within = gap(middle) <= reach
+            within = gap(middle) <= level
             inside, outside = np.where(within, middle, inside), np.where(within, outside, middle)
-        return inside
+        return np.where(fixed, outside, inside)
 
     zeros, ones = np.zeros(len(a)), np.ones(len(a))
-    t0 = np.where(gap(zeros) <= reach, 0.0, edge_of(best, zeros))
-    t1 = np.where(gap(ones) <= reach, 1.0, edge_of(best, ones))
-    return near, t0, t1
+    t0, t1 = edge_of(best, zeros, reach), edge_of(best, ones, reach)
+    touching = least <= touch
+    s0 = np.where(touching, edge_of(best, zeros, touch), best)
+    s1 = np.where(touching, edge_of(best, ones, touch), best)
+    spans = np.stack([np.column_stack([t0, s0]), np.column_stack([s1, t1])], axis=1)
+    return (least <= reach) & ((s0 - t0 > 0) | (t1 - s1 > 0)), spans
 
 
 def _outline_edges(pieces: list[FlatPiece]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -80,9 +85,9 @@ def _outline_edges(pieces: list[FlatPiece]) -> tuple[np.ndarray, np.ndarray, np.
 
 
 def _refined_params(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, owners: np.ndarray, slit: np.ndarray,
-                    reach: float) -> dict[int, tuple[float, float]]:
+                    reach: float) -> dict[int, list[tuple[float, float]]]:
     """For each edge (lo[e], hi[e]) of the outlines (unique), owned by the pieces owners[e] (2,)
-    (-1: none), the interval of its parameter (from lo to hi) lying within reach of an edge of a
+    (-1: none), the intervals of its parameter (from lo to hi) lying within reach of an edge of a
     piece that does not own it, where the two do not simply coincide. slit (e,) bool: the edge
     is on both sides of a cut within one piece (a closed band's seam), left as it is."""
     from scipy.spatial import cKDTree
@@ -111,14 +116,17 @@ def _refined_params(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, owners: 
         return {}
     both = np.unique(np.column_stack([e, f]), axis=0)
     e, f = both[:, 0], both[:, 1]
-    near, t0, t1 = _near_interval(a[e], b[e], a[f], b[f], reach)
-    # an edge lying on the other piece's (a seam with other vertices) is counted whole either way
-    on = (_point_segment(a[e], a[f], b[f]) <= scale) & (_point_segment(b[e], a[f], b[f]) <= scale)
-    keep = near & ~on
-    found: dict[int, tuple[float, float]] = {}
-    for k, start, stop in zip(e[keep].tolist(), t0[keep].tolist(), t1[keep].tolist(), strict=True):
-        was = found.get(k)
-        found[k] = (start, stop) if was is None else (min(was[0], start), max(was[1], stop))
+    near, spans = _near_intervals(a[e], b[e], a[f], b[f], reach, scale)
+    e, spans = np.repeat(e[near], 2), spans[near].reshape(-1, 2)
+    live = spans[:, 1] > spans[:, 0]
+    e, t0, t1 = e[live], spans[live, 0], spans[live, 1]
+    found: dict[int, list[tuple[float, float]]] = {}
+    for k, start, stop in sorted(zip(e.tolist(), t0.tolist(), t1.tolist(), strict=True)):
+        merged = found.setdefault(k, [])
+        if merged and start <= merged[-1][1]:  # overlapping the one before: one interval
+            merged[-1] = (merged[-1][0], max(merged[-1][1], stop))
+        else:
+            merged.append((start, stop))
     return found
 
 
@@ -206,9 +214,12 @@ def refine_near_junctions(points_3d: np.ndarray, pieces: list[FlatPiece], tolera
     point_ids: dict[int, np.ndarray] = {}
     new_points = []
     total = len(points_3d)
-    for k, (t0, t1) in found.items():
-        n = max(int(np.ceil((t1 - t0) * length[k] / step)), 1)
-        t = t0 + (t1 - t0) * np.arange(n + 1) / n
+    for k, spans in found.items():
+        parts = []
+        for t0, t1 in spans:
+            n = max(int(np.ceil((t1 - t0) * length[k] / step)), 1)
+            parts.append(t0 + (t1 - t0) * np.arange(n + 1) / n)
+        t = np.unique(np.concatenate(parts))
         t = t[(t > 1e-9) & (t < 1 - 1e-9)]
         if len(t) == 0:
             continue

@@ -155,23 +155,30 @@ def test_gently_curved_top_within_the_fraction_stays_one_planar_piece(tmp_path: 
     assert top["within_tolerance"] and top["max_edge_strain"] < 1e-9
 
 
-# Faces whose extreme along the cap's slicing axis is a wall standing above the cap's level: there
-# the cap's first or last section leaves the rim and comes back to the same point (a fold).
-FOLDED_TOPS = {
+# Tops that a planar cap cannot close. Where a face's extreme along the cap's slicing axis is a
+# wall standing above the cap's level, the cap's section there leaves the rim and comes back to
+# the same point (a fold); elsewhere the sections reach the rim at a slant and turn to meet it square.
+CURVED_TOPS = {
     "tilt": (lambda x, y: HEIGHT + 0.1 * x + 0 * y, []),  # --axis auto tilts: the flat base folds too
     "tilt_axis_z": (lambda x, y: HEIGHT + 0.1 * x + 0 * y, ["--axis", "z"]),
     # the fold's ends a hair apart, the rim straight from there past a junction's mark
     "tilt_steep": (lambda x, y: HEIGHT + 0.15 * x + 0 * y, []),
     "dish": (lambda x, y: HEIGHT - 3.0 * (1 - (x**2 + y**2) / RADIUS**2) + 0 * x, []),
     "wavy": (lambda x, y: HEIGHT + 1.5 * np.sin(x / 10) + 0 * y, []),  # a wall lower than the seam's clearance
+    # sections reaching the rim at a slant near the cap's tips: they turn to meet it square
+    "tilt_shallow": (lambda x, y: HEIGHT + 0.05 * x + 0 * y, []),
+    "wavy_low": (lambda x, y: HEIGHT + 1.0 * np.sin(x / 8) + 0 * y, []),
+    "wavy_wide": (lambda x, y: HEIGHT + 2.0 * np.sin(x / 12) + 0 * y, []),
+    # a dome on a flat rim: a crease where the band ends, no wall above the cap's level
+    "dome": (lambda x, y: HEIGHT + 2.0 * (1 - (x**2 + y**2) / RADIUS**2), []),
 }
 
 
 @pytest.mark.skipif(not CHECKER.exists(), reason="shared acceptance checker absent")
-@pytest.mark.parametrize("name", sorted(FOLDED_TOPS))
-def test_folded_cap_passes_the_acceptance_checker(tmp_path: Path, name: str) -> None:
+@pytest.mark.parametrize("name", sorted(CURVED_TOPS))
+def test_curved_cap_passes_the_acceptance_checker(tmp_path: Path, name: str) -> None:
     tolerance = 0.5
-    top, extra = FOLDED_TOPS[name]
+    top, extra = CURVED_TOPS[name]
     path = write_stl(tmp_path / f"{name}.stl", *capped_cylinder(top))
     out = tmp_path / "out"
     result = runner.invoke(app, ["run", str(path), "-o", str(out), "-t", str(tolerance), "--quiet", *extra])
@@ -181,3 +188,29 @@ def test_folded_cap_passes_the_acceptance_checker(tmp_path: Path, name: str) -> 
     check = subprocess.run([sys.executable, str(CHECKER), str(out / name), "--surface", str(path),
                             "--tolerance", str(tolerance), "--samples", "60000"], capture_output=True, text=True)
     assert check.returncode == 0, check.stdout
+
+
+def test_a_slanted_section_turns_to_meet_the_rim_square() -> None:
+    from flatten_cli.sections import squared_ends
+
+    # a flat disk of RADIUS in z = 0 (a fan), cut by the line y = 0.9 RADIUS: it meets the rim at 26 degrees
+    theta = np.linspace(0, 2 * np.pi, 720, endpoint=False)
+    rim = np.column_stack([RADIUS * np.cos(theta), RADIUS * np.sin(theta), np.zeros_like(theta)])
+    vertices = np.vstack([[0.0, 0.0, 0.0], rim])
+    faces = np.column_stack([np.zeros(720, int), 1 + np.arange(720), 1 + (np.arange(720) + 1) % 720])
+    y = 0.9 * RADIUS
+    x = np.sqrt(RADIUS**2 - y**2)
+    section = np.column_stack([np.linspace(-x, x, 201), np.full(201, y), np.zeros(201)])
+    tri = vertices[faces]
+    depth = 0.75
+    squared = squared_ends(section, rim, depth, tri, (tri.min(axis=1), tri.max(axis=1)))
+    for end, inward in ((squared[0], squared[1]), (squared[-1], squared[-2])):
+        # on the rim, and leaving it along the radius, across the rim's tangent
+        assert np.linalg.norm(end[:2]) == pytest.approx(RADIUS, abs=1e-3)
+        step = (inward - end) / np.linalg.norm(inward - end)
+        assert abs(float(step[:2] @ np.array([-end[1], end[0]]))) / RADIUS < 1e-2  # the slant was 0.44
+    turned = np.linalg.norm(squared[:, :2], axis=1)
+    assert (turned <= RADIUS + 1e-9).all() and np.allclose(squared[:, 2], 0.0)
+    # the section itself is kept from where it lies `depth` inside the rim (up to the rim's chords)
+    inside = (squared[:, 1] == y)
+    assert RADIUS - turned[inside].max() == pytest.approx(depth, abs=0.01)
