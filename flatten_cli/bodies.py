@@ -370,18 +370,19 @@ def _split_at_neck(loop: np.ndarray, lobes: list[np.ndarray]) -> tuple[np.ndarra
     return points, neck, int(excess[change[0] + 1 if change[0] + 1 < len(excess) else 0] > 0)
 
 
+JUNCTION_SHARE = 0.999  # of the reach: where a neck's chord and loop get a point beside a junction
+
+
 def _marked(points: np.ndarray, neck: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The loop's points (k, 3) and neck indices (2,) with marks along the loop beside both neck
     points, and the chord's inner points (c, 3) from neck[0] to neck[1].
 
     A seam check by proximity counts, beside a neck point, whatever of the other seams there lies
     within `reach`. A chord longer than twice the reach gets a point just inside it from either
-    end (JUNCTION_SHARE, as caps.junction_marks), and so does the loop; a shorter chord counts
+    end (JUNCTION_SHARE), and so does the loop; a shorter chord counts
     whole, so the loop's marks lie half its length from either neck point. Beyond each mark the
     loop's next vertex is put far enough that its edge from the mark does not count.
     """
-    from .sections import JUNCTION_SHARE
-
     a, b = points[neck[0]], points[neck[1]]
     chord_length = float(np.linalg.norm(b - a))
     long_chord = chord_length >= 2.1 * reach

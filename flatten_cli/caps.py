@@ -12,14 +12,18 @@ again (measure_sealed).
 A flat face stays one exact planar piece: a cap is curved when the mesh beyond the run's last
 section stands out of that section's plane by more than CURVED_CAP_FRACTION of the tolerance.
 
+Where a section reaches the rim at a slant, it turns to meet the rim square over its last
+stretch (sections.squared_ends): each cap piece then has square corners at the rim instead of a
+sharp one running on along it, and the outlines near those corners are cut into short edges
+(seam_ends.refine_near_junctions), so both sides of every seam have the same length near it.
+
 Where the wall stands above the cap's level at an extreme of the cap along its slicing axis, the
 cap's section there leaves the rim and comes back to the same point, a fold within one piece
 with no seam of the band to match: its vertices near the rim are left out (sections._cleared_fold).
 
-Limits: where the wall stands above the cap's level at an extreme of the cap along its slicing
-axis (a tilted, wavy or dished face), the cap's last section there folds up and down that wall and
-its stripe can miss the tolerance; where a section meets the rim at a grazing angle (near the
-tips of a nearly flat cap), a seam check by proximity counts some of it as seam.
+Limits: such a fold's stripe can miss the tolerance; where the wall stands above the cap's level
+at both ends of the tip along two slopes (a top tilted in x and y), the last stripes there come
+out thinner than a seam's reach.
 """
 
 from __future__ import annotations
@@ -37,16 +41,15 @@ from .slicing import clip_beyond
 from .stripes import Stripe
 
 __all__ = ["CURVED_CAP_FRACTION", "SEAM_REACH", "standout", "cap_region", "cap_axis", "in_plane_axes", "ends_height",
-           "widen_remainder", "on_rim", "seal_to_rim", "split_rim_edges", "junction_marks", "with_marks",
-           "measure_sealed", "rim_gap"]
+           "widen_remainder", "on_rim", "seal_to_rim", "split_rim_edges", "measure_sealed", "rim_gap"]
 
 # The planar cap's deviation is at least the standout, and equals it where the face is a height
 # field over the cap; the remaining tenth covers what the standout does not see (a face leaning
 # out over its rim, the checker's sampling). Below it, one exact piece beats several stripes.
 CURVED_CAP_FRACTION = 0.9
 REMAINDER_STEPS = 6  # bisection steps moving the border before a thin last stripe of a cap
-# A piece's boundary within this share of the tolerance of another's runs along it: what a seam
-# check by proximity counts as the seam (see junction_marks).
+# A cap's section within this share of the tolerance of the rim runs along it: the tip of the cap
+# there (SectionSurface.end_on), and the reach its ends turn square from (sections.squared_ends).
 SEAM_REACH = 0.5
 
 
@@ -176,56 +179,6 @@ def rim_gap(vertices: np.ndarray, rim: np.ndarray, axis: np.ndarray) -> float:
     h = vertices @ axis
     boundary = vertices[np.abs(h - float(rim[0] @ axis)) <= 1e-9 * max(float(np.ptp(vertices, axis=0).max()), 1e-300)]
     return float(closest_on_loop(boundary, rim)[0].max()) if len(boundary) else 0.0
-
-
-def _rim_arc(rim: np.ndarray) -> tuple[np.ndarray, float]:
-    """(k + 1,) arc length of the loop's vertices from its first, and its length."""
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.roll(rim, -1, axis=0) - rim, axis=1))])
-    return arc, float(arc[-1])
-
-
-def junction_marks(stripes: list[Stripe], rim: np.ndarray, reach: float) -> np.ndarray:
-    """Points to add to the rim beside every end of a cap's section on it.
-
-    A seam measured by proximity counts as seam whatever runs within `reach` of the other side.
-    At a junction (a section's end on the rim, where the band and two cap pieces meet), the
-    section, and the rim on either side of it, each get a vertex just inside the reach from the
-    junction (JUNCTION_SHARE; SectionSurface.directrix puts the section's), so the three count
-    the same length there, whatever vertices lie near. The cap's tips (a point) get none.
-    returns (m, 3) float, points on the rim (not on its vertices)
-    """
-    from .sections import JUNCTION_SHARE
-
-    arc, total = _rim_arc(rim)
-    seen: set[int] = set()
-    ends = []
-    for d in (c for s in stripes for c in (s.lower, s.upper)):  # a few dozen directrices
-        if id(d) not in seen and not d.closed and not d.is_point:
-            seen.add(id(d))
-            ends.append(d.points[[0, -1]])
-    if not ends:
-        return np.zeros((0, 3))
-    points = np.vstack(ends)
-    gap, segment, t = closest_on_loop(points, rim)
-    at = (arc[segment] + t * (arc[segment + 1] - arc[segment]))[gap <= 1e-9 * total]
-    where = np.mod(np.concatenate([at - JUNCTION_SHARE * reach, at + JUNCTION_SHARE * reach]), total)
-    # not on a rim vertex (nothing to add there)
-    nearest = np.abs(where[:, None] - arc[None, :]).min(axis=1)
-    where = np.unique(where[nearest > 1e-6 * total])
-    ring = np.vstack([rim, rim[:1]])
-    return np.column_stack([np.interp(where, arc, ring[:, k]) for k in range(3)])
-
-
-def with_marks(rim: np.ndarray, rim_ids: np.ndarray, marks: np.ndarray, mark_ids: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray]:
-    """The rim loop with the marks (m, 3) on it inserted in order, and the ids of all its points."""
-    if len(marks) == 0:
-        return rim, rim_ids
-    arc, total = _rim_arc(rim)
-    _, segment, t = closest_on_loop(marks, rim)
-    where = arc[segment] + t * (arc[segment + 1] - arc[segment])
-    order = np.argsort(np.concatenate([arc[:-1], where]), kind="stable")
-    return np.vstack([rim, marks])[order], np.concatenate([rim_ids, mark_ids])[order]
 
 
 def _lens(corner_a: np.ndarray, corner_b: np.ndarray, arc: np.ndarray, normal: np.ndarray) -> np.ndarray:

@@ -219,20 +219,15 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
             for piece in group:
                 piece.vertex_ids = piece.vertex_ids + total
             if rim is not None and part.rim_of is not None:
-                from .caps import junction_marks, measure_sealed, seal_to_rim, with_marks
+                from .caps import measure_sealed, seal_to_rim
 
-                marks = junction_marks(stripes, rim[0], SEAM_REACH * options.tolerance)
-                mark_ids = total + len(pts) + np.arange(len(marks))
-                sewn = (*with_marks(rim[0], rim[1], marks, mark_ids), rim[2])
-                group = [seal_to_rim(piece, at, *sewn) for piece, at in zip(group, corners, strict=True)]
-                table = np.vstack([*tables, pts, marks])
+                group = [seal_to_rim(piece, at, *rim) for piece, at in zip(group, corners, strict=True)]
+                table = np.vstack([*tables, pts])
                 group = measure_sealed(group, [table[p.vertex_ids] for p in group], part.surface, options)
                 sewn_caps.update(flattened[id(part.rim_of[0])][3])
                 sewn_caps.update(range(len(pieces), len(pieces) + len(group)))
-                _sew_band(pieces, flattened[id(part.rim_of[0])][3], rim, np.vstack([*corners, marks]),
-                          np.concatenate([*(p.vertex_ids[: len(c)] for p, c in zip(group, corners, strict=True)),
-                                          mark_ids]))
-                pts = np.vstack([pts, marks])
+                _sew_band(pieces, flattened[id(part.rim_of[0])][3], rim, np.vstack(corners),
+                          np.concatenate([p.vertex_ids[: len(c)] for p, c in zip(group, corners, strict=True)]))
             for piece in group:
                 piece.id = f"{part.name}-{piece.id}" if named else piece.id
                 ids.append(piece.id)

@@ -115,7 +115,6 @@ def closest_on_loop(points: np.ndarray, loop: np.ndarray) -> tuple[np.ndarray, n
 
 
 CORNER_DEGREES = 15.0  # a section turning by more than this at one of its points has a corner there
-JUNCTION_SHARE = 0.999  # of the reach: where a cap's section and the rim get a point beside a junction
 # of the reach: how far from the rim a fold's first vertex beyond its end lies (_cleared_fold)
 FOLD_CLEARANCE = 2.2
 
@@ -403,17 +402,7 @@ class SectionSurface:
         pts[[0, -1]] = np.where((gap[[0, -1]] <= step)[:, None], on_rim[[0, -1]], pts[[0, -1]])
         if np.linalg.norm(pts[0] - pts[-1]) <= reach:
             return _cleared_fold(found, gap, reach)
-        # a point just inside the reach along the section from either end: by proximity, the
-        # section, the band and both cap pieces then have the same length of seam at the
-        # junction (caps.junction_marks puts the same on the rim)
-        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-        at = np.array([JUNCTION_SHARE * reach, arc[-1] - JUNCTION_SHARE * reach])
-        if not at[0] < at[1] or np.abs(at[:, None] - arc[None, :]).min() <= 1e-9 * arc[-1]:
-            return found
-        extra = np.column_stack([np.interp(at, arc, pts[:, k]) for k in range(3)])
-        params = np.concatenate([found.params, np.interp(at, arc, found.params)])
-        order = np.argsort(np.concatenate([arc, at]), kind="stable")
-        return Directrix(float(level), np.vstack([pts, extra])[order], params[order], closed=False)
+        return found
 
     def _resampled(self, level: float, count: int) -> Directrix:
         c = self.curve(level)
