@@ -61,6 +61,14 @@ ToleranceOption = Annotated[float, typer.Option("-t", "--tolerance", min=1e-9,
                                                 help="Allowed deviation of the stripes from the surface, input units.")]
 MetricOption = Annotated[Metric, typer.Option(help="max: Hausdorff both ways; mean: the paper's Eq. 4.")]
 UnitsOption = Annotated[Units | None, typer.Option(help="Units of the input coordinates [default: file's, else mm].")]
+MethodOption = Annotated[Method, typer.Option(help="Stripe method (dc = divide and conquer).")]
+SplitOption = Annotated[Split, typer.Option(help="How a stripe too wide is split: adaptive, the widest stripe within"
+                                                 " tolerance; midpoint, the paper's Eq. 5.")]
+DirectionOption = Annotated[Direction, typer.Option(help="Iso-curve family used as directrices (dc and elber).")]
+AxisOption = Annotated[Axis, typer.Option(help="Meshes: slicing axis of the cross-sections (auto: longest"
+                                               " principal axis).")]
+SeamOption = Annotated[Seam, typer.Option(help="Closed sections are cut open on this side (+y: the back of a"
+                                               " model facing -y).")]
 
 
 @app.command()
@@ -69,14 +77,11 @@ def run(
     out: OutOption = Path("flat"),
     tolerance: ToleranceOption = 0.5,
     metric: MetricOption = Metric.max,
-    method: Annotated[Method, typer.Option(help="Stripe method (dc = divide and conquer).")] = Method.dc,
-    split: Annotated[Split, typer.Option(help="adaptive: widest stripe within tolerance; midpoint: Eq. 5.")]
-    = Split.adaptive,
-    direction: Annotated[Direction, typer.Option(help="Iso-curve family used as directrices.")] = Direction.auto,
-    axis: Annotated[Axis, typer.Option(help="Meshes: slicing axis of the cross-sections (auto: longest"
-                                            " principal axis).")] = Axis.auto,
-    seam: Annotated[Seam, typer.Option(help="Closed sections are cut open on this side (+y: the back of a"
-                                            " model facing -y).")] = Seam.plus_y,
+    method: MethodOption = Method.dc,
+    split: SplitOption = Split.adaptive,
+    direction: DirectionOption = Direction.auto,
+    axis: AxisOption = Axis.auto,
+    seam: SeamOption = Seam.plus_y,
     units: UnitsOption = None,
     formats: Annotated[str, typer.Option("--format", help="Pattern files to write, comma separated.")] = "dxf,svg",
     strict: Annotated[bool, typer.Option(help="Exit 1 when any stripe is outside tolerance.")] = False,
@@ -239,9 +244,8 @@ def compare(
     out: OutOption = Path("flat"),
     tolerance: ToleranceOption = 0.5,
     metric: MetricOption = Metric.max,
-    split: Annotated[Split, typer.Option(help="How dc splits a stripe that is too wide.")] = Split.adaptive,
-    direction: Annotated[Direction, typer.Option(help="Iso-curve family of dc's and Elber's stripes.")]
-    = Direction.auto,
+    split: SplitOption = Split.adaptive,
+    direction: DirectionOption = Direction.auto,
     units: UnitsOption = None,
     quiet: Annotated[bool, typer.Option(help="No table on the terminal.")] = False,
 ) -> None:
@@ -278,12 +282,11 @@ def preview(
     out: Annotated[Path, typer.Option("-o", "--out", help="The picture to write (.png).")],
     tolerance: ToleranceOption = 0.5,
     metric: MetricOption = Metric.max,
-    method: Annotated[Method, typer.Option(help="Stripe method (dc = divide and conquer).")] = Method.dc,
-    split: Annotated[Split, typer.Option(help="adaptive: widest stripe within tolerance; midpoint: Eq. 5.")]
-    = Split.adaptive,
-    direction: Annotated[Direction, typer.Option(help="Iso-curve family used as directrices.")] = Direction.auto,
-    axis: Annotated[Axis, typer.Option(help="Meshes: slicing axis of the cross-sections.")] = Axis.auto,
-    seam: Annotated[Seam, typer.Option(help="Closed sections are cut open on this side.")] = Seam.plus_y,
+    method: MethodOption = Method.dc,
+    split: SplitOption = Split.adaptive,
+    direction: DirectionOption = Direction.auto,
+    axis: AxisOption = Axis.auto,
+    seam: SeamOption = Seam.plus_y,
     units: UnitsOption = None,
 ) -> None:
     """Draw the stripes in 3D, coloured by their distance to the surface, into a PNG (off screen)."""
