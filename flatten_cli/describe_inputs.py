@@ -36,28 +36,6 @@ def mesh_curvature(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray,
     return (2 * np.pi - angle_sum[used]) / area_sum[used], int(len(boundary))
 
 
-def _integrated_estimate(grid: np.ndarray, tol: float) -> int:
-    """Stripes across a (nv, nu, 3) grid of sections: a stripe of width w deviates by about
-    k w^2 / 8, so the count is the integral of sqrt(k / (8 tol)) along v, with k at each level
-    the largest normal curvature across the sections there."""
-    from .inspect import curvatures
-    from .surface import GridSurface
-
-    if min(grid.shape[:2]) < 3:
-        return 1
-    _, _, k_v = curvatures(GridSurface(grid))
-    step = np.linalg.norm(np.diff(grid, axis=0), axis=-1)  # (nv - 1, nu)
-    k = np.nan_to_num(np.abs(k_v), nan=0.0)
-    k_mid = 0.5 * (k[1:] + k[:-1])
-    per_level = (np.sqrt(k_mid / (8 * tol)) * step).max(axis=1)
-    return max(1, int(np.ceil(per_level.sum())))
-
-
-def _estimate(length: float, kmax: float, tol: float) -> int:
-    # a band of width w deviates by about k w^2 / 8
-    return max(1, int(np.ceil(length * np.sqrt(kmax / (8 * tol))))) if kmax > 0 else 1
-
-
 def _box(pts: np.ndarray) -> str:
     lo, hi = pts.min(0), pts.max(0)
     return (f"bounding box: [{', '.join(f'{x:.6g}' for x in lo)}] .. [{', '.join(f'{x:.6g}' for x in hi)}]"
@@ -77,7 +55,7 @@ def _curvature_lines(K: np.ndarray, size: float) -> tuple[list[str], float]:
 
 
 def describe_other(path: Any, data: Any) -> list[str]:
-    from .inspect import curvatures
+    from .inspect import curvatures, stripe_estimate
 
     tol = Options().tolerance
     pts = data.points.reshape(-1, 3)
@@ -94,7 +72,7 @@ def describe_other(path: Any, data: Any) -> list[str]:
         axis = axis_vector(v, "auto", f)
         curv, _ = _curvature_lines(K, size)
         runs, _ = mesh_runs(data, axis, seam_vector(Options().seam.value), tol)
-        bands = sum(_integrated_estimate(r.surface.points, tol) for r in runs)
+        bands = sum(stripe_estimate(r.surface.points, tol) for r in runs)
         caps = sum(end == "cap" for r in runs for end in r.ends)
         lines += [f"kind: mesh, {len(v)} vertices, {len(f)} triangles, {parts} connected part(s)",
                   f"units: {units}", _box(pts),
@@ -107,17 +85,16 @@ def describe_other(path: Any, data: Any) -> list[str]:
         from .surface import GridSurface
 
         grid, closed, _ = section_grid(data, Options())
-        K, _, k_v = curvatures(GridSurface(grid))
+        K, _, _ = curvatures(GridSurface(grid))
         curv, _ = _curvature_lines(K[1:-1, 1:-1].ravel(), size)
-        length = float(np.linalg.norm(np.diff(grid, axis=0), axis=-1).sum(axis=0).max())
-        kmax = float(np.nanmax(np.abs(k_v[1:-1, 1:-1]))) if min(k_v.shape) > 2 else 0.0
         counts = [len(s) for s in data.sections]
+        bands, caps = stripe_estimate(grid, tol), 2 if closed else 0
         lines += [f"kind: sections, {len(data.sections)} sections of {min(counts)} to {max(counts)} points",
                   f"units: {units}", _box(pts),
                   f"closed sections: {'yes' if closed else 'no'} (closed in u: {'yes' if closed else 'no'},"
                   " closed in v: no)", *curv,
-                  f"estimated stripes at tolerance {tol:g}: about {_estimate(length, kmax, tol)}"
-                  f"{' (plus planar end caps)' if closed else ''}"]
+                  f"estimated stripes at tolerance {tol:g}: about {bands + caps}"
+                  + (f" ({bands} stripes, plus {caps} end caps)" if caps else "")]
     else:
         from .surface import GridSurface
 
@@ -125,11 +102,9 @@ def describe_other(path: Any, data: Any) -> list[str]:
         est = 0
         kinds = []
         for face in data.faces:
-            K, _, k_v = curvatures(GridSurface(face.grid))
+            K, _, _ = curvatures(GridSurface(face.grid))
             allK.append(K[1:-1, 1:-1][face.inside[1:-1, 1:-1]])
-            length = float(np.linalg.norm(np.diff(face.grid, axis=0), axis=-1).sum(axis=0).max())
-            kmax = float(np.nanmax(np.abs(k_v[1:-1, 1:-1])))
-            est += _estimate(length, kmax, tol)
+            est += stripe_estimate(face.grid, tol)
             kinds.append(face.kind)
         curv, _ = _curvature_lines(np.concatenate(allK), size)
         trimmed = sum(1 for f in data.faces if not f.inside.all())

@@ -10,7 +10,7 @@ from .options import Options
 from .readers import GridInput, read_input
 from .surface import GridSurface
 
-__all__ = ["curvatures", "describe"]
+__all__ = ["curvatures", "describe", "stripe_estimate"]
 
 
 def curvatures(surface: GridSurface) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -35,6 +35,22 @@ def curvatures(surface: GridSurface) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return K, k_u, k_v
 
 
+def stripe_estimate(grid: np.ndarray, tol: float) -> int:
+    """Stripes across a (nv, nu, 3) grid, its directrices along its rows: a stripe of width w
+    deviates by about k w^2 / 8, so the count is the integral of sqrt(k / (8 tol)) along v, with k
+    at each level the largest normal curvature across the rows there (edge rows, with one-sided
+    differences, take their neighbour's)."""
+    if min(grid.shape[:2]) < 3:
+        return 1
+    _, _, k_v = curvatures(GridSurface(grid))
+    k = np.nan_to_num(np.abs(k_v), nan=0.0)
+    k[[0, -1]] = k[[1, -2]]
+    k[:, [0, -1]] = k[:, [1, -2]]
+    step = np.linalg.norm(np.diff(grid, axis=0), axis=-1)  # (nv - 1, nu)
+    per_level = (np.sqrt(0.5 * (k[1:] + k[:-1]) / (8 * tol)) * step).max(axis=1)
+    return max(1, int(np.ceil(per_level.sum())))
+
+
 def describe(path: Path) -> list[str]:
     grid = read_input(path)
     if not isinstance(grid, GridInput):  # meshes, cross-sections, STEP
@@ -44,7 +60,7 @@ def describe(path: Path) -> list[str]:
     surface = GridSurface(grid.points, grid.u, grid.v)
     pts = grid.points.reshape(-1, 3)
     size = np.ptp(pts, axis=0)
-    K, k_u, k_v = curvatures(surface)
+    K, _, _ = curvatures(surface)
     # Edge rows and poles have one-sided differences: judge curvature on the interior.
     inner = K[1:-1, 1:-1] if min(K.shape) > 2 else K
     finite = inner[np.isfinite(inner)]
@@ -52,13 +68,7 @@ def describe(path: Path) -> list[str]:
     typical = 1.0 / max(float(np.linalg.norm(size)), 1e-300) ** 2
     developable = max(abs(k_lo), abs(k_hi)) < 1e-3 * typical
     tol = Options().tolerance
-    estimates = {}
-    for name, kn, axis in (("v", k_v, 0), ("u", k_u, 1)):
-        steps = np.linalg.norm(np.diff(grid.points, axis=axis), axis=-1)
-        length = float(steps.sum(axis=axis).max())
-        kmax = float(np.nanmax(np.abs(kn[1:-1, 1:-1]))) if min(kn.shape) > 2 else 0.0
-        # a band of width w deviates by about k w^2 / 8
-        estimates[name] = max(1, int(np.ceil(length * np.sqrt(kmax / (8 * tol))))) if kmax > 0 else 1
+    estimates = {"v": stripe_estimate(grid.points, tol), "u": stripe_estimate(grid.points.transpose(1, 0, 2), tol)}
     units = grid.units or "not stated (mm assumed)"
     return [
         f"file: {path}",

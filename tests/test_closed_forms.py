@@ -118,3 +118,18 @@ def test_a_band_whose_image_would_overlap_itself_is_cut_along_rulings():
     area = sum(p.stats.area_flat for p in pieces)
     assert area == pytest.approx(sum(p.stats.area_3d for p in pieces), rel=1e-12)
     assert area == pytest.approx(np.pi * (100.0**2 - 50.0**2), rel=1e-3)
+
+
+@pytest.mark.parametrize("radius,tolerance", [(100.0, 0.5), (100.0, 0.1), (50.0, 0.5)])
+def test_stripe_estimate_integrates_the_sagitta_along_the_meridian(radius, tolerance):
+    from flatten_cli.inspect import stripe_estimate
+
+    pts, _, _ = sphere(radius)
+    # stripes of width w = sqrt(8 R tol) along a meridian of length pi R
+    expected = np.pi * radius / np.sqrt(8 * radius * tolerance)
+    assert stripe_estimate(pts, tolerance) == pytest.approx(expected, abs=1.0)
+    # a cylinder is one stripe along its rulings, and a closed form across them: 2 pi R / sqrt(8 R tol)
+    c = cylinder(radius)
+    assert stripe_estimate(c, tolerance) == 1
+    across = 2 * np.pi * radius / np.sqrt(8 * radius * tolerance)
+    assert stripe_estimate(c.transpose(1, 0, 2), tolerance) == pytest.approx(across, abs=1.0)
