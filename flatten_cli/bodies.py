@@ -37,6 +37,7 @@ AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.
 SEAMS = {f"{s}{a}": (1.0 if s == "+" else -1.0) * v for a, v in AXES.items() for s in "+-"}
 PROFILE_LEVELS = 96  # sections per connected part when looking for splits and ends
 TIP_FRACTION = 0.2  # a dome's tip becomes a planar cap this share of the tolerance below its top
+POINTED_SHARE = 3.0  # a tip whose section there is narrower than this times its depth is pointed
 FACING_COS = np.cos(np.radians(45.0))  # a facet whose normal is within 45 degrees of the axis faces an end
 WALL_SIN = np.sin(np.radians(30.0))  # a facet within 30 degrees of parallel to the axis is wall
 RIM_SHARE = 0.9  # an end face meets walls along this share of its boundary at least (a rim, not a dome)
@@ -136,12 +137,17 @@ def _end(slicer: MeshSlicer, comp: int, track: Track, event: float, sign: float,
     if sec is not None and not sec.closed:
         return "open", event, None
     if sec is None or sec.length < max(0.05 * inner_length, 2 * spacing):
-        # a dome: the mesh beyond a section this close to the tip lies within 0.2 tolerance of
-        # the section's plane, so a planar cap there replaces a fan of near-flat slivers
-        cut = event + sign * TIP_FRACTION * tolerance
+        # a dome: the mesh beyond a section this close to the tip lies within 0.2 tolerance of the
+        # section's plane, so a planar cap there replaces a fan of near-flat slivers; a pointed
+        # tip (a cone's apex: the section there narrower than POINTED_SHARE times its depth) ends
+        # in a fan to its point, a cone itself
+        depth = TIP_FRACTION * tolerance
+        cut = event + sign * depth
         near_tip = _count(slicer, cut, comp)
         if len(near_tip) == 1 and near_tip[0].closed and len(near_tip[0].points) >= 3:
-            return "cap", cut, None
+            ring = near_tip[0].points
+            if float(np.linalg.norm(ring - ring.mean(axis=0), axis=1).max()) > POINTED_SHARE * depth:
+                return "cap", cut, None
         tip_at = event + sign * 1e-9 * span
         tip = _nearest(_count(slicer, tip_at, comp), track.expected_centroid(tip_at))
         point = tip.points.mean(axis=0) if tip is not None else (

@@ -317,6 +317,13 @@ class SectionSurface:
         self._curves.clear()
         self._grid = None
 
+    def triangles_between(self, lo: float, hi: float) -> np.ndarray:
+        """(t, 3, 3) the mesh's own triangles of this run's part reaching into the levels lo..hi:
+        the surface itself, which a stripe is measured against (not its sampled sections)."""
+        faces = self.slicer.faces_between(min(lo, hi), max(lo, hi))
+        faces = faces[self.slicer.face_component[faces] == self.track.component]
+        return self.slicer.vertices[self.slicer.faces[faces]]
+
     # -- the protocol of GridSurface ------------------------------------------------------------
 
     @property

@@ -67,7 +67,8 @@ class StripeBuilder:
             self._directrices[level] = found
         return found
 
-    def build(self, vb: float, ve: float) -> Stripe:
+    def build(self, vb: float, ve: float, enough: float | None = None) -> Stripe:
+        """The stripe between the levels, measured (deviation; enough: see there)."""
         self.builds += 1
         lower, upper = self.directrix(vb), self.directrix(ve)
         s = self.settings
@@ -76,31 +77,41 @@ class StripeBuilder:
         else:
             rulings = optimal_correspondence(lower, upper, s.length_weight, s.max_developability_sine)
         stripe = Stripe(lower, upper, (vb, ve), rulings, 0.0, 0.0)
-        stripe.max_deviation, stripe.mean_deviation = self.deviation(stripe)
+        stripe.max_deviation, stripe.mean_deviation = self.deviation(stripe, enough)
         return stripe
 
-    def deviation(self, stripe: Stripe) -> tuple[float, float]:
+    def deviation(self, stripe: Stripe, enough: float | None = None) -> tuple[float, float]:
         """(max, mean) distance between the surface and the stripe over the stripe's range.
 
         max is taken both ways: dense surface samples to the stripe's triangles, and points on the
-        stripe's rulings and triangles to the triangulated surface samples (exact point-triangle).
+        stripe's rulings and triangles to the surface (exact point-triangle): a mesh's own facets
+        where the surface has them (SectionSurface.triangles_between), else the surface samples
+        triangulated.
         mean is over the surface samples (the paper's Eq. 4 as a distance).
+        With `enough`, a stripe whose surface samples alone lie farther than that is not measured
+        the other way: its max is then only the first way's (a stripe too wide, to be narrowed).
         """
         vb, ve = stripe.v_range
         levels = self.surface.curves(np.linspace(vb, ve, self.settings.deviation_levels), spacing=self.sample_spacing)
         samples = np.vstack([c.points for c in levels])
         tri = stripe.triangles_3d()
         to_stripe = points_to_triangles(samples, tri)
+        if enough is not None and to_stripe.max() > enough:
+            return float(to_stripe.max()), float(to_stripe.mean())
         # Points on the stripe: along every path edge and at the triangle centroids.
         path = stripe.rulings.path
         a, b = stripe.lower.points[path[:, 0]], stripe.upper.points[path[:, 1]]
         t = np.linspace(0.0, 1.0, 5)[1:-1]
         on_rulings = (a[:, None, :] * (1 - t)[None, :, None] + b[:, None, :] * t[None, :, None]).reshape(-1, 3)
         on_stripe = np.vstack([on_rulings, tri.mean(axis=1)])
-        # Every other level is enough for the surface's triangulation: its chord error across the
-        # stripe stays far below the spacing-limited error along it.
-        coarse = levels[::2] if len(levels) % 2 else levels
-        surface_tri = np.concatenate([_band_triangles(c1, c2) for c1, c2 in zip(coarse[:-1], coarse[1:], strict=True)])
+        own = getattr(self.surface, "triangles_between", None)  # a mesh: its own facets
+        surface_tri = own(vb, ve) if own is not None else np.zeros((0, 3, 3))
+        if len(surface_tri) == 0:
+            # Every other level is enough for the surface's triangulation: its chord error across
+            # the stripe stays far below the spacing-limited error along it.
+            coarse = levels[::2] if len(levels) % 2 else levels
+            surface_tri = np.concatenate([_band_triangles(c1, c2) for c1, c2 in zip(coarse[:-1], coarse[1:],
+                                                                                    strict=True)])
         to_surface = points_to_triangles(on_stripe, surface_tri)
         return float(max(to_stripe.max(), to_surface.max())), float(to_stripe.mean())
 
@@ -140,7 +151,7 @@ def _adaptive(builder: StripeBuilder, metric: Metric, cap: int | None) -> list[S
         last = None
         for _ in range(30):
             ve = v_end if w >= room * (1 - 1e-12) else v + w
-            stripe = builder.build(v, ve)
+            stripe = builder.build(v, ve, tol if metric == Metric.max else None)
             last = stripe
             d = _measure(stripe, metric)
             if d <= tol:
@@ -162,6 +173,7 @@ def _adaptive(builder: StripeBuilder, metric: Metric, cap: int | None) -> list[S
         if ok is None:
             ok = last  # the tolerance is below what this surface allows here: keep, marked outside
             assert ok is not None
+            ok.max_deviation, ok.mean_deviation = builder.deviation(ok)  # both ways, for the report
             ok_w = ok.v_range[1] - v
         stripes.append(ok)
         if len(stripes) > s.max_stripes:

@@ -136,6 +136,32 @@ def test_closed_cylinder_is_one_band_and_two_exact_caps(tmp_path: Path) -> None:
     assert report["surface"]["division"]["runs"][0]["ends"] == ["cap", "cap"]
 
 
+def test_a_cone_ends_in_a_fan_to_its_apex(tmp_path: Path) -> None:
+    import json
+    import subprocess
+    import sys
+
+    import pyvista as pv
+
+    path = tmp_path / "cone.stl"
+    pv.Cone(radius=40, height=100, resolution=360, capping=True).triangulate().subdivide(1, "linear").save(path)
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["run", str(path), "-o", str(out), "-t", "0.5", "--quiet"])
+    assert result.exit_code == 0, result.output
+    report = json.loads((out / "cone" / "cone.report.json").read_text())
+    # a pointed tip is no dome: no tiny disk 0.2 tolerance below the apex, the band's stripe is a
+    # cone itself, up to its facets' chords (a 360-gon at r = 40: sagitta 0.0015, resampling aside)
+    assert report["surface"]["division"]["runs"][0]["ends"] == ["cap", "pole"]
+    band = next(s for s in report["stripes"] if s["id"].startswith("S"))
+    assert band["max_deviation"] < 0.05 and band["max_edge_strain"] < 1e-9
+    assert [s["id"] for s in report["stripes"]] == ["S01", "C1"]
+    checker = Path(__file__).resolve().parents[2] / "shared" / "tools" / "check_pattern.py"
+    if checker.exists():
+        check = subprocess.run([sys.executable, str(checker), str(out / "cone"), "--surface", str(path),
+                                "--tolerance", "0.5"], capture_output=True, text=True)
+        assert check.returncode == 0, check.stdout
+
+
 def test_sections_csv_reads_unequal_sections(tmp_path: Path) -> None:
     t1, t2 = np.linspace(0, 2 * np.pi, 40, endpoint=False), np.linspace(1, 1 + 2 * np.pi, 57, endpoint=False)
     rows = ["section,x,y,z"]
