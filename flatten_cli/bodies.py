@@ -125,9 +125,10 @@ def _nearest(secs: list[Section], want: np.ndarray) -> Section | None:
 
 def _end(slicer: MeshSlicer, comp: int, track: Track, event: float, sign: float, span: float,
          outer_level: float, h_range: tuple[float, float], basis: tuple[np.ndarray, np.ndarray],
-         inner_length: float, spacing: float, flat: float, tolerance: float
+         inner_length: float, spacing: float, flat: float, tolerance: float, rim_levels: np.ndarray
          ) -> tuple[str, float, np.ndarray | None]:
-    """What one end of a run is: (kind, the run's level there, the pole point or None)."""
+    """What one end of a run is: (kind, the run's level there, the pole point or None).
+    rim_levels : (r,) the levels of the part's boundary vertices (an open mesh's rims)"""
     near = event + sign * 1e-6 * span
     sec = _nearest(_count(slicer, near, comp), track.expected_centroid(near))
     lo, hi = h_range
@@ -153,6 +154,9 @@ def _end(slicer: MeshSlicer, comp: int, track: Track, event: float, sign: float,
         point = tip.points.mean(axis=0) if tip is not None else (
             sec.points.mean(axis=0) if sec is not None else track.expected_centroid(event))
         return "pole", event, point
+    # a loop that ends on the mesh's own boundary (an open tube's rim): nothing to close
+    if np.any(np.abs(rim_levels - event) <= flat):
+        return "open", event, None
     # a large loop that ends abruptly: a flat face across the axis
     if _count(slicer, event + sign * flat, comp):
         return "cap", event + sign * flat, None
@@ -173,6 +177,14 @@ def _edge_pairs(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     same = np.flatnonzero(equal)
     lone = ~np.concatenate([[False], equal]) & ~np.concatenate([equal, [False]])
     return owner[order[same]], owner[order[same + 1]], ks[same], owner[order[lone]]
+
+
+def _boundary(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The edges with one face: their vertex ids (b, 2) and that face (b,)."""
+    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    keys, first, counts = np.unique(e, axis=0, return_index=True, return_counts=True)
+    lone = counts == 1
+    return keys[lone], np.tile(np.arange(len(faces)), 3)[first[lone]]
 
 
 def end_face_levels(vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray, inset: float
@@ -267,8 +279,11 @@ def mesh_runs(mesh: MeshInput, axis: np.ndarray, seam: np.ndarray, tolerance: fl
     runs: list[Run] = []
     dropped: list[str] = []
     flat = 0.02 * tolerance  # a planar cap is cut this far inside its face
+    rim, rim_face = _boundary(f)  # the mesh's boundary edges: an open mesh's rims
+    rim_comp = face_comp[rim_face]
     for comp in range(n_comp):
         fc = face_comp == comp
+        rim_levels = slicer.h[np.unique(rim[rim_comp == comp])]
         h_lo, h_hi = float(slicer.lo[fc].min()), float(slicer.hi[fc].max())
         span = h_hi - h_lo
         if span <= 1e-9 * max(abs(h_lo), abs(h_hi), 1.0):
@@ -323,7 +338,7 @@ def mesh_runs(mesh: MeshInput, axis: np.ndarray, seam: np.ndarray, tolerance: fl
                         kind, bound, tip = _end(slicer, comp, Track(comp, lv, path, lv[0], lv[-1], closed[j]),
                                                 event, sign, span, outer_level, (h_lo, h_hi), (e1, e2),
                                                 float(profile[k if side == 0 else k1][0].length), spacing,
-                                                flat, tolerance)
+                                                flat, tolerance, rim_levels)
                     ends.append(kind)
                     bounds.append(bound)
                     points.append(tip)

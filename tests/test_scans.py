@@ -136,6 +136,25 @@ def test_closed_cylinder_is_one_band_and_two_exact_caps(tmp_path: Path) -> None:
     assert report["surface"]["division"]["runs"][0]["ends"] == ["cap", "cap"]
 
 
+def test_an_open_tube_has_no_caps(tmp_path: Path) -> None:
+    import json
+
+    import pyvista as pv
+
+    path = tmp_path / "tube.stl"
+    pv.Cylinder(radius=30, height=100, resolution=90, capping=False).triangulate().subdivide(1, "linear").save(path)
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["run", str(path), "-o", str(out), "-t", "0.5", "--quiet"])
+    assert result.exit_code == 0, result.output
+    report = json.loads((out / "tube" / "tube.report.json").read_text())
+    # its sections are loops, but they end on the mesh's own rims: nothing there to close
+    assert report["surface"]["division"]["runs"][0]["ends"] == ["open", "open"]
+    (band,) = report["stripes"]
+    polygon = 90 * 2 * 30.0 * np.sin(np.pi / 90)  # the 90-gon's perimeter
+    assert band["area_flat"] == pytest.approx(polygon * 100.0, rel=2e-3)
+    assert band["max_deviation"] < 0.1 and band["max_edge_strain"] < 1e-9
+
+
 def test_a_cone_ends_in_a_fan_to_its_apex(tmp_path: Path) -> None:
     import json
     import subprocess
