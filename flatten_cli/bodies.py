@@ -37,7 +37,8 @@ AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.
 SEAMS = {f"{s}{a}": (1.0 if s == "+" else -1.0) * v for a, v in AXES.items() for s in "+-"}
 PROFILE_LEVELS = 96  # sections per connected part when looking for splits and ends
 TIP_FRACTION = 0.2  # a dome's tip becomes a planar cap this share of the tolerance below its top
-POINTED_SHARE = 3.0  # a tip whose section there is narrower than this times its depth is pointed
+POINTED_REACH = 4.0  # mesh edge lengths: how deep below a tip its sections tell a cone from a dome
+POINTED_GROWTH = 0.75  # a tip is pointed where its sections widen at least this share as fast as a cone's
 FACING_COS = np.cos(np.radians(45.0))  # a facet whose normal is within 45 degrees of the axis faces an end
 WALL_SIN = np.sin(np.radians(30.0))  # a facet within 30 degrees of parallel to the axis is wall
 RIM_SHARE = 0.9  # an end face meets walls along this share of its boundary at least (a rim, not a dome)
@@ -123,6 +124,21 @@ def _nearest(secs: list[Section], want: np.ndarray) -> Section | None:
     return min(secs, key=lambda s: float(np.linalg.norm(s.points.mean(axis=0) - want))) if secs else None
 
 
+def _pointed(slicer: MeshSlicer, comp: int, event: float, sign: float, depth: float, deeper: float,
+             ring: Section) -> bool:
+    """Whether the tip at the event is a cone's point, not a dome: its section's width grows in
+    proportion to the depth below the tip (a dome's only with its square root), measured at the
+    given section (depth) and deeper, a few mesh edges down, where the facets no longer decide."""
+    below = _nearest(_count(slicer, event + sign * deeper, comp), ring.points.mean(axis=0))
+    if below is None or not below.closed:
+        return False
+
+    def width(section: Section) -> float:
+        return float(np.linalg.norm(section.points - section.points.mean(axis=0), axis=1).max())
+
+    return width(below) >= POINTED_GROWTH * (deeper / depth) * width(ring)
+
+
 def _end(slicer: MeshSlicer, comp: int, track: Track, event: float, sign: float, span: float,
          outer_level: float, h_range: tuple[float, float], basis: tuple[np.ndarray, np.ndarray],
          inner_length: float, spacing: float, flat: float, tolerance: float, rim_levels: np.ndarray
@@ -140,14 +156,14 @@ def _end(slicer: MeshSlicer, comp: int, track: Track, event: float, sign: float,
     if sec is None or sec.length < max(0.05 * inner_length, 2 * spacing):
         # a dome: the mesh beyond a section this close to the tip lies within 0.2 tolerance of the
         # section's plane, so a planar cap there replaces a fan of near-flat slivers; a pointed
-        # tip (a cone's apex: the section there narrower than POINTED_SHARE times its depth) ends
-        # in a fan to its point, a cone itself
+        # tip (a cone's apex) ends in a fan to its point, a cone itself
         depth = TIP_FRACTION * tolerance
         cut = event + sign * depth
-        near_tip = _count(slicer, cut, comp)
-        if len(near_tip) == 1 and near_tip[0].closed and len(near_tip[0].points) >= 3:
-            ring = near_tip[0].points
-            if float(np.linalg.norm(ring - ring.mean(axis=0), axis=1).max()) > POINTED_SHARE * depth:
+        ring = _nearest(_count(slicer, cut, comp), track.expected_centroid(cut))  # of this run, beside others
+        if ring is not None and ring.closed and len(ring.points) >= 3:
+            length = float(np.ptp(track.levels))
+            deeper = depth + min(POINTED_REACH * spacing, 0.25 * length)
+            if not _pointed(slicer, comp, event, sign, depth, deeper, ring):
                 return "cap", cut, None
         tip_at = event + sign * 1e-9 * span
         tip = _nearest(_count(slicer, tip_at, comp), track.expected_centroid(tip_at))
@@ -353,6 +369,7 @@ def mesh_runs(mesh: MeshInput, axis: np.ndarray, seam: np.ndarray, tolerance: fl
     from .caps import SEAM_REACH
 
     junctions = join_junctions(runs, SEAM_REACH * tolerance)
+    dropped += _unjoined(runs, junctions)
     summary = {
         "axis": [float(x) for x in slicer.axis],
         "parts": n_comp,
@@ -364,6 +381,37 @@ def mesh_runs(mesh: MeshInput, axis: np.ndarray, seam: np.ndarray, tolerance: fl
         "not_covered": dropped,
     }
     return runs, summary
+
+
+def _unjoined(runs: list[Run], joined: list[dict]) -> list[str]:
+    """What the report says of every junction not sewn at one level: the runs meeting there stop
+    a hair apart (their events found from either side, within a thousandth of the part's size),
+    and the slab between their ends is not covered."""
+    sewn = [j["event"] for j in joined]
+    ends: dict[int, list[tuple[float, float, int]]] = {}  # part: (event, the run's level there, side)
+    for run in runs:
+        for side in (0, 1):
+            if run.ends[side] == "junction" and "events" in run.extra:
+                event = float(run.extra["events"][side])
+                if not any(abs(event - e) <= 1e-9 * max(abs(e), run.surface.size, 1.0) for e in sewn):
+                    ends.setdefault(run.component, []).append((event, run.surface.v_range[side], side))
+    notes = []
+    for comp, found in sorted(ends.items()):
+        found.sort()
+        size = max(max(r.surface.size for r in runs if r.component == comp), 1e-300)
+        groups = [[found[0]]]
+        for item in found[1:]:
+            if item[0] - groups[-1][-1][0] <= 1e-3 * size:
+                groups[-1].append(item)
+            else:
+                groups.append([item])
+        for group in groups:
+            levels = [level for _, level, _ in group]
+            below = sum(1 for *_, side in group if side == 1)
+            notes.append(f"part {comp + 1}: levels {min(levels):.6g}..{max(levels):.6g}, where {below} section(s) "
+                         f"become {len(group) - below}: not covered (only one loop splitting in two is sewn "
+                         "at one level)")
+    return notes
 
 
 def _split_at_neck(loop: np.ndarray, lobes: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, int] | None:

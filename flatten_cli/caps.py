@@ -40,8 +40,9 @@ from .sections import closest_on_loop
 from .slicing import clip_beyond
 from .stripes import Stripe
 
-__all__ = ["CURVED_CAP_FRACTION", "SEAM_REACH", "standout", "cap_region", "cap_axis", "in_plane_axes", "ends_height",
-           "widen_remainder", "on_rim", "seal_to_rim", "split_rim_edges", "measure_sealed", "rim_gap"]
+__all__ = ["CURVED_CAP_FRACTION", "SEAM_REACH", "standout", "faces_beyond_loop", "cap_region", "cap_axis",
+           "in_plane_axes", "ends_height", "widen_remainder", "on_rim", "seal_to_rim", "split_rim_edges",
+           "measure_sealed", "rim_gap"]
 
 # The planar cap's deviation is at least the standout, and equals it where the face is a height
 # field over the cap; the remaining tenth covers what the standout does not see (a face leaning
@@ -62,6 +63,32 @@ def standout(vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray, level: f
     h = vertices[np.unique(faces)] @ axis - level
     beyond = h if upper else -h
     return float(max(beyond.max(initial=0.0), 0.0))
+
+
+def faces_beyond_loop(vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray, level: float, upper: bool,
+                      loop: np.ndarray) -> np.ndarray:
+    """The faces (f, 3) of a part that reach beyond the level and are connected, beyond it, to the
+    run's loop there (k, 3): its cap, not the ends of other runs at the same level (the other
+    foot of a pair of legs).
+
+    faces : (t, 3) int, the part's ; axis : (3,) unit vector ; upper : beyond is x . axis > level
+    """
+    from scipy.spatial import cKDTree
+
+    from .slicing import mesh_components
+
+    h = vertices @ axis - level
+    reach = (h[faces] > 0 if upper else h[faces] < 0).any(axis=1)
+    region = faces[reach]
+    if len(region) == 0:
+        return region
+    count, _, label = mesh_components(len(vertices), region)
+    if count == 1:
+        return region
+    # the piece whose faces lie nearest the loop's points
+    _, nearest = cKDTree(vertices[region].mean(axis=1)).query(loop)
+    mine = np.bincount(label[nearest], minlength=count).argmax()
+    return region[label == mine]
 
 
 def cap_region(mesh: MeshInput, faces: np.ndarray, axis: np.ndarray, level: float, upper: bool) -> MeshInput | None:
@@ -127,11 +154,11 @@ def cap_axis(region: MeshInput, axis: np.ndarray, basis: tuple[np.ndarray, np.nd
 
 
 def widen_remainder(surface: Any, stripes: list[Stripe], options: Options, margin: float) -> list[Stripe]:
-    """The stripes of a cap, without a thin remainder at the far end.
+    """The stripes of a run of sections (a band, a cap), without a thin remainder at the far end.
 
     The adaptive split leaves what is left at the end as a stripe of its own. At a cap's end that
-    can be a sliver along the rim, so thin that all of its boundary lies within a seam's tolerance
-    of the band's rim and of its neighbour. A remainder narrower than half the stripe before it is
+    can be a sliver along the rim, before a junction a thread of a ring, so thin that all of its
+    boundary lies within a seam's tolerance of its neighbours. A remainder narrower than half the stripe before it is
     merged into that stripe where the two stay within tolerance; else the border between the two
     moves back, found by bisection (REMAINDER_STEPS stripes measured), as far as the last stripe
     stays within tolerance.

@@ -194,8 +194,11 @@ class _Show:
             strain = row.get("max_edge_strain") or 0.0
             # a one-piece method distorts: say so next to the deviation
             stretched = f", max edge strain {strain:.3g} (not isometric)" if strain > 1e-6 else ""
+            uncovered = f" ({len(row['not_covered'])} part(s) of the surface not covered: see the report)" \
+                if row.get("not_covered") else ""
             typer.echo(f"{item.path}: {row['stripes']} pieces, max deviation {row['max_deviation']:.4g}"
-                       f" (tolerance {self.tolerance:g}), {within} tolerance{stretched} -> {item.out_dir}{skipped}")
+                       f" (tolerance {self.tolerance:g}), {within} tolerance{uncovered}{stretched} -> {item.out_dir}"
+                       f"{skipped}")
         if self.progress is not None:
             self.progress.update(self.task, advance=1, description=item.path.name)
 

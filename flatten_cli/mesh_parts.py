@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from .bodies import axis_vector, mesh_runs, seam_vector
-from .caps import CURVED_CAP_FRACTION, cap_axis, cap_region, standout
+from .caps import CURVED_CAP_FRACTION, cap_axis, cap_region, faces_beyond_loop, standout
 from .distance import points_to_triangles
 from .errors import InputError
 from .options import Direction, Options
@@ -36,9 +36,9 @@ def _to_planar_piece(points: np.ndarray, cap: CapPiece) -> np.ndarray:
     return np.hypot(rel @ normal, beside)
 
 
-def _cap_builder(mesh: MeshInput, axis: np.ndarray, component_faces: np.ndarray, level: float, side: str):
+def _cap_builder(mesh: MeshInput, axis: np.ndarray, faces: np.ndarray, level: float, side: str):
     """A function (stripes, end) -> the planar cap closing the run's last section, measured
-    against the mesh beyond that section."""
+    against the mesh beyond that section (faces (f, 3): those reaching beyond it, of this cap)."""
 
     def build(stripes: list[Stripe], end: str) -> CapPiece | None:
         if not stripes:
@@ -49,8 +49,8 @@ def _cap_builder(mesh: MeshInput, axis: np.ndarray, component_faces: np.ndarray,
         sign = -1.0 if end == "lo" else 1.0
         cap = planar_cap(d.points[:-1], sign * axis)
         cap.level = float(level)
-        # the mesh beyond the cap's level, within this part: its faces and vertices
-        v, f = mesh.vertices, mesh.faces[component_faces]
+        # the mesh beyond the cap's level, of this cap: its faces and vertices
+        v, f = mesh.vertices, faces
         h = v @ axis
         beyond_v = sign * (h[f] - level) >= 0
         region = f[beyond_v.any(axis=1)]
@@ -119,15 +119,15 @@ def mesh_parts(mesh: MeshInput, options: Options) -> tuple[list[Part], dict[str,
             if kind != "cap":
                 continue
             name = "C1" if end == "lo" else "C2"
-            faces = mesh.faces[face_comp == run.component]
+            faces = faces_beyond_loop(mesh.vertices, mesh.faces[face_comp == run.component], run.surface.axis,
+                                      level, end == "hi", run.surface.curve(level))
             height = standout(mesh.vertices, faces, run.surface.axis, level, upper=end == "hi")
             entry: dict[str, Any] = {"id": f"{run.name}-{name}", "run": run.name, "end": end, "level": level,
                                      "standout": height}
             curved = _curved_cap_parts(mesh, part, name, end, faces, level, options) \
                 if height > CURVED_CAP_FRACTION * options.tolerance else None
             if curved is None:
-                part.caps.append((end, name, _cap_builder(mesh, run.surface.axis, np.flatnonzero(
-                    face_comp == run.component), level, end)))
+                part.caps.append((end, name, _cap_builder(mesh, run.surface.axis, faces, level, end)))
                 entry["as"] = "planar"
             else:
                 cap_parts += curved[0]

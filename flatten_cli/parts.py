@@ -17,6 +17,7 @@ from .caps import SEAM_REACH
 from .errors import InputError
 from .model import FlatPiece, PieceStats
 from .options import Direction, Options
+from .sections import SectionSurface
 from .stripes import Stripe
 
 __all__ = ["Part", "PartsResult", "flatten_parts", "planar_cap", "CapPiece"]
@@ -204,13 +205,15 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
             rim = _rim(part, flattened)
             margin = part.margin
             if rim is not None:
-                from .caps import rim_gap, widen_remainder
+                from .caps import rim_gap
 
                 part.surface.end_on(rim[0], SEAM_REACH * options.tolerance)
                 margin += rim_gap(part.surface.slicer.vertices, rim[0], rim[2])
             opts = options if part.direction is None else dataclasses.replace(options, direction=part.direction)
             stripes, direction = flatten_surface(part.surface, opts, margin=margin)
-            if rim is not None:
+            if isinstance(part.surface, SectionSurface):  # a run of a mesh: no thread of a last stripe
+                from .caps import widen_remainder
+
                 stripes = widen_remainder(part.surface, stripes, opts, margin)
             directions.append(direction)
             gap = max(gap, margin)
@@ -271,6 +274,11 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
         areas = np.array([e["area_3d"] for e in entries]) + 1e-300
         summary["mean_deviation"] = float(np.average([e["mean_deviation"] for e in entries], weights=areas))
         summary["within_tolerance"] = all(e["within_tolerance"] for e in entries)
+        uncovered = list(division.get("not_covered", [])) + [
+            f"{c['id']}: {note}" for c in division.get("caps", []) for note in c.get("not_covered", [])]
+        if uncovered:  # parts of the surface no piece approximates: the pattern is not within tolerance
+            summary["within_tolerance"] = False
+            summary["not_covered"] = uncovered
         if block.get("area") is None:
             block["area"] = float(summary["area_3d"])
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -126,3 +127,57 @@ def test_a_lopsided_ring_passes_the_acceptance_checker(tmp_path: Path) -> None:
     check = subprocess.run([sys.executable, str(CHECKER), str(tmp_path / "out"), "--surface", str(path),
                             "--tolerance", str(TOLERANCE)], capture_output=True, text=True)
     assert check.returncode == 0, check.stdout
+
+
+def legged_body(legs: int, n: int = 90) -> Any:
+    """A torso with `legs` legs (capsules, smoothly joined), as a scan would triangulate it
+    (marching cubes on a 160 mm grid of n^3 points): the legs end in round feet at one level."""
+    import pyvista as pv
+
+    def capsule(p: np.ndarray, a: list[float], b: list[float], r: float) -> np.ndarray:
+        a_, b_ = np.asarray(a), np.asarray(b)
+        h = np.clip((p - a_) @ (b_ - a_) / ((b_ - a_) @ (b_ - a_)), 0, 1)
+        return np.linalg.norm(p - a_ - h[:, None] * (b_ - a_), axis=1) - r
+
+    def smooth_union(a: np.ndarray, b: np.ndarray, k: float = 8.0) -> np.ndarray:
+        h = np.clip(0.5 + 0.5 * (b - a) / k, 0, 1)
+        return b * (1 - h) + a * h - k * h * (1 - h)
+
+    grid = pv.ImageData(dimensions=(n, n, n), spacing=(160 / (n - 1),) * 3, origin=(-80, -80, -80))
+    p = np.asarray(grid.points)
+    field = capsule(p, [0, 0, 10], [0, 0, 50], 22)
+    spread, radius = (16.0, 10.0) if legs == 2 else (18.0, 8.0)
+    for t in np.arange(legs) * 2 * np.pi / legs:
+        hip = [0.85 * spread * np.cos(t), 0.85 * spread * np.sin(t), 10.0]
+        field = smooth_union(field, capsule(p, hip, [spread * np.cos(t), spread * np.sin(t), -60.0], radius))
+    grid["d"] = field
+    return grid.contour([0.0], scalars="d").triangulate().clean()
+
+
+@pytest.mark.skipif(not CHECKER.exists(), reason="shared acceptance checker absent")
+def test_two_legs_each_foot_is_its_own_cap(tmp_path: Path) -> None:
+    path = tmp_path / "pants.stl"
+    legged_body(2).save(path)
+    result = flatten_file(path, tmp_path / "out", Options(tolerance=TOLERANCE))
+    report = result.pattern.report
+    division = report["surface"]["division"]
+    assert len(division["junctions"]) == 1 and not division["not_covered"]
+    feet = [s for s in report["stripes"] if s["id"] in ("B1-C1", "B2-C1")]
+    # each foot's cap is measured against its own foot, not the other one 32 mm away
+    assert len(feet) == 2 and all(f["max_deviation"] <= TOLERANCE for f in feet)
+    assert report["summary"]["within_tolerance"]
+    check = subprocess.run([sys.executable, str(CHECKER), str(tmp_path / "out"), "--surface", str(path),
+                            "--tolerance", str(TOLERANCE)], capture_output=True, text=True)
+    assert check.returncode == 0, check.stdout
+
+
+def test_three_legs_splitting_at_once_are_reported_not_covered(tmp_path: Path) -> None:
+    path = tmp_path / "trident.stl"
+    legged_body(3).save(path)
+    report = flatten_file(path, tmp_path / "out", Options(tolerance=TOLERANCE)).pattern.report
+    runs = report["surface"]["division"]["runs"]
+    # three legs with round feet (caps, not points), and the torso above
+    assert len(runs) == 4 and sum(r["ends"] == ["cap", "junction"] for r in runs) == 3
+    (note,) = report["summary"]["not_covered"]
+    assert "3 section(s) become 1" in note
+    assert report["summary"]["within_tolerance"] is False

@@ -126,6 +126,8 @@ def _verdict_and_summary(pattern: Pattern) -> tuple[bool, str, str, list[tuple[s
     passed = bool(summary.get("within_tolerance", not outside))
     if passed:
         sentence = f"all {count} stripes are within the tolerance of {_num(tolerance)} {units}"
+    elif not outside and summary.get("not_covered"):
+        sentence = f"part of the surface is covered by no piece: {'; '.join(map(str, summary['not_covered']))}"
     else:
         ids = ", ".join(str(i) for i in outside) or "see the table"
         sentence = (
