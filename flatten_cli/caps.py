@@ -68,8 +68,8 @@ def standout(vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray, level: f
 def faces_beyond_loop(vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray, level: float, upper: bool,
                       loop: np.ndarray) -> np.ndarray:
     """The faces (f, 3) of a part that reach beyond the level and are connected, beyond it, to the
-    run's loop there (k, 3): its cap, not the ends of other runs at the same level (the other
-    foot of a pair of legs).
+    run's loop there (k, 3), or lie within its footprint: its cap, not the ends of other runs at
+    the same level (the other foot of a pair of legs).
 
     faces : (t, 3) int, the part's ; axis : (3,) unit vector ; upper : beyond is x . axis > level
     """
@@ -85,10 +85,17 @@ def faces_beyond_loop(vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray,
     count, _, label = mesh_components(len(vertices), region)
     if count == 1:
         return region
-    # the piece whose faces lie nearest the loop's points
-    _, nearest = cKDTree(vertices[region].mean(axis=1)).query(loop)
-    mine = np.bincount(label[nearest], minlength=count).argmax()
-    return region[label == mine]
+    # the piece whose faces lie nearest the loop's points, and any other within the loop's
+    # footprint across the axis (a scan's noise poking beyond the level in islands)
+    centres = vertices[region].mean(axis=1)
+    _, nearest = cKDTree(centres).query(loop)
+    keep = np.zeros(count, dtype=bool)
+    keep[np.bincount(label[nearest], minlength=count).argmax()] = True
+    middle = loop.mean(axis=0)
+    across = (centres - middle) - np.outer((centres - middle) @ axis, axis)
+    radius = float(np.linalg.norm((loop - middle) - np.outer((loop - middle) @ axis, axis), axis=1).max())
+    keep[np.unique(label[np.linalg.norm(across, axis=1) <= 1.5 * radius])] = True
+    return region[keep[label]]
 
 
 def cap_region(mesh: MeshInput, faces: np.ndarray, axis: np.ndarray, level: float, upper: bool) -> MeshInput | None:
@@ -158,10 +165,11 @@ def widen_remainder(surface: Any, stripes: list[Stripe], options: Options, margi
 
     The adaptive split leaves what is left at the end as a stripe of its own. At a cap's end that
     can be a sliver along the rim, before a junction a thread of a ring, so thin that all of its
-    boundary lies within a seam's tolerance of its neighbours. A remainder narrower than half the stripe before it is
-    merged into that stripe where the two stay within tolerance; else the border between the two
-    moves back, found by bisection (REMAINDER_STEPS stripes measured), as far as the last stripe
-    stays within tolerance.
+    boundary lies within a seam's tolerance of its neighbours. A remainder narrower than half the
+    stripe before it, or than the tolerance, is merged into that stripe where the two stay within
+    tolerance; else the border between a thin last stripe and the one before it moves back, found
+    by bisection (REMAINDER_STEPS stripes measured), as far as the last stripe stays within
+    tolerance.
     """
     from .rulings import optimal_correspondence
     from .stripes import StripeBuilder
@@ -170,7 +178,8 @@ def widen_remainder(surface: Any, stripes: list[Stripe], options: Options, margi
         return stripes
     before, last = stripes[-2], stripes[-1]
     vb, border, ve = before.v_range[0], last.v_range[0], last.v_range[1]
-    if ve - border >= 0.5 * (border - vb):
+    thin = ve - border < 0.5 * (border - vb)
+    if not thin and ve - border >= options.tolerance:
         return stripes
     exact = options.metric == Metric.max
     builder = StripeBuilder(surface, options.tolerance, options.stripes, margin if exact else 0.0)
@@ -185,6 +194,8 @@ def widen_remainder(surface: Any, stripes: list[Stripe], options: Options, margi
     merged = stripe(before.lower, last.upper)
     if merged is not None:
         return stripes[:-2] + [merged]
+    if not thin:  # two narrow stripes of about one width: moving the border would thin the other
+        return stripes
     good, bad = border, 0.5 * (vb + ve)  # the last stripe is within tolerance from `good` on
     found = last
     for _ in range(REMAINDER_STEPS):

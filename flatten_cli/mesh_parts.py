@@ -61,8 +61,12 @@ def _cap_builder(mesh: MeshInput, axis: np.ndarray, faces: np.ndarray, level: fl
             corners = np.unique(region)
             corners = corners[sign * (h[corners] - level) >= 0]
             samples = np.vstack([v[corners], v[inside].mean(axis=1)]) if len(inside) else v[corners]
-            # the distance to a plane polygon is convex: its largest over a mesh triangle is at a corner
+            # the distance to a plane polygon is convex: its largest over a mesh triangle is at a corner;
+            # what pokes beyond the level outside the loop (a scan's noise) is the band's last stripe's
             d1 = _to_planar_piece(samples, cap) if len(samples) else np.zeros(1)
+            edge = stripes[0] if end == "lo" else stripes[-1]
+            if len(samples) and d1.max() > 0:
+                d1 = np.minimum(d1, points_to_triangles(samples, edge.triangles_3d()))
             on_cap = np.vstack([cap.points, tri.mean(axis=1)])
             d2 = points_to_triangles(on_cap, mesh_tri)
             cap.max_deviation = float(max(d1.max(), d2.max()))

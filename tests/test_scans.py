@@ -155,6 +155,26 @@ def test_an_open_tube_has_no_caps(tmp_path: Path) -> None:
     assert band["max_deviation"] < 0.1 and band["max_edge_strain"] < 1e-9
 
 
+def test_a_noisy_scan_keeps_its_tips_within_tolerance(tmp_path: Path) -> None:
+    import json
+
+    import pyvista as pv
+
+    mesh = pv.ParametricEllipsoid(60, 40, 30, u_res=160, v_res=100).triangulate().clean()
+    mesh.points = mesh.points + np.random.default_rng(1).normal(0.0, 0.05, mesh.points.shape)  # scanner noise
+    path = tmp_path / "scan.stl"
+    mesh.save(path)
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["run", str(path), "-o", str(out), "-t", "0.5", "--quiet"])
+    assert result.exit_code == 0, result.output
+    report = json.loads((out / "scan" / "scan.report.json").read_text())
+    # the noise pokes beyond a tip's cut in islands outside the last loop: those are measured to
+    # the band's last stripe beside them, not to the tip's disk 2 mm away (2.02 reported before)
+    tips = [s for s in report["stripes"] if s["id"].startswith("C")]
+    assert len(tips) == 2 and all(t["max_deviation"] <= 0.5 for t in tips)
+    assert report["summary"]["within_tolerance"]
+
+
 def test_a_cone_ends_in_a_fan_to_its_apex(tmp_path: Path) -> None:
     import json
     import subprocess
