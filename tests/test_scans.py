@@ -6,6 +6,7 @@ from __future__ import annotations
 import struct
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -55,6 +56,19 @@ def sphere_mesh(radius: float = 50.0, n: int = 80) -> tuple[np.ndarray, np.ndarr
 
     m = pv.Sphere(radius=radius, theta_resolution=2 * n, phi_resolution=n).triangulate()
     return np.array(m.points, float), np.array(m.faces).reshape(-1, 4)[:, 1:]
+
+
+def flattened(mesh: Any, folder: Path, name: str, tolerance: float = 0.5) -> tuple[Path, Path, dict]:
+    """The mesh (a pyvista PolyData) saved as NAME.stl and run at the tolerance: (its path, the
+    run's output folder, its report)."""
+    import json
+
+    path = folder / f"{name}.stl"
+    mesh.save(path)
+    out = folder / "out"
+    result = runner.invoke(app, ["run", str(path), "-o", str(out), "-t", str(tolerance), "--quiet"])
+    assert result.exit_code == 0, result.output
+    return path, out / name, json.loads((out / name / f"{name}.report.json").read_text())
 
 
 def test_obj_quads_negative_indices_groups_comments(tmp_path: Path) -> None:
@@ -116,16 +130,10 @@ def test_chain_segments_orders_loops_and_open_chains() -> None:
 
 
 def test_closed_cylinder_is_one_band_and_two_exact_caps(tmp_path: Path) -> None:
-    import json
-
     import pyvista as pv
 
-    path = tmp_path / "can.stl"
-    pv.Cylinder(radius=30, height=100, resolution=90, capping=True).triangulate().subdivide(1, "linear").save(path)
-    out = tmp_path / "out"
-    result = runner.invoke(app, ["run", str(path), "-o", str(out), "-t", "0.5", "--quiet"])
-    assert result.exit_code == 0, result.output
-    report = json.loads((out / "can" / "can.report.json").read_text())
+    can = pv.Cylinder(radius=30, height=100, resolution=90, capping=True).triangulate().subdivide(1, "linear")
+    _, _, report = flattened(can, tmp_path, "can")
     ids = [s["id"] for s in report["stripes"]]
     assert ids == ["S01", "C1", "C2"]
     caps = [s for s in report["stripes"] if s["id"].startswith("C")]
@@ -137,16 +145,10 @@ def test_closed_cylinder_is_one_band_and_two_exact_caps(tmp_path: Path) -> None:
 
 
 def test_an_open_tube_has_no_caps(tmp_path: Path) -> None:
-    import json
-
     import pyvista as pv
 
-    path = tmp_path / "tube.stl"
-    pv.Cylinder(radius=30, height=100, resolution=90, capping=False).triangulate().subdivide(1, "linear").save(path)
-    out = tmp_path / "out"
-    result = runner.invoke(app, ["run", str(path), "-o", str(out), "-t", "0.5", "--quiet"])
-    assert result.exit_code == 0, result.output
-    report = json.loads((out / "tube" / "tube.report.json").read_text())
+    tube = pv.Cylinder(radius=30, height=100, resolution=90, capping=False).triangulate().subdivide(1, "linear")
+    _, _, report = flattened(tube, tmp_path, "tube")
     # its sections are loops, but they end on the mesh's own rims: nothing there to close
     assert report["surface"]["division"]["runs"][0]["ends"] == ["open", "open"]
     (band,) = report["stripes"]
@@ -156,18 +158,11 @@ def test_an_open_tube_has_no_caps(tmp_path: Path) -> None:
 
 
 def test_a_noisy_scan_keeps_its_tips_within_tolerance(tmp_path: Path) -> None:
-    import json
-
     import pyvista as pv
 
     mesh = pv.ParametricEllipsoid(60, 40, 30, u_res=160, v_res=100).triangulate().clean()
     mesh.points = mesh.points + np.random.default_rng(1).normal(0.0, 0.05, mesh.points.shape)  # scanner noise
-    path = tmp_path / "scan.stl"
-    mesh.save(path)
-    out = tmp_path / "out"
-    result = runner.invoke(app, ["run", str(path), "-o", str(out), "-t", "0.5", "--quiet"])
-    assert result.exit_code == 0, result.output
-    report = json.loads((out / "scan" / "scan.report.json").read_text())
+    _, _, report = flattened(mesh, tmp_path, "scan")
     # the noise pokes beyond a tip's cut in islands outside the last loop: those are measured to
     # the band's last stripe beside them, not to the tip's disk 2 mm away (2.02 reported before)
     tips = [s for s in report["stripes"] if s["id"].startswith("C")]
@@ -176,18 +171,13 @@ def test_a_noisy_scan_keeps_its_tips_within_tolerance(tmp_path: Path) -> None:
 
 
 def test_a_cone_ends_in_a_fan_to_its_apex(tmp_path: Path) -> None:
-    import json
     import subprocess
     import sys
 
     import pyvista as pv
 
-    path = tmp_path / "cone.stl"
-    pv.Cone(radius=40, height=100, resolution=360, capping=True).triangulate().subdivide(1, "linear").save(path)
-    out = tmp_path / "out"
-    result = runner.invoke(app, ["run", str(path), "-o", str(out), "-t", "0.5", "--quiet"])
-    assert result.exit_code == 0, result.output
-    report = json.loads((out / "cone" / "cone.report.json").read_text())
+    cone = pv.Cone(radius=40, height=100, resolution=360, capping=True).triangulate().subdivide(1, "linear")
+    path, folder, report = flattened(cone, tmp_path, "cone")
     # a pointed tip is no dome: no tiny disk 0.2 tolerance below the apex, the band's stripe is a
     # cone itself, up to its facets' chords (a 360-gon at r = 40: sagitta 0.0015, resampling aside)
     assert report["surface"]["division"]["runs"][0]["ends"] == ["cap", "pole"]
@@ -196,7 +186,7 @@ def test_a_cone_ends_in_a_fan_to_its_apex(tmp_path: Path) -> None:
     assert [s["id"] for s in report["stripes"]] == ["S01", "C1"]
     checker = Path(__file__).resolve().parents[2] / "shared" / "tools" / "check_pattern.py"
     if checker.exists():
-        check = subprocess.run([sys.executable, str(checker), str(out / "cone"), "--surface", str(path),
+        check = subprocess.run([sys.executable, str(checker), str(folder), "--surface", str(path),
                                 "--tolerance", "0.5"], capture_output=True, text=True)
         assert check.returncode == 0, check.stdout
 
