@@ -197,10 +197,16 @@ def _edge_pairs(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
 
 def _boundary(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The edges with one face: their vertex ids (b, 2) and that face (b,)."""
-    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
-    keys, first, counts = np.unique(e, axis=0, return_index=True, return_counts=True)
-    lone = counts == 1
-    return keys[lone], np.tile(np.arange(len(faces)), 3)[first[lone]]
+    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1).astype(np.int64)
+    code = e[:, 0] * (int(faces.max(initial=0)) + 1) + e[:, 1]  # one number per edge: a 1-D sort
+    order = np.argsort(code, kind="stable")
+    sorted_code = code[order]
+    repeated = np.zeros(len(code), dtype=bool)
+    same = sorted_code[1:] == sorted_code[:-1]
+    repeated[1:] |= same
+    repeated[:-1] |= same
+    lone = order[~repeated]
+    return e[lone], np.tile(np.arange(len(faces)), 3)[lone]
 
 
 def end_face_levels(vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray, inset: float
