@@ -45,6 +45,8 @@ __all__ = [
 PREVIEW_SUFFIX = "preview.png"
 PATTERN_SUFFIX = "pattern.png"
 COLOURMAP = "viridis"
+CAP_HEIGHT = 0.7  # of a font's size: the height of its capitals
+SMALLEST_LABEL = 4.0  # points: the smallest id written in the flat picture
 OVER_COLOUR = "#ff00ff"  # deviation above the tolerance: a colour no part of the map has
 BOUNDARY_COLOUR = "#e41a1c"  # stripe boundaries: red stands out on every part of viridis
 _RENDER_LOCK = threading.Lock()  # VTK is not thread-safe (Dask runs tasks in threads)
@@ -296,7 +298,8 @@ class FlatDrawing:
     rulings   : (r, 2, 2) float bend lines
     cut       : (c, 2) float cut line (outline plus seam allowance), or None
     deviation : the piece's maximum deviation, or None
-    label     : (x, y, angle in degrees) where the id goes, or None for the centre of its points
+    label     : (x, y, angle in degrees, text height) where the id goes and how tall it fits (the
+                cutting files' id label), or None for the centre of its points
     """
 
     id: str
@@ -305,7 +308,7 @@ class FlatDrawing:
     rulings: np.ndarray
     cut: np.ndarray | None = None
     deviation: float | None = None
-    label: tuple[float, float, float] | None = None
+    label: tuple[float, float, float, float] | None = None
 
 
 def _loop_segments(loop: np.ndarray) -> np.ndarray:
@@ -328,7 +331,7 @@ def flat_drawings(pattern: Pattern) -> list[FlatDrawing]:
         ids = [lab for lab in piece_labels(piece, units) if lab.kind == "id"]
         # text reads left to right: the baseline turned into (-90, 90] degrees
         turn = (float(np.degrees(ids[0].angle)) + 90.0) % 180.0 - 90.0 if ids else 0.0
-        label = (float(ids[0].at[0]), float(ids[0].at[1]), turn) if ids else None
+        label = (float(ids[0].at[0]), float(ids[0].at[1]), turn, float(ids[0].height)) if ids else None
         drawings.append(FlatDrawing(piece.id, outline, _loop_segments(outline), rulings,
                                     None if cut is None else np.asarray(cut, float), piece.stats.max_deviation,
                                     label))
@@ -362,6 +365,27 @@ def flat_drawings_from_obj(path: Path) -> list[FlatDrawing]:
         inner = np.array([e for e, c in count.items() if c > 1], int).reshape(-1, 2)
         drawings.append(FlatDrawing(name, None, flat[outer], flat[inner]))
     return drawings
+
+
+def write_ids(fig: Any, ax: Any, texts: list[tuple[float, float, float, float, str]]) -> list[str]:
+    """Write the ids (font size in points, x, y, angle in degrees, text) into the axes, largest
+    first; an id that would overlap one already written is left out (the cutting files carry
+    it). Returns the ids written."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    placed: list[Any] = []
+    written_ids = []
+    for fits, x, y, angle, text in sorted(texts, key=lambda item: -item[0]):
+        written = ax.text(x, y, text, fontsize=fits, rotation=angle, rotation_mode="anchor", ha="center",
+                          va="center", color="black")
+        box = written.get_window_extent(renderer)
+        if any(box.overlaps(other) for other in placed):
+            written.remove()
+        else:
+            placed.append(box)
+            written_ids.append(text)
+    return written_ids
 
 
 def draw_flat(drawings: Sequence[FlatDrawing], png: Path, title: str,
@@ -412,17 +436,27 @@ def draw_flat(drawings: Sequence[FlatDrawing], png: Path, title: str,
                                          linewidths=0.5, linestyles="dashed"))
     ax.add_collection(LineCollection([s for d in drawings for s in d.boundary], colors="#d00000",
                                      linewidths=0.7))
-    size = float(np.clip(200.0 / max(1.0, np.sqrt(len(drawings))), 4.0, 11.0))
-    for d in drawings:
-        pts = d.outline if d.outline is not None else d.boundary.reshape(-1, 2)
-        x, y, angle = d.label if d.label is not None else (*pts.mean(axis=0), 0.0) if len(pts) else (0, 0, 0)
-        if len(pts):
-            ax.text(x, y, d.id, fontsize=size, rotation=angle, rotation_mode="anchor", ha="center", va="center",
-                    color="black")
     pad = 0.02 * span
     ax.set_xlim(low[0] - pad[0], high[0] + pad[0])
     ax.set_ylim(low[1] - pad[1], high[1] + pad[1])
     ax.set_aspect("equal")
+    ax.apply_aspect()
+    # points per drawing unit, so an id is as tall as it is in the cutting files (it fits its piece)
+    per_unit = ax.get_position().width * width * 72.0 / float(span[0] + 2 * pad[0])
+    size = float(np.clip(200.0 / max(1.0, np.sqrt(len(drawings))), 4.0, 11.0))
+    texts = []
+    for d in drawings:
+        pts = d.outline if d.outline is not None else d.boundary.reshape(-1, 2)
+        if not len(pts):
+            continue
+        if d.label is not None:
+            x, y, angle, tall = d.label
+            # as tall as in the cutting files (it fits its piece), but readable
+            fits = float(np.clip(tall * per_unit / CAP_HEIGHT, SMALLEST_LABEL, 11.0))
+        else:
+            (x, y), angle, fits = pts.mean(axis=0), 0.0, size
+        texts.append((fits, float(x), float(y), float(angle), d.id))
+    write_ids(fig, ax, texts)
     ax.set_xlabel(units)
     ax.set_title(title)
     Path(png).parent.mkdir(parents=True, exist_ok=True)

@@ -166,3 +166,18 @@ def test_pattern_picture_and_the_script_from_an_obj(ball_result, tmp_path: Path)
                              str(tmp_path / "obj.png"), "--rulings"], capture_output=True, text=True)
     assert script.returncode == 0, script.stderr
     assert read_png(tmp_path / "obj.png")[..., :3].std() > 0.05
+
+
+def test_ids_in_the_flat_picture_never_overlap():
+    from matplotlib.figure import Figure
+
+    from flatten_cli.preview import write_ids
+
+    fig = Figure(figsize=(6, 4))
+    ax = fig.add_subplot()
+    ax.set_xlim(0, 100)
+    ax.set_ylim(0, 100)
+    # two ids on one spot (the larger one stays), one well apart
+    texts = [(6.0, 50.0, 50.0, 0.0, "S01"), (9.0, 50.5, 50.0, 0.0, "S02"), (8.0, 10.0, 90.0, 0.0, "S03")]
+    assert write_ids(fig, ax, texts) == ["S02", "S03"]
+    assert sorted(t.get_text() for t in ax.texts) == ["S02", "S03"]
