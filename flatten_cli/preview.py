@@ -451,8 +451,8 @@ def draw_flat(drawings: Sequence[FlatDrawing], png: Path, title: str,
             continue
         if d.label is not None:
             x, y, angle, tall = d.label
-            # as tall as in the cutting files (it fits its piece), but readable
-            fits = float(np.clip(tall * per_unit / CAP_HEIGHT, SMALLEST_LABEL, 11.0))
+            # up to twice as tall as in the cutting files (where it keeps clear of the piece's edges), readable
+            fits = float(np.clip(2.0 * tall * per_unit / CAP_HEIGHT, SMALLEST_LABEL, size))
         else:
             (x, y), angle, fits = pts.mean(axis=0), 0.0, size
         texts.append((fits, float(x), float(y), float(angle), d.id))
