@@ -6,6 +6,8 @@
  *
  * nearest(points, triangles, out): points a buffer of p*3 doubles, triangles t*9 doubles
  * (corners a, b, c), out p doubles receiving the distances.
+ * tree(triangles) -> a capsule holding a copy of the triangles and their hierarchy, and
+ * query(tree, points, out): the same distances, for a surface searched many times.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -138,67 +140,77 @@ static Py_ssize_t build(Tree *tr, Py_ssize_t start, Py_ssize_t count) {
     n->count = 0;
     Py_ssize_t left = build(tr, start, half);
     Py_ssize_t right = build(tr, start + half, count - half);
-    tr->nodes[id].left = left; /* nodes may have moved? no: preallocated */
+    tr->nodes[id].left = left; /* preallocated: ids stay valid */
     tr->nodes[id].right = right;
     return id;
 }
 
-static PyObject *nearest(PyObject *self, PyObject *args) {
-    Py_buffer pb, tb, ob;
-    if (!PyArg_ParseTuple(args, "y*y*w*", &pb, &tb, &ob)) return NULL;
-    Py_ssize_t np_ = pb.len / (3 * (Py_ssize_t)sizeof(double));
-    Py_ssize_t nt = tb.len / (9 * (Py_ssize_t)sizeof(double));
-    PyObject *result = NULL;
-    if (ob.len < np_ * (Py_ssize_t)sizeof(double) || nt == 0) {
-        PyErr_SetString(PyExc_ValueError, "nearest: output too short or no triangles");
-        goto done;
-    }
-    const double *pts = (const double *)pb.buf;
-    double *out = (double *)ob.buf;
+typedef struct {
     Tree tr;
-    tr.tri = (const double *)tb.buf;
-    double *centroid = malloc(sizeof(double) * 3 * nt);
-    tr.order = malloc(sizeof(Py_ssize_t) * nt);
-    tr.nodes = malloc(sizeof(Node) * 2 * nt);
-    Py_ssize_t *stack = malloc(sizeof(Py_ssize_t) * 2 * nt);
-    if (!centroid || !tr.order || !tr.nodes || !stack) {
-        free(centroid);
-        free(tr.order);
-        free(tr.nodes);
-        free(stack);
-        PyErr_NoMemory();
-        goto done;
+    double *tri;      /* owned copy of the triangles, t*9 */
+    double *centroid; /* t*3 */
+    Py_ssize_t nt;
+} Owned;
+
+static void owned_free(Owned *o) {
+    if (!o) return;
+    free(o->tri);
+    free(o->centroid);
+    free(o->tr.order);
+    free(o->tr.nodes);
+    free(o);
+}
+
+/* a hierarchy over a copy of nt triangles; NULL when out of memory (nothing left allocated) */
+static Owned *owned_build(const double *tri, Py_ssize_t nt) {
+    Owned *o = calloc(1, sizeof(Owned));
+    if (!o) return NULL;
+    o->nt = nt;
+    o->tri = malloc(sizeof(double) * 9 * nt);
+    o->centroid = malloc(sizeof(double) * 3 * nt);
+    o->tr.order = malloc(sizeof(Py_ssize_t) * nt);
+    o->tr.nodes = malloc(sizeof(Node) * 2 * nt);
+    if (!o->tri || !o->centroid || !o->tr.order || !o->tr.nodes) {
+        owned_free(o);
+        return NULL;
     }
-    Py_BEGIN_ALLOW_THREADS
+    memcpy(o->tri, tri, sizeof(double) * 9 * nt);
     for (Py_ssize_t i = 0; i < nt; i++) {
-        const double *t = tr.tri + 9 * i;
-        for (int k = 0; k < 3; k++) centroid[3 * i + k] = (t[k] + t[3 + k] + t[6 + k]) / 3.0;
-        tr.order[i] = i;
+        const double *t = o->tri + 9 * i;
+        for (int k = 0; k < 3; k++) o->centroid[3 * i + k] = (t[k] + t[3 + k] + t[6 + k]) / 3.0;
+        o->tr.order[i] = i;
     }
-    tr.centroid = centroid;
-    tr.used = 0;
-    build(&tr, 0, nt);
+    o->tr.tri = o->tri;
+    o->tr.centroid = o->centroid;
+    o->tr.used = 0;
+    build(&o->tr, 0, nt);
+    return o;
+}
+
+/* distances of np_ points to the tree's triangles into out; stack holds 2*nt node ids */
+static void search(const Owned *o, const double *pts, Py_ssize_t np_, double *out, Py_ssize_t *stack) {
+    const Tree *tr = &o->tr;
     Py_ssize_t last = 0;
     for (Py_ssize_t i = 0; i < np_; i++) {
         const double *p = pts + 3 * i;
-        double best = triangle_distance2(p, tr.tri + 9 * last);
+        double best = triangle_distance2(p, tr->tri + 9 * last);
         Py_ssize_t top = 0;
         stack[top++] = 0;
         while (top) {
-            const Node *n = &tr.nodes[stack[--top]];
+            const Node *n = &tr->nodes[stack[--top]];
             if (box_distance2(n, p) >= best) continue;
             if (n->count) {
                 for (Py_ssize_t k = n->start; k < n->start + n->count; k++) {
-                    double d = triangle_distance2(p, tr.tri + 9 * tr.order[k]);
+                    double d = triangle_distance2(p, tr->tri + 9 * tr->order[k]);
                     if (d < best) {
                         best = d;
-                        last = tr.order[k];
+                        last = tr->order[k];
                     }
                 }
                 continue;
             }
             /* nearer child last, so it is searched first */
-            double dl = box_distance2(&tr.nodes[n->left], p), dr = box_distance2(&tr.nodes[n->right], p);
+            double dl = box_distance2(&tr->nodes[n->left], p), dr = box_distance2(&tr->nodes[n->right], p);
             if (dl < dr) {
                 if (dr < best) stack[top++] = n->right;
                 if (dl < best) stack[top++] = n->left;
@@ -209,13 +221,48 @@ static PyObject *nearest(PyObject *self, PyObject *args) {
         }
         out[i] = sqrt(best);
     }
+}
+
+static int search_into(const Owned *o, Py_buffer *pb, Py_buffer *ob) {
+    Py_ssize_t np_ = pb->len / (3 * (Py_ssize_t)sizeof(double));
+    if (ob->len < np_ * (Py_ssize_t)sizeof(double)) {
+        PyErr_SetString(PyExc_ValueError, "nearest: output too short");
+        return -1;
+    }
+    Py_ssize_t *stack = malloc(sizeof(Py_ssize_t) * 2 * o->nt);
+    if (!stack) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    search(o, (const double *)pb->buf, np_, (double *)ob->buf, stack);
     Py_END_ALLOW_THREADS
-    free(centroid);
-    free(tr.order);
-    free(tr.nodes);
     free(stack);
-    result = Py_None;
-    Py_INCREF(result);
+    return 0;
+}
+
+static PyObject *nearest(PyObject *self, PyObject *args) {
+    Py_buffer pb, tb, ob;
+    if (!PyArg_ParseTuple(args, "y*y*w*", &pb, &tb, &ob)) return NULL;
+    Py_ssize_t nt = tb.len / (9 * (Py_ssize_t)sizeof(double));
+    PyObject *result = NULL;
+    if (nt == 0) {
+        PyErr_SetString(PyExc_ValueError, "nearest: no triangles");
+        goto done;
+    }
+    Owned *o;
+    Py_BEGIN_ALLOW_THREADS
+    o = owned_build((const double *)tb.buf, nt);
+    Py_END_ALLOW_THREADS
+    if (!o) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    if (search_into(o, &pb, &ob) == 0) {
+        result = Py_None;
+        Py_INCREF(result);
+    }
+    owned_free(o);
 done:
     PyBuffer_Release(&pb);
     PyBuffer_Release(&tb);
@@ -223,8 +270,46 @@ done:
     return result;
 }
 
+static void capsule_free(PyObject *capsule) { owned_free(PyCapsule_GetPointer(capsule, "flatten_cli._nearest.tree")); }
+
+static PyObject *tree(PyObject *self, PyObject *args) {
+    Py_buffer tb;
+    if (!PyArg_ParseTuple(args, "y*", &tb)) return NULL;
+    Py_ssize_t nt = tb.len / (9 * (Py_ssize_t)sizeof(double));
+    PyObject *result = NULL;
+    if (nt == 0) {
+        PyErr_SetString(PyExc_ValueError, "tree: no triangles");
+    } else {
+        Owned *o;
+        Py_BEGIN_ALLOW_THREADS
+        o = owned_build((const double *)tb.buf, nt);
+        Py_END_ALLOW_THREADS
+        if (!o) PyErr_NoMemory();
+        else if (!(result = PyCapsule_New(o, "flatten_cli._nearest.tree", capsule_free))) owned_free(o);
+    }
+    PyBuffer_Release(&tb);
+    return result;
+}
+
+static PyObject *query(PyObject *self, PyObject *args) {
+    PyObject *capsule;
+    Py_buffer pb, ob;
+    if (!PyArg_ParseTuple(args, "Oy*w*", &capsule, &pb, &ob)) return NULL;
+    PyObject *result = NULL;
+    Owned *o = PyCapsule_GetPointer(capsule, "flatten_cli._nearest.tree");
+    if (o && search_into(o, &pb, &ob) == 0) {
+        result = Py_None;
+        Py_INCREF(result);
+    }
+    PyBuffer_Release(&pb);
+    PyBuffer_Release(&ob);
+    return result;
+}
+
 static PyMethodDef methods[] = {
     {"nearest", nearest, METH_VARARGS, "nearest(points, triangles, out): exact nearest-triangle distances"},
+    {"tree", tree, METH_VARARGS, "tree(triangles) -> the triangles' hierarchy, for query"},
+    {"query", query, METH_VARARGS, "query(tree, points, out): exact nearest-triangle distances"},
     {NULL, NULL, 0, NULL},
 };
 

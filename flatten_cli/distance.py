@@ -7,7 +7,7 @@ import numpy as np
 
 from ._nearest import nearest as _nearest  # compiled at install (pyproject.toml: ext-modules)
 
-__all__ = ["closest_points_on_triangles", "points_to_triangles"]
+__all__ = ["closest_points_on_triangles", "points_to_triangles", "TriangleSearch"]
 
 
 def closest_points_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -77,3 +77,26 @@ def points_to_triangles(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
     out = np.empty(len(points))
     _nearest(points, tri, out)
     return out
+
+
+class TriangleSearch:
+    """points_to_triangles against one fixed set of triangles, searched many times: the
+    hierarchy is built once (flatten_cli/_nearest.c holds its own copy of the triangles).
+
+    tri : (t, 3, 3) float, at least one triangle
+    """
+
+    def __init__(self, tri: np.ndarray):
+        from ._nearest import tree
+
+        self._tree = tree(np.ascontiguousarray(tri, dtype=float).reshape(-1, 3, 3))
+
+    def distances(self, points: np.ndarray) -> np.ndarray:
+        """(p,) the exact distance from each point (p, 3) to the nearest triangle."""
+        from ._nearest import query
+
+        points = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
+        out = np.empty(len(points))
+        if len(points):
+            query(self._tree, points, out)
+        return out

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -280,6 +281,7 @@ class SectionSurface:
         self._rim: tuple[np.ndarray, float, float] | None = None  # rim, its step, reach
         self._fixed: dict[float, np.ndarray] = {}  # level -> the directrix there, vertex for vertex
         self._triangles: tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None  # with their boxes
+        self._search: Any = None  # distance.TriangleSearch over this run's part, once needed
 
     def end_at(self, end: int, level: float, loop: np.ndarray) -> None:
         """Let the run end (end 0: lower, 1: upper) at this level with exactly this directrix
@@ -317,12 +319,16 @@ class SectionSurface:
         self._curves.clear()
         self._grid = None
 
-    def triangles_between(self, lo: float, hi: float) -> np.ndarray:
-        """(t, 3, 3) the mesh's own triangles of this run's part reaching into the levels lo..hi:
-        the surface itself, which a stripe is measured against (not its sampled sections)."""
-        faces = self.slicer.faces_between(min(lo, hi), max(lo, hi))
-        faces = faces[self.slicer.face_component[faces] == self.track.component]
-        return self.slicer.vertices[self.slicer.faces[faces]]
+    def distances_to_surface(self, points: np.ndarray) -> np.ndarray:
+        """(p,) the exact distance from each point (p, 3) to the mesh's own facets of this run's
+        part: the surface itself, which a stripe is measured against (not its sampled sections).
+        The search is built at the first call and kept."""
+        if self._search is None:
+            from .distance import TriangleSearch
+
+            faces = self.slicer.faces[self.slicer.face_component == self.track.component]
+            self._search = TriangleSearch(self.slicer.vertices[faces])
+        return self._search.distances(points)
 
     # -- the protocol of GridSurface ------------------------------------------------------------
 

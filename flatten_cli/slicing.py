@@ -141,10 +141,6 @@ class MeshSlicer:
         k = int(np.clip((level - self.h_min) / self.bin_width, 0, self.n_bins - 1))
         return self._bucket_faces[self._bucket_start[k] : self._bucket_start[k + 1]]
 
-    def faces_between(self, lo: float, hi: float) -> np.ndarray:
-        """The faces reaching into the levels lo..hi: (f,) int, each once."""
-        return np.flatnonzero((self.lo <= hi) & (self.hi >= lo))
-
     def sections(self, level: float) -> list[Section]:
         """Every connected piece of the section at this level (cached)."""
         level = float(level)

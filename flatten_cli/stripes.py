@@ -85,7 +85,7 @@ class StripeBuilder:
 
         max is taken both ways: dense surface samples to the stripe's triangles, and points on the
         stripe's rulings and triangles to the surface (exact point-triangle): a mesh's own facets
-        where the surface has them (SectionSurface.triangles_between), else the surface samples
+        where the surface has them (SectionSurface.distances_to_surface), else the surface samples
         triangulated.
         mean is over the surface samples (the paper's Eq. 4 as a distance).
         With `enough`, a stripe whose surface samples alone lie farther than that is not measured
@@ -104,15 +104,16 @@ class StripeBuilder:
         t = np.linspace(0.0, 1.0, 5)[1:-1]
         on_rulings = (a[:, None, :] * (1 - t)[None, :, None] + b[:, None, :] * t[None, :, None]).reshape(-1, 3)
         on_stripe = np.vstack([on_rulings, tri.mean(axis=1)])
-        own = getattr(self.surface, "triangles_between", None)  # a mesh: its own facets
-        surface_tri = own(vb, ve) if own is not None else np.zeros((0, 3, 3))
-        if len(surface_tri) == 0:
+        own = getattr(self.surface, "distances_to_surface", None)  # a mesh: its own facets
+        if own is not None:
+            to_surface = own(on_stripe)
+        else:
             # Every other level is enough for the surface's triangulation: its chord error across
             # the stripe stays far below the spacing-limited error along it.
             coarse = levels[::2] if len(levels) % 2 else levels
             surface_tri = np.concatenate([_band_triangles(c1, c2) for c1, c2 in zip(coarse[:-1], coarse[1:],
                                                                                     strict=True)])
-        to_surface = points_to_triangles(on_stripe, surface_tri)
+            to_surface = points_to_triangles(on_stripe, surface_tri)
         return float(max(to_stripe.max(), to_surface.max())), float(to_stripe.mean())
 
 

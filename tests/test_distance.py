@@ -74,3 +74,18 @@ def test_degenerate_triangles_and_points_on_them():
     got = points_to_triangles(pts, tri)
     np.testing.assert_allclose(got, _brute_force(pts, tri), rtol=0, atol=1e-12)
     assert np.all(got[: len(on)] <= 1e-12)
+
+
+def test_a_kept_search_measures_like_a_fresh_one_and_owns_its_triangles():
+    from flatten_cli.distance import TriangleSearch
+
+    rng = np.random.default_rng(3)
+    tri = rng.random((400, 3, 3))
+    expected_first, expected_second = (_brute_force(p, tri) for p in (rng.random((300, 3)), rng.random((50, 3)) * 3))
+    rng = np.random.default_rng(3)
+    search = TriangleSearch(rng.random((400, 3, 3)))
+    first, second = rng.random((300, 3)), rng.random((50, 3)) * 3
+    del tri  # the search holds its own copy
+    np.testing.assert_allclose(search.distances(first), expected_first, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(search.distances(second), expected_second, rtol=0, atol=1e-12)
+    assert search.distances(np.zeros((0, 3))).shape == (0,)
