@@ -1,8 +1,9 @@
 """Outlines resolved finely where pieces meet.
 
-Near a junction (where three pieces meet: a cap's section ending on the band's rim, the chord
-across a body's neck) and where a piece's side leaves a seam at a grazing angle, a piece's
-outline runs close to a neighbour's boundary without lying on it. There its edges are cut into
+Near a junction (where three pieces meet: a cap's section ending on the band's rim) and where a
+piece's side leaves a seam at a grazing angle, a piece's outline runs close to a neighbour's
+boundary without lying on it. (parts.py refines the pieces of curved caps and of their bands; a
+neck's junction keeps its own marks, bodies._marked.) There its edges are cut into
 short ones, at most REFINED_SHARE of the tolerance long, so that whatever compares the pieces'
 outlines by proximity (a seam check, a nesting clearance) sees the same length on both sides of a
 seam, to within a short edge, whatever the angle at which the two boundaries part.
