@@ -357,51 +357,28 @@ def split_rim_edges(piece: FlatPiece, rim_ids: np.ndarray, segment: np.ndarray, 
     rim_ids : (k,) int  the vertex ids of the band's last directrix (the rim), in order
     segment, t, ids : (m,) each  a point rim[segment] + t (rim[segment + 1] - rim[segment]),
               0 < t < 1, and its vertex id
-    The triangle on each split edge becomes a fan from its third corner; the points lie on the
-    edge, so the fan lies in the triangle's plane and its flat image is exact.
+    The points lie on the edges, so the fans they make (seam_ends.split_outline_edges) lie in
+    their triangles' planes and their flat images are exact.
     """
+    from .seam_ends import split_outline_edges
+
     vid = np.asarray(piece.vertex_ids, dtype=np.int64)
     outline = np.asarray(piece.outline, dtype=np.int64)
-    flat, tri = np.asarray(piece.flat, dtype=float), np.asarray(piece.triangles, dtype=np.int64)
     g0, g1 = vid[outline], vid[np.roll(outline, -1)]
-    k, n_out = len(rim_ids), len(outline)
-    new_ids, new_flat, keep = [vid], [flat], np.ones(len(tri), dtype=bool)
-    fans, inserts = [], []
-    count = len(flat)
+    k = len(rim_ids)
+    splits = []
     for s in np.unique(segment):  # the rim edges holding a section's end (two per cap stripe)
         ra, rb = rim_ids[s], rim_ids[(s + 1) % k]
         hit = np.flatnonzero(((g0 == ra) & (g1 == rb)) | ((g0 == rb) & (g1 == ra)))
         if len(hit) != 1:
             continue  # not an edge of this piece's outline
-        p = int(hit[0])
-        u, w = int(outline[p]), int(outline[(p + 1) % n_out])
-        a, b = (u, w) if g0[p] == ra else (w, u)
         mine = np.flatnonzero(segment == s)
         mine = mine[np.argsort(t[mine])]
-        points = flat[a] + t[mine][:, None] * (flat[b] - flat[a])
-        added = count + np.arange(len(mine))
-        owner = np.flatnonzero((tri == a).any(axis=1) & (tri == b).any(axis=1))
-        if len(owner) != 1:
-            continue
-        corner = tri[owner[0]]
-        c = int(np.setdiff1d(corner, [a, b])[0])
-        # the fan keeps the triangle's winding: walk the edge in the triangle's own order
-        ia = int(np.flatnonzero(corner == a)[0])
-        forward = corner[(ia + 1) % 3] == b
-        chain = np.concatenate([[a], added, [b]]) if forward else np.concatenate([[b], added[::-1], [a]])
-        fans.append(np.column_stack([chain[:-1], chain[1:], np.full(len(chain) - 1, c)]))
-        keep[owner[0]] = False
-        new_ids.append(ids[mine])
-        new_flat.append(points)
-        # into the outline between u and w, in the outline's direction
-        inserts.append((p + 1, added if u == a else added[::-1]))
-        count += len(mine)
-    if not fans:
-        return piece
-    for place, extra in sorted(inserts, key=lambda item: -item[0]):
-        outline = np.insert(outline, place, extra)
-    return dataclasses.replace(piece, vertex_ids=np.concatenate(new_ids), flat=np.vstack(new_flat),
-                               triangles=np.vstack([tri[keep], *fans]), outline=outline)
+        params, point_ids = t[mine], ids[mine]
+        if g0[hit[0]] != ra:  # the outline walks this edge from rb to ra
+            params, point_ids = 1.0 - params[::-1], point_ids[::-1]
+        splits.append((int(hit[0]), params, point_ids))
+    return split_outline_edges(piece, splits) if splits else piece
 
 
 def measure_sealed(pieces: list[FlatPiece], corners: list[np.ndarray], surface: Any, options: Options

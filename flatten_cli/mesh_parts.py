@@ -36,7 +36,7 @@ def _to_planar_piece(points: np.ndarray, cap: CapPiece) -> np.ndarray:
     return np.hypot(rel @ normal, beside)
 
 
-def _cap_builder(mesh: MeshInput, axis: np.ndarray, faces: np.ndarray, level: float, side: str):
+def _cap_builder(mesh: MeshInput, axis: np.ndarray, faces: np.ndarray, level: float):
     """A function (stripes, end) -> the planar cap closing the run's last section, measured
     against the mesh beyond that section (faces (f, 3): those reaching beyond it, of this cap)."""
 
@@ -131,7 +131,7 @@ def mesh_parts(mesh: MeshInput, options: Options) -> tuple[list[Part], dict[str,
             curved = _curved_cap_parts(mesh, part, name, end, faces, level, options) \
                 if height > CURVED_CAP_FRACTION * options.tolerance else None
             if curved is None:
-                part.caps.append((end, name, _cap_builder(mesh, run.surface.axis, faces, level, end)))
+                part.caps.append((end, name, _cap_builder(mesh, run.surface.axis, faces, level)))
                 entry["as"] = "planar"
             else:
                 cap_parts += curved[0]

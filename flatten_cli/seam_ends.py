@@ -21,7 +21,7 @@ import numpy as np
 
 from .model import FlatPiece
 
-__all__ = ["NEAR_SHARE", "REFINED_SHARE", "refine_near_junctions"]
+__all__ = ["NEAR_SHARE", "REFINED_SHARE", "refine_near_junctions", "split_outline_edges"]
 
 NEAR_SHARE = 1.0  # of the tolerance: an edge this close to a piece it does not border is refined there
 REFINED_SHARE = 0.02  # of the tolerance: the longest edge there
@@ -131,9 +131,12 @@ def _refined_params(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, owners: 
     return found
 
 
-def _split_piece(piece: FlatPiece, splits: list[tuple[int, np.ndarray, np.ndarray]]) -> FlatPiece:
-    """The piece with points inserted into outline edges. splits: (outline position, params (n,)
-    ascending along the outline's direction in (0, 1), their vertex ids (n,))."""
+def split_outline_edges(piece: FlatPiece, splits: list[tuple[int, np.ndarray, np.ndarray]]) -> FlatPiece:
+    """The piece with points inserted into outline edges, each edge's triangle a fan from its
+    third corner (a triangle on two such edges is fanned twice, the second time the fan's
+    triangle on that edge). splits: (outline position, params (n,) ascending along the
+    outline's direction in (0, 1), their vertex ids (n,)); the piece's vertex ids, flat points,
+    triangles and outline grow, its stats stay."""
     ids = np.asarray(piece.vertex_ids, dtype=np.int64)
     flat = np.asarray(piece.flat, dtype=float)
     outline = np.asarray(piece.outline, dtype=np.int64)
@@ -239,5 +242,5 @@ def refine_near_junctions(points_3d: np.ndarray, pieces: list[FlatPiece], tolera
         per_piece.setdefault(int(piece[i]), []).append((int(position[i]), t, ids))
     refined = list(pieces)
     for k, splits in per_piece.items():
-        refined[k] = _split_piece(pieces[k], splits)
+        refined[k] = split_outline_edges(pieces[k], splits)
     return np.vstack([points_3d, *new_points]), refined
