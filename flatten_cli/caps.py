@@ -38,17 +38,15 @@ from .options import Metric, Options
 from .readers.base import MeshInput
 from .sections import closest_on_loop
 from .slicing import clip_beyond
-from .stripes import Stripe
 
 __all__ = ["CURVED_CAP_FRACTION", "SEAM_REACH", "standout", "faces_beyond_loop", "cap_region", "cap_axis",
-           "in_plane_axes", "ends_height", "widen_remainder", "on_rim", "seal_to_rim", "split_rim_edges",
+           "in_plane_axes", "ends_height", "on_rim", "seal_to_rim", "split_rim_edges",
            "measure_sealed", "rim_gap"]
 
 # The planar cap's deviation is at least the standout, and equals it where the face is a height
 # field over the cap; the remaining tenth covers what the standout does not see (a face leaning
 # out over its rim, the checker's sampling). Below it, one exact piece beats several stripes.
 CURVED_CAP_FRACTION = 0.9
-REMAINDER_STEPS = 6  # bisection steps moving the border before a thin last stripe of a cap
 # A cap's section within this share of the tolerance of the rim runs along it: the tip of the cap
 # there (SectionSurface.end_on), and the reach its ends turn square from (sections.squared_ends).
 SEAM_REACH = 0.5
@@ -158,54 +156,6 @@ def cap_axis(region: MeshInput, axis: np.ndarray, basis: tuple[np.ndarray, np.nd
     best = candidates[int(np.argmin(scores))]
     best = best / np.linalg.norm(best)
     return best if best[np.argmax(np.abs(best))] > 0 else -best
-
-
-def widen_remainder(surface: Any, stripes: list[Stripe], options: Options, margin: float) -> list[Stripe]:
-    """The stripes of a run of sections (a band, a cap), without a thin remainder at the far end.
-
-    The adaptive split leaves what is left at the end as a stripe of its own. At a cap's end that
-    can be a sliver along the rim, before a junction a thread of a ring, so thin that all of its
-    boundary lies within a seam's tolerance of its neighbours. A remainder narrower than half the
-    stripe before it, or than the tolerance, is merged into that stripe where the two stay within
-    tolerance; else the border between a thin last stripe and the one before it moves back, found
-    by bisection (REMAINDER_STEPS stripes measured), as far as the last stripe stays within
-    tolerance.
-    """
-    from .rulings import optimal_correspondence
-    from .stripes import StripeBuilder
-
-    if len(stripes) < 2:
-        return stripes
-    before, last = stripes[-2], stripes[-1]
-    vb, border, ve = before.v_range[0], last.v_range[0], last.v_range[1]
-    thin = ve - border < 0.5 * (border - vb)
-    if not thin and ve - border >= options.tolerance:
-        return stripes
-    exact = options.metric == Metric.max
-    builder = StripeBuilder(surface, options.tolerance, options.stripes, margin if exact else 0.0)
-    s = options.stripes
-
-    def stripe(lower: Any, upper: Any) -> Stripe | None:
-        rulings = optimal_correspondence(lower, upper, s.length_weight, s.max_developability_sine)
-        made = Stripe(lower, upper, (lower.level, upper.level), rulings, 0.0, 0.0)
-        made.max_deviation, made.mean_deviation = builder.deviation(made)
-        return made if (made.max_deviation if exact else made.mean_deviation) <= builder.budget else None
-
-    merged = stripe(before.lower, last.upper)
-    if merged is not None:
-        return stripes[:-2] + [merged]
-    if not thin:  # two narrow stripes of about one width: moving the border would thin the other
-        return stripes
-    good, bad = border, 0.5 * (vb + ve)  # the last stripe is within tolerance from `good` on
-    found = last
-    for _ in range(REMAINDER_STEPS):
-        middle = 0.5 * (good + bad)
-        trial = stripe(builder.directrix(middle), last.upper)
-        good, bad, found = (middle, bad, trial) if trial is not None else (good, middle, found)
-    if found is last:
-        return stripes
-    first = stripe(before.lower, found.lower)
-    return stripes[:-2] + [first, found] if first is not None else stripes
 
 
 def rim_gap(vertices: np.ndarray, rim: np.ndarray, axis: np.ndarray) -> float:

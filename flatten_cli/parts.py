@@ -18,7 +18,7 @@ from .errors import InputError
 from .model import FlatPiece, PieceStats
 from .options import Direction, Options
 from .sections import SectionSurface
-from .stripes import Stripe
+from .stripes import Stripe, widen_remainder
 
 __all__ = ["Part", "PartsResult", "flatten_parts", "planar_cap", "CapPiece"]
 
@@ -212,8 +212,6 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
             opts = options if part.direction is None else dataclasses.replace(options, direction=part.direction)
             stripes, direction = flatten_surface(part.surface, opts, margin=margin)
             if isinstance(part.surface, SectionSurface):  # a run of a mesh: no thread of a last stripe
-                from .caps import widen_remainder
-
                 stripes = widen_remainder(part.surface, stripes, opts, margin)
             directions.append(direction)
             gap = max(gap, margin)

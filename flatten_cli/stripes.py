@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -15,7 +16,10 @@ from .rulings import Correspondence, optimal_correspondence, parameter_correspon
 from .surface import Directrix, GridSurface
 from .unroll import strip_triangles
 
-__all__ = ["Stripe", "StripeBuilder", "approximate"]
+if TYPE_CHECKING:
+    from .options import Options
+
+__all__ = ["Stripe", "StripeBuilder", "approximate", "widen_remainder"]
 
 
 @dataclass(eq=False)
@@ -195,6 +199,7 @@ def _adaptive(builder: StripeBuilder, metric: Metric, cap: int | None) -> list[S
     return _without_final_sliver(builder, metric, stripes)
 
 
+REMAINDER_STEPS = 6  # bisection steps moving the border before a thin last stripe (widen_remainder)
 SLIVER_FRACTION = 0.25  # a last stripe narrower than this share of the one before is merged into it
 
 
@@ -248,3 +253,48 @@ def approximate(surface: GridSurface, tolerance: float, metric: Metric, split: S
         return SPLITTERS[split](builder, metric, cap)
     except TooManyStripes:
         return None
+
+
+def widen_remainder(surface: Any, stripes: list[Stripe], options: Options, margin: float) -> list[Stripe]:
+    """The stripes of a run of sections (a band, a cap), without a thin remainder at the far end.
+
+    The adaptive split leaves what is left at the end as a stripe of its own. At a cap's end that
+    can be a sliver along the rim, before a junction a thread of a ring, so thin that all of its
+    boundary lies within a seam's tolerance of its neighbours. A remainder narrower than half the
+    stripe before it, or than the tolerance, is merged into that stripe where the two stay within
+    tolerance; else the border between a thin last stripe and the one before it moves back, found
+    by bisection (REMAINDER_STEPS stripes measured), as far as the last stripe stays within
+    tolerance.
+    """
+    if len(stripes) < 2:
+        return stripes
+    before, last = stripes[-2], stripes[-1]
+    vb, border, ve = before.v_range[0], last.v_range[0], last.v_range[1]
+    thin = ve - border < 0.5 * (border - vb)
+    if not thin and ve - border >= options.tolerance:
+        return stripes
+    exact = options.metric == Metric.max
+    builder = StripeBuilder(surface, options.tolerance, options.stripes, margin if exact else 0.0)
+    s = options.stripes
+
+    def stripe(lower: Any, upper: Any) -> Stripe | None:
+        rulings = optimal_correspondence(lower, upper, s.length_weight, s.max_developability_sine)
+        made = Stripe(lower, upper, (lower.level, upper.level), rulings, 0.0, 0.0)
+        made.max_deviation, made.mean_deviation = builder.deviation(made)
+        return made if (made.max_deviation if exact else made.mean_deviation) <= builder.budget else None
+
+    merged = stripe(before.lower, last.upper)
+    if merged is not None:
+        return stripes[:-2] + [merged]
+    if not thin:  # two narrow stripes of about one width: moving the border would thin the other
+        return stripes
+    good, bad = border, 0.5 * (vb + ve)  # the last stripe is within tolerance from `good` on
+    found = last
+    for _ in range(REMAINDER_STEPS):
+        middle = 0.5 * (good + bad)
+        trial = stripe(builder.directrix(middle), last.upper)
+        good, bad, found = (middle, bad, trial) if trial is not None else (good, middle, found)
+    if found is last:
+        return stripes
+    first = stripe(before.lower, found.lower)
+    return stripes[:-2] + [first, found] if first is not None else stripes
