@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from enum import Enum
 
 __all__ = [
-    "Metric", "Method", "Split", "Direction", "Axis", "Seam", "Units", "Options", "StripeSettings",
+    "Metric", "Method", "Split", "Direction", "Axis", "Seam", "Division", "Units", "Options", "StripeSettings",
     "UNIT_INSUNITS", "UNIT_MM",
     "Layout", "DxfFlavor", "PatternSettings", "NestSettings", "MethodSettings", "parse_grain",
 ]
@@ -53,6 +53,15 @@ class Seam(str, Enum):
     minus_y = "-y"
     plus_z = "+z"
     minus_z = "-z"
+
+
+class Division(str, Enum):
+    """How a mesh is divided: sections along one axis (smooth bodies), pieces grown over its
+    simplified facets (any mesh), or auto: sections where they serve, facets elsewhere."""
+
+    auto = "auto"
+    sections = "sections"
+    facets = "facets"
 
 
 class Units(str, Enum):
@@ -166,6 +175,8 @@ class Options:
     # closed sections are cut where the ray from their centre towards this side leaves them: +y is
     # the back of a model that faces -y (a CAD front view), where seams are hidden
     seam: Seam = Seam.plus_y
+    division: Division = Division.auto  # meshes: sections along the axis, or pieces of facets
+    crease_angle: float | None = 30.0  # meshes: edges whose facets' normals differ more are seams; None: off
     units: Units | None = None  # None: what the file says, else mm
     formats: tuple[str, ...] = ("dxf", "svg")
     strict: bool = False

@@ -172,6 +172,8 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
     """Stripes and caps of every part of a mesh, sections or STEP input, as one set of pieces."""
     from .pipeline import _assemble, flatten_surface
 
+    if data.kind == "mesh" and _by_facets(data, options):
+        return _facet_parts(data, options)
     if data.kind == "mesh":
         from .mesh_parts import mesh_parts
 
@@ -281,6 +283,42 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
             block["area"] = float(summary["area_3d"])
 
     return PartsResult(np.vstack(tables), pieces, all_stripes, surface, direction, gap, patch)
+
+
+def _by_facets(data: Any, options: Options) -> bool:
+    from .options import Division
+
+    return options.division != Division.sections
+
+
+@dataclass
+class _MeshFrame:
+    """What the report reads of the surface of a mesh divided into facets."""
+
+    points: np.ndarray  # (n, 1, 3)
+    closed_u: bool = False
+    closed_v: bool = False
+    poles: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=bool))
+
+
+def _facet_parts(data: Any, options: Options) -> PartsResult:
+    from .meshes.divide import divide_into_facets, facet_pieces
+
+    division = divide_into_facets(data.vertices, data.faces, options, data.path)
+    points, pieces, block = facet_pieces(division, options)
+
+    def patch(report: dict[str, Any]) -> None:
+        surface = report["surface"]
+        surface.update(data_summary(data))
+        surface["division"] = block
+        summary = report["summary"]
+        entries = report["stripes"]
+        summary["max_deviation"] = max(e["max_deviation"] for e in entries)
+        areas = np.array([e["area_3d"] for e in entries]) + 1e-300
+        summary["mean_deviation"] = float(np.average([e["mean_deviation"] for e in entries], weights=areas))
+        summary["within_tolerance"] = all(e["within_tolerance"] for e in entries)
+
+    return PartsResult(points, pieces, [], _MeshFrame(points[:, None, :]), "facets", 0.0, patch)
 
 
 def data_summary(data: Any) -> dict[str, Any]:

@@ -1,0 +1,71 @@
+"""A mesh as users bring it, made fit to divide: coincident vertices welded (STL stores every
+triangle's corners apart), degenerate and repeated triangles dropped, and the edges two triangles
+share found once (an edge of three or more triangles joins none of them)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["CleanMesh", "clean_mesh", "edge_table"]
+
+
+@dataclass(frozen=True)
+class CleanMesh:
+    """vertices (n, 3) float, faces (t, 3) int, diagonal of the bounding box."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    diagonal: float
+
+
+def clean_mesh(vertices: np.ndarray, faces: np.ndarray) -> CleanMesh:
+    """Weld vertices closer than 1e-9 of the bounding-box diagonal; drop triangles that lose
+    their area or repeat another one; drop unused vertices.
+
+    vertices : (n, 3) float ; faces : (t, 3) int
+    """
+    v = np.asarray(vertices, dtype=float)
+    f = np.asarray(faces, dtype=np.int64)
+    diag = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0))) or 1.0
+    grid = np.round((v - v.min(axis=0)) / (1e-9 * diag)).astype(np.int64)
+    _, first, inverse = np.unique(grid, axis=0, return_index=True, return_inverse=True)
+    f = inverse.reshape(-1)[f]
+    v = v[first]
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+    area2 = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
+    f = f[area2 > 1e-14 * diag * diag]
+    _, keep = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
+    f = f[np.sort(keep)]
+    used, f = np.unique(f, return_inverse=True)
+    return CleanMesh(v[used], f.reshape(-1, 3), diag)
+
+
+def edge_table(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The edges of a triangle mesh and the triangles on each side.
+
+    faces : (t, 3) int
+    returns edges (e, 2) int (sorted vertex pairs), face_edges (t, 3) int (edge k of a face runs
+    from corner k to corner k + 1), neighbours (t, 3) int: the face across each edge, -1 on the
+    boundary, where three or more faces meet, or where the two faces run the edge the same way
+    (their orientations disagree, so one cannot be laid beside the other unmirrored).
+    """
+    t = len(faces)
+    a = faces.reshape(-1)
+    b = np.roll(faces, -1, axis=1).reshape(-1)
+    key = np.minimum(a, b) * (int(faces.max()) + 1) + np.maximum(a, b)
+    edges_key, edge_of, counts = np.unique(key, return_inverse=True, return_counts=True)
+    n = int(faces.max()) + 1
+    edges = np.column_stack([edges_key // n, edges_key % n])
+    face_edges = edge_of.reshape(t, 3)
+    order = np.argsort(edge_of, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    neighbours = np.full(3 * t, -1, dtype=np.int64)
+    pair = np.flatnonzero(counts == 2)
+    h0, h1 = order[starts[pair]], order[starts[pair] + 1]
+    opposite = a[h0] != a[h1]  # a consistently oriented pair runs its edge in opposite directions
+    h0, h1 = h0[opposite], h1[opposite]
+    neighbours[h0] = h1 // 3
+    neighbours[h1] = h0 // 3
+    return edges, face_edges, neighbours.reshape(t, 3)

@@ -1,0 +1,127 @@
+"""The mesh simplified as far as the tolerance allows: quadric edge collapse (fast-simplification),
+the amount found by bisection on the measured deviation, both ways, with exact point-to-triangle
+distances. Its triangles are the flat facets the pieces are made of, so this deviation is the
+pattern's deviation.
+
+Scan noise, bumps and tiny handles smaller than the tolerance are collapsed away here: they
+make no piece of their own, and the facets over them are measured against them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..distance import TriangleSearch
+from .clean import CleanMesh
+
+__all__ = ["Simplified", "simplify_within", "lattice_points", "BUDGET"]
+
+BUDGET = 0.8  # share of the tolerance the facets may use; the rest covers what sampling misses
+_PRE_SIMPLIFY = 200_000  # a larger mesh is first simplified to this size, measured once
+_PROBE = 120_000  # points of the input measured during the bisection (all of them at the end)
+
+
+@dataclass(frozen=True)
+class Simplified:
+    """vertices (n, 3), faces (t, 3); deviation: the largest distance measured both ways."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    deviation: float
+    to_surface: float  # largest distance of the facets' samples to the input
+    from_surface: float  # largest distance of the input's points to the facets
+
+
+def lattice_points(vertices: np.ndarray, faces: np.ndarray, order: int = 4) -> np.ndarray:
+    """Points of a barycentric lattice of the given order on every triangle, corners included:
+    (t * (order + 1) * (order + 2) / 2, 3)."""
+    i, j = np.meshgrid(np.arange(order + 1), np.arange(order + 1), indexing="ij")
+    keep = i + j <= order
+    w1, w2 = i[keep] / order, j[keep] / order
+    w0 = 1.0 - w1 - w2
+    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    pts = a[:, None] * w0[None, :, None] + b[:, None] * w1[None, :, None] + c[:, None] * w2[None, :, None]
+    return pts.reshape(-1, 3)
+
+
+def _surface_points(mesh: CleanMesh) -> np.ndarray:
+    v, f = mesh.vertices, mesh.faces
+    return np.vstack([v, v[f].mean(axis=1)])
+
+
+def _collapse(v: np.ndarray, f: np.ndarray, keep: int) -> tuple[np.ndarray, np.ndarray]:
+    import fast_simplification
+
+    reduction = 1.0 - keep / max(len(f), 1)
+    if reduction <= 0:
+        return v, f
+    v2, f2 = fast_simplification.simplify(v, f, target_reduction=float(reduction), agg=7)
+    f2 = np.asarray(f2, dtype=np.int64)
+    v2 = np.asarray(v2, dtype=float)
+    f2 = f2[(f2[:, 0] != f2[:, 1]) & (f2[:, 1] != f2[:, 2]) & (f2[:, 0] != f2[:, 2])]
+    return v2, f2
+
+
+def _deviation(v: np.ndarray, f: np.ndarray, probe: np.ndarray, search: TriangleSearch) -> tuple[float, float]:
+    """(facets to surface, surface probe points to facets)."""
+    if len(f) == 0:
+        return np.inf, np.inf
+    to_surface = float(search.distances(lattice_points(v, f)).max())
+    from_surface = float(TriangleSearch(v[f]).distances(probe).max())
+    return to_surface, from_surface
+
+
+def simplify_within(mesh: CleanMesh, tolerance: float) -> Simplified:
+    """The coarsest quadric simplification found whose deviation is within BUDGET * tolerance.
+
+    Bisection on the number of triangles kept (on a log scale); a result is accepted only by its
+    measured deviation, so the answer is never worse than the budget, and the input itself
+    (deviation 0) is the fallback.
+    """
+    budget = BUDGET * tolerance
+    v, f = mesh.vertices, mesh.faces
+    search = TriangleSearch(v[f])
+    points = _surface_points(mesh)
+    rng = np.random.default_rng(0)
+    probe = points if len(points) <= _PROBE else points[rng.choice(len(points), _PROBE, replace=False)]
+    base_v, base_f, spent = v, f, 0.0
+    if len(f) > _PRE_SIMPLIFY:  # collapse the bulk once, then bisect on the smaller mesh
+        pv_, pf = _collapse(v, f, _PRE_SIMPLIFY)
+        t, s = _deviation(pv_, pf, probe, search)
+        if max(t, s) < 0.25 * budget:
+            base_v, base_f, spent = pv_, pf, max(t, s)
+    best: tuple[np.ndarray, np.ndarray, float, float] = (v, f, 0.0, 0.0)
+    lo, hi = 4.0, float(len(base_f))  # triangles kept: hi is known good
+    base_search = search if base_f is f else TriangleSearch(base_v[base_f])
+    base_probe = probe if base_f is f else _surface_points(CleanMesh(base_v, base_f, mesh.diagonal))
+    if len(base_probe) > _PROBE:
+        base_probe = base_probe[rng.choice(len(base_probe), _PROBE, replace=False)]
+    if base_f is not f:
+        best = (base_v, base_f, spent, spent)
+    for _ in range(14):
+        if hi / lo < 1.08:
+            break
+        keep = int(round(np.sqrt(lo * hi)))
+        v2, f2 = _collapse(base_v, base_f, keep)
+        t, s = _deviation(v2, f2, base_probe, base_search)
+        if max(t, s) + spent <= budget:
+            hi = float(keep)
+            best = (v2, f2, t + spent, s + spent)
+        else:
+            lo = float(keep)
+    v2, f2 = best[0], best[1]
+    if f2 is not f:  # the whole input measured, against the input itself
+        to_surface = float(search.distances(lattice_points(v2, f2)).max())
+        from_surface = float(TriangleSearch(v2[f2]).distances(points).max())
+        if max(to_surface, from_surface) > budget and base_f is not f and max(best[2], best[3]) <= budget:
+            v2, f2 = base_v, base_f
+            to_surface = float(search.distances(lattice_points(v2, f2)).max())
+            from_surface = float(TriangleSearch(v2[f2]).distances(points).max())
+        if max(to_surface, from_surface) > tolerance:  # pragma: no cover - the bisection measured it
+            v2, f2, to_surface, from_surface = v, f, 0.0, 0.0
+    else:
+        to_surface = from_surface = 0.0
+    used, f2 = np.unique(f2, return_inverse=True)
+    return Simplified(v2[used], f2.reshape(-1, 3), max(to_surface, from_surface), to_surface, from_surface)

@@ -1,0 +1,246 @@
+"""Pieces grown over the facets of the simplified mesh, each unrolled exactly as it grows.
+
+A piece starts from one facet laid in the plane and takes, one at a time, the facet across one of
+its boundary edges, laid beside that edge with its three 3D edge lengths. A facet joins only
+when its new corner is a new vertex of the piece (so every corner stays on the outline and the
+piece is a triangulated polygon: its flat image is exact and unique), or when it closes a notch
+whose two sides meet exactly in the plane (a flat vertex, the inside of a planar face). It never
+joins across a crease, a boundary or an edge of three facets, and never where its flat image would
+overlap the piece. The facets are taken lowest first along a guiding field (a distance over the
+surface from one end of each part), so pieces peel the surface in bands, like stripes.
+"""
+
+from __future__ import annotations
+
+import heapq
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["GrownPiece", "grow_pieces", "crease_edges", "guide_field"]
+
+high_of: list[np.ndarray] = [np.zeros(0)]
+
+
+@dataclass
+class GrownPiece:
+    """One piece: faces (f,) into the facets; vertices (n,) into the facets' vertices; flat (n, 2);
+    triangles (f, 3) into the piece's vertices, counter-clockwise; outline (k,) into them."""
+
+    faces: np.ndarray
+    vertices: np.ndarray
+    flat: np.ndarray
+    triangles: np.ndarray
+    outline: np.ndarray
+
+
+def crease_edges(vertices: np.ndarray, faces: np.ndarray, neighbours: np.ndarray, angle_deg: float | None) -> np.ndarray:
+    """(t, 3) bool: the edges whose two facets' normals differ by more than angle_deg."""
+    if angle_deg is None:
+        return np.zeros(neighbours.shape, dtype=bool)
+    n = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    other = np.where(neighbours >= 0, neighbours, 0)
+    cosine = np.einsum("ij,ikj->ik", n, n[other])
+    return (neighbours >= 0) & (cosine < np.cos(np.radians(angle_deg)))
+
+
+def guide_field(vertices: np.ndarray, faces: np.ndarray, component: np.ndarray) -> np.ndarray:
+    """(t,) a distance over the surface (shortest paths along edges) from the lowest vertex of each
+    part along its longest principal axis, at each facet's centroid."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    n = len(vertices)
+    a = faces.reshape(-1)
+    b = np.roll(faces, -1, axis=1).reshape(-1)
+    w = np.linalg.norm(vertices[a] - vertices[b], axis=1) + 1e-300
+    graph = coo_matrix((w, (a, b)), shape=(n, n)).tocsr()
+    sources = []
+    vertex_part = np.full(n, -1, dtype=np.int64)
+    vertex_part[faces.reshape(-1)] = np.repeat(component, 3)
+    for part in range(int(component.max()) + 1):
+        ids = np.flatnonzero(vertex_part == part)
+        p = vertices[ids]
+        centred = p - p.mean(axis=0)
+        axis = np.linalg.svd(centred, full_matrices=False)[2][0]
+        sources.append(int(ids[np.argmin(centred @ axis)]))
+    dist = dijkstra(graph, directed=False, indices=sources, min_only=True)
+    dist = np.where(np.isfinite(dist), dist, 0.0)
+    return dist[faces]
+
+
+def _apex(pa: np.ndarray, pb: np.ndarray, lac: float, lbc: float) -> np.ndarray:
+    """The point at distances lac from pa and lbc from pb, to the right of pa -> pb."""
+    d = pb - pa
+    length = float(np.hypot(d[0], d[1]))
+    x = (lac * lac - lbc * lbc + length * length) / (2 * length)
+    y = np.sqrt(max(lac * lac - x * x, 0.0))
+    ex = d / length
+    ey = np.array([-ex[1], ex[0]])  # left of a -> b
+    return pa + x * ex - y * ey
+
+
+def _overlaps(tri: np.ndarray, others: np.ndarray) -> bool:
+    """Whether triangle tri (3, 2), shrunk a little about its centroid, meets any of others (k, 3, 2)."""
+    if len(others) == 0:
+        return False
+    centre = tri.mean(axis=0)
+    t = centre + (tri - centre) * (1 - 1e-6)
+    polys = np.concatenate([np.broadcast_to(t, others.shape)[:, None], others[:, None]], axis=1)  # (k, 2, 3, 2)
+    edges = np.roll(polys, -1, axis=2) - polys  # (k, 2, 3, 2)
+    axes = np.stack([-edges[..., 1], edges[..., 0]], axis=-1).reshape(len(others), 6, 2)
+    proj_t = np.einsum("kad,vd->kav", axes, t)  # (k, 6, 3)
+    proj_o = np.einsum("kad,kvd->kav", axes, others)
+    separated = (proj_t.max(axis=2) <= proj_o.min(axis=2)) | (proj_o.max(axis=2) <= proj_t.min(axis=2))
+    return bool((~separated.any(axis=1)).any())
+
+
+class _Cells:
+    """A uniform grid of cells holding the flat triangles of one piece, for overlap queries."""
+
+    def __init__(self, size: float):
+        self.size = size
+        self.cells: dict[tuple[int, int], list[int]] = {}
+        self.triangles: list[np.ndarray] = []
+
+    def _keys(self, tri: np.ndarray) -> list[tuple[int, int]]:
+        lo = np.floor(tri.min(axis=0) / self.size).astype(int)
+        hi = np.floor(tri.max(axis=0) / self.size).astype(int)
+        if (hi - lo).prod() > 4096:  # a huge facet: one coarse key range is enough to find it
+            hi = lo + np.minimum(hi - lo, 63)
+        return [(i, j) for i in range(lo[0], hi[0] + 1) for j in range(lo[1], hi[1] + 1)]
+
+    def add(self, tri: np.ndarray) -> None:
+        k = len(self.triangles)
+        self.triangles.append(tri)
+        for key in self._keys(tri):
+            self.cells.setdefault(key, []).append(k)
+
+    def near(self, tri: np.ndarray) -> np.ndarray:
+        found: set[int] = set()
+        for key in self._keys(tri):
+            found.update(self.cells.get(key, ()))
+        if not found:
+            return np.zeros((0, 3, 2))
+        return np.array([self.triangles[k] for k in found])
+
+
+def grow_pieces(vertices: np.ndarray, faces: np.ndarray, neighbours: np.ndarray, blocked: np.ndarray,
+                guide: np.ndarray, band: float = np.inf) -> list[GrownPiece]:
+    """Every facet in exactly one piece.
+
+    vertices (n, 3), faces (t, 3) oriented outward, neighbours (t, 3) the facet across edge k
+    (corner k to k + 1) or -1, blocked (t, 3) bool edges no piece crosses (creases), guide (t,)
+    the order in which facets are taken; band: how far along the guide one piece may reach from
+    its first facet (a band of the surface, so pieces run along the guide's level curves).
+    """
+    t = len(faces)
+    owner = np.full(t, -1, dtype=np.int64)
+    edge_len = np.linalg.norm(vertices[np.roll(faces, -1, axis=1)] - vertices[faces], axis=2)  # (t, 3)
+    cell = float(np.median(edge_len)) or 1.0
+    pieces: list[GrownPiece] = []
+    open_nb = np.where(blocked, -1, neighbours)
+    low, high = guide.min(axis=1), guide.max(axis=1)
+    guide = guide.mean(axis=1)
+    high_of[0] = high
+    for seed in np.argsort(guide, kind="stable"):
+        if owner[seed] >= 0:
+            continue
+        pieces.append(_grow(int(seed), len(pieces), vertices, faces, open_nb, edge_len, guide, owner, cell,
+                            float(low[seed]) + band))
+    return pieces
+
+
+def _grow(seed: int, label: int, vertices: np.ndarray, faces: np.ndarray, open_nb: np.ndarray,
+          edge_len: np.ndarray, guide: np.ndarray, owner: np.ndarray, cell: float, reach: float) -> GrownPiece:
+    a, b, c = (int(x) for x in faces[seed])
+    lab, lbc, lca = edge_len[seed]
+    pa = np.zeros(2)
+    pb = np.array([lab, 0.0])
+    pc = _apex(pb, pa, lbc, lca)  # right of b -> a = left of a -> b: counter-clockwise
+    flat: dict[int, np.ndarray] = {a: pa, b: pb, c: pc}
+    nxt = {a: b, b: c, c: a}
+    prv = {b: a, c: b, a: c}
+    cells = _Cells(cell)
+    cells.add(np.array([pa, pb, pc]))
+    owner[seed] = label
+    members = [seed]
+    tris = [(a, b, c)]
+    heap: list[tuple[float, int, int, int]] = []  # (guide, facet, its edge index, tie-break)
+    counter = 0
+
+    def push(face: int) -> None:
+        nonlocal counter
+        for k in range(3):
+            g = int(open_nb[face, k])
+            if g >= 0 and owner[g] < 0 and high_of[0][g] <= reach:
+                counter += 1
+                heapq.heappush(heap, (float(guide[g]), face, k, counter))
+
+    push(seed)
+    while heap:
+        _, face, k, _ = heapq.heappop(heap)
+        g = int(open_nb[face, k])
+        if owner[g] >= 0:
+            continue
+        p, q = int(faces[face, k]), int(faces[face, (k + 1) % 3])  # the piece's boundary edge p -> q
+        if nxt.get(p) != q:
+            continue
+        corners = [int(x) for x in faces[g]]
+        kk = next(i for i in range(3) if corners[i] == q and corners[(i + 1) % 3] == p)
+        r = corners[(kk + 2) % 3]
+        # facet g runs q -> p -> r: its edge kk + 1 is p -> r, its edge kk + 2 is r -> q
+        lpr, lrq = edge_len[g, (kk + 1) % 3], edge_len[g, (kk + 2) % 3]
+        pr = _apex(flat[p], flat[q], lpr, lrq)
+        if r in flat:
+            closes = (nxt.get(q) == r) != (prv.get(p) == r)  # both: the last hole of a closed part
+            gap = float(np.hypot(*(flat[r] - pr)))
+            if not closes or gap > 1e-9 * max(lpr, lrq):
+                continue
+            if nxt.get(q) == r and not _open_between(faces, open_nb, owner, label, g, q, r):
+                continue
+            if prv.get(p) == r and not _open_between(faces, open_nb, owner, label, g, r, p):
+                continue
+            if nxt.get(q) == r:  # fills the notch at q: p -> r
+                del prv[q], nxt[q]
+                nxt[p], prv[r] = r, p
+            else:  # fills the notch at p: r -> q
+                del prv[p], nxt[p]
+                nxt[r], prv[q] = q, r
+        else:
+            new = np.array([flat[p], pr, flat[q]])
+            if _overlaps(new, cells.near(new)):
+                continue
+            flat[r] = pr
+            nxt[p], nxt[r] = r, q
+            prv[r], prv[q] = p, r
+        cells.add(np.array([flat[p], flat[r], flat[q]]))
+        owner[g] = label
+        members.append(g)
+        tris.append((q, p, r))
+        push(g)
+    ids = np.array(sorted(flat), dtype=np.int64)
+    local = {v: i for i, v in enumerate(ids)}
+    start = next(iter(nxt))
+    loop = [start]
+    v = nxt[start]
+    while v != start:
+        loop.append(v)
+        v = nxt[v]
+    # (q, p, r) with r right of p -> q is counter-clockwise in the plane, as the seed (a, b, c) is
+    triangles = np.array([[local[x] for x in tri] for tri in tris], dtype=np.int64)
+    outline = np.array([local[x] for x in loop], dtype=np.int64)
+    return GrownPiece(np.array(members, dtype=np.int64), ids, np.array([flat[v] for v in ids]), triangles, outline)
+
+
+def _open_between(faces: np.ndarray, open_nb: np.ndarray, owner: np.ndarray, label: int, g: int, x: int,
+                  y: int) -> bool:
+    """Whether facet g may join along its edge x-y: the facet of this piece on the other side is
+    its open neighbour there (not across a crease)."""
+    corners = [int(c) for c in faces[g]]
+    for k in range(3):
+        if {corners[k], corners[(k + 1) % 3]} == {x, y}:
+            other = int(open_nb[g, k])
+            return other >= 0 and owner[other] == label
+    return False
