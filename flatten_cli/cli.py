@@ -15,7 +15,7 @@ import typer
 
 from . import __version__
 from .batch import EXIT_BAD_INPUT, EXIT_OK, EXIT_OUT_OF_TOLERANCE, INPUT_SUFFIXES, Executor
-from .options import Axis, Direction, DxfFlavor, Layout, Method, Metric, Seam, Split, Units
+from .options import Axis, Direction, Division, DxfFlavor, Layout, Method, Metric, Seam, Split, Units
 
 if TYPE_CHECKING:
     from .batch import BatchItem, BatchResult
@@ -51,14 +51,43 @@ def _grain(text: str | None) -> tuple[float, float, float] | None:
         raise typer.BadParameter(str(exc), param_hint="--grain") from None
 
 
+def _tolerance(text: str) -> tuple[float, float | None]:
+    """(absolute tolerance, share of the diagonal or None) from ``0.5`` or ``0.5%``."""
+    word = text.strip()
+    relative = word.endswith("%")
+    try:
+        value = float(word[:-1] if relative else word)
+    except ValueError:
+        value = float("nan")
+    if not (value > 0 and value < float("inf")):
+        raise typer.BadParameter(f"expected a positive number, or a percentage such as 0.5%, got {text!r}",
+                                 param_hint="-t/--tolerance")
+    return (value, None) if not relative else (value, value / 100.0)
+
+
+def _crease(text: str) -> float | None:
+    if text.strip().lower() in ("off", "none"):
+        return None
+    try:
+        angle = float(text)
+    except ValueError:
+        angle = float("nan")
+    if not 0 < angle < 180:
+        raise typer.BadParameter(f"expected an angle in degrees between 0 and 180, or off, got {text!r}",
+                                 param_hint="--crease-angle")
+    return angle
+
+
 def _error_line(message: str) -> None:
     typer.echo(f"error: {message}", err=True)
 
 
 # Options that `run` and `compare` share.
 OutOption = Annotated[Path, typer.Option("-o", "--out", help="Output folder.")]
-ToleranceOption = Annotated[float, typer.Option("-t", "--tolerance", min=1e-9,
-                                                help="Allowed deviation of the stripes from the surface, input units.")]
+ToleranceOption = Annotated[str, typer.Option("-t", "--tolerance",
+                                              help="Allowed deviation of the stripes from the surface, input units;"
+                                                   " with %, a share of the input's bounding-box diagonal"
+                                                   " (0.5%).")]
 MetricOption = Annotated[Metric, typer.Option(help="max: Hausdorff both ways; mean: the paper's Eq. 4.")]
 UnitsOption = Annotated[Units | None, typer.Option(help="Units of the input coordinates [default: file's, else mm].")]
 MethodOption = Annotated[Method, typer.Option(help="Stripe method (dc = divide and conquer).")]
@@ -67,6 +96,11 @@ SplitOption = Annotated[Split, typer.Option(help="How a stripe too wide is split
 DirectionOption = Annotated[Direction, typer.Option(help="Iso-curve family used as directrices (dc and elber).")]
 AxisOption = Annotated[Axis, typer.Option(help="Meshes: slicing axis of the cross-sections (auto: longest"
                                                " principal axis).")]
+DivisionOption = Annotated[Division, typer.Option(
+    help="Meshes: sections along the axis (smooth bodies), facets (pieces of the simplified mesh: any mesh), or"
+         " auto: sections where they cover the body within tolerance, else facets.")]
+CreaseOption = Annotated[str, typer.Option(
+    help="Meshes: edges whose faces meet at more than this angle (degrees) are seams; off: none.")]
 SeamOption = Annotated[Seam, typer.Option(help="Closed sections are cut open on this side (+y: the back of a"
                                                " model facing -y).")]
 
@@ -75,13 +109,15 @@ SeamOption = Annotated[Seam, typer.Option(help="Closed sections are cut open on 
 def run(
     paths: Annotated[list[Path], typer.Argument(help="Input files or directories (recursed).")],
     out: OutOption = Path("flat"),
-    tolerance: ToleranceOption = 0.5,
+    tolerance: ToleranceOption = "0.5",
     metric: MetricOption = Metric.max,
     method: MethodOption = Method.dc,
     split: SplitOption = Split.adaptive,
     direction: DirectionOption = Direction.auto,
     axis: AxisOption = Axis.auto,
     seam: SeamOption = Seam.plus_y,
+    division: DivisionOption = Division.auto,
+    crease_angle: CreaseOption = "30",
     units: UnitsOption = None,
     formats: Annotated[str, typer.Option("--format", help="Pattern files to write, comma separated.")] = "dxf,svg",
     strict: Annotated[bool, typer.Option(help="Exit 1 when any stripe is outside tolerance.")] = False,
@@ -127,18 +163,20 @@ def run(
     unknown = [f for f in wanted if f not in ("dxf", "svg")]
     if unknown:
         raise typer.BadParameter(f"unknown format {unknown[0]!r}; choose from dxf, svg", param_hint="--format")
-    options = Options(tolerance=tolerance, metric=metric, method=method, split=split, direction=direction,
+    absolute, relative = _tolerance(tolerance)
+    options = Options(tolerance=absolute, metric=metric, method=method, split=split, direction=direction,
                       units=units, formats=wanted, strict=strict, seam_allowance=seam_allowance, gap=gap,
                       sheet_width=sheet_width, sheet_length=sheet_length, preview=preview)
     options = dataclasses.replace(options, notch_spacing=notch_spacing, layout=layout, dxf_flavor=dxf_flavor,
                                   grain=_grain(grain), max_piece_length=max_piece_length, axis=axis, seam=seam,
-                                  nest=dataclasses.replace(options.nest, max_evaluations=nest_budget))
+                                  nest=dataclasses.replace(options.nest, max_evaluations=nest_budget),
+                                  tolerance_relative=relative, division=division, crease_angle=_crease(crease_angle))
     if scheduler is not None and executor != Executor.dask:
         executor = Executor.dask  # an address (or 'local') only makes sense for Dask
     items, problems = find_inputs(paths, out)
     for row in problems:
         _error_line(row["message"])
-    show = _Show(quiet, len(items), tolerance)
+    show = _Show(quiet, len(items))
     try:
         with show:
             result = run_batch(items, options, jobs=jobs, executor=executor, scheduler=scheduler,
@@ -162,8 +200,8 @@ def _progress_wanted(quiet: bool) -> bool:
 class _Show:
     """What `run` prints: a rich progress bar on a terminal, one line per input, a summary table."""
 
-    def __init__(self, quiet: bool, total: int, tolerance: float) -> None:
-        self.quiet, self.total, self.tolerance = quiet, total, tolerance
+    def __init__(self, quiet: bool, total: int) -> None:
+        self.quiet, self.total = quiet, total
         self.progress: Any = None
         self.task: Any = None
 
@@ -197,7 +235,7 @@ class _Show:
             uncovered = f" ({len(row['not_covered'])} part(s) of the surface not covered: see the report)" \
                 if row.get("not_covered") else ""
             typer.echo(f"{item.path}: {row['stripes']} pieces, max deviation {row['max_deviation']:.4g}"
-                       f" (tolerance {self.tolerance:g}), {within} tolerance{uncovered}{stretched} -> {item.out_dir}"
+                       f" (tolerance {row['tolerance']:g}), {within} tolerance{uncovered}{stretched} -> {item.out_dir}"
                        f"{skipped}")
         if self.progress is not None:
             self.progress.update(self.task, advance=1, description=item.path.name)
@@ -227,13 +265,19 @@ class _Show:
 
 
 @app.command()
-def info(path: Annotated[Path, typer.Argument(help="An input file.")]) -> None:
-    """Print what was read: kind, size, units, bounding box, closed directions, curvature."""
+def info(path: Annotated[Path, typer.Argument(help="An input file.")],
+         tolerance: ToleranceOption = "0.5",
+         crease_angle: CreaseOption = "30") -> None:
+    """Print what was read: kind, size, units, bounding box, closed directions, curvature, and the
+    division and piece estimate at the tolerance."""
     from .errors import FlattenError
     from .inspect import describe
+    from .options import Options
 
+    absolute, relative = _tolerance(tolerance)
     try:
-        lines = describe(path)
+        lines = describe(path, Options(tolerance=absolute, tolerance_relative=relative,
+                                       crease_angle=_crease(crease_angle)))
     except FlattenError as exc:
         _error_line(str(exc))
         raise typer.Exit(exc.exit_code) from None
@@ -245,7 +289,7 @@ def info(path: Annotated[Path, typer.Argument(help="An input file.")]) -> None:
 def compare(
     path: Annotated[Path, typer.Argument(help="An input grid (.npz, .npy, grid .csv, .vts).")],
     out: OutOption = Path("flat"),
-    tolerance: ToleranceOption = 0.5,
+    tolerance: ToleranceOption = "0.5",
     metric: MetricOption = Metric.max,
     split: SplitOption = Split.adaptive,
     direction: DirectionOption = Direction.auto,
@@ -258,7 +302,9 @@ def compare(
     from .errors import FlattenError
     from .options import Options
 
-    options = Options(tolerance=tolerance, metric=metric, split=split, direction=direction, units=units)
+    absolute, relative = _tolerance(tolerance)
+    options = Options(tolerance=absolute, metric=metric, split=split, direction=direction, units=units,
+                      tolerance_relative=relative)
     if not path.is_file():
         _error_line(f"{path}: no such file")
         raise typer.Exit(EXIT_BAD_INPUT)
@@ -283,13 +329,15 @@ def compare(
 def preview(
     path: Annotated[Path, typer.Argument(help="An input file.")],
     out: Annotated[Path, typer.Option("-o", "--out", help="The picture to write (.png).")],
-    tolerance: ToleranceOption = 0.5,
+    tolerance: ToleranceOption = "0.5",
     metric: MetricOption = Metric.max,
     method: MethodOption = Method.dc,
     split: SplitOption = Split.adaptive,
     direction: DirectionOption = Direction.auto,
     axis: AxisOption = Axis.auto,
     seam: SeamOption = Seam.plus_y,
+    division: DivisionOption = Division.auto,
+    crease_angle: CreaseOption = "30",
     units: UnitsOption = None,
 ) -> None:
     """Draw the stripes in 3D, coloured by their distance to the surface, into a PNG (off screen)."""
@@ -300,9 +348,10 @@ def preview(
 
     if out.suffix.lower() != ".png":
         raise typer.BadParameter(f"{out}: the picture is written as PNG; name it *.png", param_hint="-o/--out")
-    options = Options(tolerance=tolerance, metric=metric, method=method, split=split, direction=direction,
-                      units=units)
-    options = dataclasses.replace(options, axis=axis, seam=seam)
+    absolute, relative = _tolerance(tolerance)
+    options = Options(tolerance=absolute, metric=metric, method=method, split=split, direction=direction,
+                      units=units, tolerance_relative=relative)
+    options = dataclasses.replace(options, axis=axis, seam=seam, division=division, crease_angle=_crease(crease_angle))
     try:
         result = flatten_file(path, None, options)
     except FlattenError as exc:
@@ -311,7 +360,7 @@ def preview(
     render_preview(result.pattern, out, surface_triangles(result.surface))
     summary = result.pattern.report["summary"]
     typer.echo(f"{path}: {summary['stripe_count']} pieces, max deviation {summary['max_deviation']:.4g}"
-               f" (tolerance {tolerance:g}) -> {out}")
+               f" (tolerance {result.pattern.report['tolerance']:g}) -> {out}")
 
 
 def main() -> None:

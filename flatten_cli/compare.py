@@ -120,6 +120,8 @@ def compare_file(path: Path, out_dir: Path, options: Options) -> CompareResult:
         patterns[method.value] = result.pattern
         outputs += result.outputs
         rows.append(pattern_figures(method, result.pattern, seconds))
+    if patterns:  # -t 0.5% became an absolute tolerance in each run
+        options = dataclasses.replace(options, tolerance=float(next(iter(patterns.values())).report["tolerance"]))
     outputs += write_comparison(Path(path), out_dir, rows, patterns, options)
     return CompareResult(rows, patterns, outputs)
 

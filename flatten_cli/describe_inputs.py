@@ -54,32 +54,56 @@ def _curvature_lines(K: np.ndarray, size: float) -> tuple[list[str], float]:
         max(abs(lo), abs(hi))
 
 
-def describe_other(path: Any, data: Any) -> list[str]:
+def _facet_plan(data: Any, options: Options) -> str:
+    """One line: the division into pieces of simplified facets at the tolerance."""
+    from .meshes.divide import divide_into_facets
+
+    division = divide_into_facets(data.vertices, data.faces, options, data.path)
+    return (f"division by facets at tolerance {options.tolerance:g}: {len(division.facets.faces)} facets "
+            f"(deviation {division.facets.deviation:.4g}), {division.creases} crease edge(s) as seams, "
+            f"{division.parts} part(s), {len(division.pieces)} pieces")
+
+
+def _sections_plan(data: Any, tol: float) -> tuple[np.ndarray, str]:
+    """The slicing axis and one line: the runs of sections along it and their stripe estimate."""
+    from .bodies import axis_vector, mesh_runs, seam_vector
+    from .inspect import stripe_estimate
+
+    axis = axis_vector(data.vertices, "auto", data.faces)
+    runs, division = mesh_runs(data, axis, seam_vector(Options().seam.value), tol)
+    bands = sum(stripe_estimate(r.surface.points, tol) for r in runs)
+    caps = sum(end == "cap" for r in runs for end in r.ends)
+    gaps = len(division.get("not_covered", []))
+    return axis, (f"estimated stripes at tolerance {tol:g}: about {bands + caps} ({len(runs)} run(s) of "
+                  f"sections along the auto axis: {bands} stripes, plus {caps} cap(s)"
+                  + (f"; {gaps} junction(s) they cannot sew, so a run divides it by facets" if gaps else "") + ")")
+
+
+def describe_other(path: Any, data: Any, options: Options | None = None) -> list[str]:
     from .inspect import curvatures, stripe_estimate
 
-    tol = Options().tolerance
+    options = options or Options()
+    tol = options.tolerance
     pts = data.points.reshape(-1, 3)
     size = float(np.linalg.norm(np.ptp(pts, axis=0)))
     units = data.units or "not stated (mm assumed)"
     lines = [f"file: {path}"]
     if data.kind == "mesh":
-        from .bodies import axis_vector, mesh_runs, seam_vector
         from .slicing import mesh_components
 
         v, f = data.vertices, data.faces
         parts, _, _ = mesh_components(len(v), f)
         K, boundary = mesh_curvature(v, f)
-        axis = axis_vector(v, "auto", f)
         curv, _ = _curvature_lines(K, size)
-        runs, _ = mesh_runs(data, axis, seam_vector(Options().seam.value), tol)
-        bands = sum(stripe_estimate(r.surface.points, tol) for r in runs)
-        caps = sum(end == "cap" for r in runs for end in r.ends)
+        try:
+            axis, sections = _sections_plan(data, tol)
+            axis_line = f"slicing axis (auto): [{', '.join(f'{x:.4g}' for x in axis)}]"
+        except Exception as exc:  # noqa: BLE001 - the sections' estimate is advice; the facets serve any mesh
+            axis_line, sections = "slicing axis (auto): not estimated", f"sections: not estimated ({exc})"
         lines += [f"kind: mesh, {len(v)} vertices, {len(f)} triangles, {parts} connected part(s)",
                   f"units: {units}", _box(pts),
                   f"closed: {'yes (no boundary edges)' if boundary == 0 else f'no ({boundary} boundary edges)'}",
-                  f"slicing axis (auto): [{', '.join(f'{x:.4g}' for x in axis)}]", *curv,
-                  f"estimated stripes at tolerance {tol:g}: about {bands + caps} ({len(runs)} run(s) of "
-                  f"sections along the auto axis: {bands} stripes, plus {caps} cap(s))"]
+                  axis_line, *curv, sections, _facet_plan(data, options)]
     elif data.kind == "sections":
         from .section_parts import section_grid
         from .surface import GridSurface

@@ -3,7 +3,7 @@ one line and an exit code, everything else is a bug and keeps its traceback."""
 
 from __future__ import annotations
 
-__all__ = ["FlattenError", "InputError", "OptionsError", "LayoutError", "SchedulerError"]
+__all__ = ["FlattenError", "InputError", "OptionsError", "LayoutError", "SchedulerError", "BudgetError"]
 
 
 class FlattenError(Exception):
@@ -36,3 +36,8 @@ class SchedulerError(OptionsError):
     """--executor dask cannot run: dask.distributed is missing or the scheduler cannot be reached."""
 
     exit_code = 2
+
+
+class BudgetError(FlattenError, MemoryError):
+    """A stage would need more memory than the input's size justifies (a ruling search over two
+    directrices of tens of thousands of points each): refused before anything is allocated."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -51,12 +52,18 @@ def stripe_estimate(grid: np.ndarray, tol: float) -> int:
     return max(1, int(np.ceil(per_level.sum())))
 
 
-def describe(path: Path) -> list[str]:
+def describe(path: Path, options: Options | None = None) -> list[str]:
+    """What `flatten info` prints; estimates at options.tolerance (-t 0.5% resolved here)."""
     grid = read_input(path)
+    options = options or Options()
+    if options.tolerance_relative is not None:
+        from .pipeline import resolved_tolerance
+
+        options = dataclasses.replace(options, tolerance=resolved_tolerance(grid, options), tolerance_relative=None)
     if not isinstance(grid, GridInput):  # meshes, cross-sections, STEP
         from .describe_inputs import describe_other
 
-        return describe_other(path, grid)
+        return describe_other(path, grid, options)
     surface = GridSurface(grid.points, grid.u, grid.v)
     pts = grid.points.reshape(-1, 3)
     size = np.ptp(pts, axis=0)
@@ -67,7 +74,7 @@ def describe(path: Path) -> list[str]:
     k_lo, k_hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 0.0)
     typical = 1.0 / max(float(np.linalg.norm(size)), 1e-300) ** 2
     developable = max(abs(k_lo), abs(k_hi)) < 1e-3 * typical
-    tol = Options().tolerance
+    tol = options.tolerance
     estimates = {"v": stripe_estimate(grid.points, tol), "u": stripe_estimate(grid.points.transpose(1, 0, 2), tol)}
     units = grid.units or "not stated (mm assumed)"
     return [

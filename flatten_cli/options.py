@@ -167,6 +167,7 @@ class MethodSettings:
 @dataclass(frozen=True)
 class Options:
     tolerance: float = 0.5
+    tolerance_relative: float | None = None  # a share of the input's bounding-box diagonal (-t 0.5%)
     metric: Metric = Metric.max
     method: Method = Method.dc
     split: Split = Split.adaptive

@@ -62,6 +62,7 @@ class PartsResult:
     direction: str
     gap: float
     patch: Callable[[dict[str, Any]], None]
+    complete: bool = True  # every piece within tolerance and nothing left uncovered
 
 
 def _triangulate_polygon(xy: np.ndarray) -> np.ndarray:
@@ -169,15 +170,47 @@ def _rim(part: Part, flattened: dict[int, tuple[list[Stripe], np.ndarray, int, r
 
 
 def flatten_parts(data: Any, options: Options) -> PartsResult:
-    """Stripes and caps of every part of a mesh, sections or STEP input, as one set of pieces."""
+    """The pieces of a mesh, sections or STEP input, as one set.
+
+    A mesh is divided by sections along its axis where they serve it (one smooth body without
+    creases, every slab of it covered, every stripe within tolerance), else into pieces of its
+    simplified facets (meshes/), which serve any mesh.
+    """
+    from .errors import BudgetError, OptionsError
+    from .options import Division
+
+    if data.kind != "mesh" or options.division == Division.sections:
+        return _stripe_parts(data, options)
+    from .bodies import axis_vector, seam_vector
+    from .meshes.divide import divide_into_facets, sections_may_serve
+
+    division = divide_into_facets(data.vertices, data.faces, options, data.path)
+    axis = axis_vector(data.vertices, options.axis.value, data.faces)
+    if options.division == Division.auto and sections_may_serve(division, axis, seam_vector(options.seam.value)):
+        try:
+            result = _stripe_parts(data, options, whole_only=True)
+            if result.complete:
+                return result
+        except (BudgetError, OptionsError, _Uncovered):  # too many stripes, a ruling search too large, a gap
+            pass
+    return _facet_parts(data, options, division)
+
+
+class _Uncovered(Exception):
+    """The sections leave part of the mesh uncovered (a junction they cannot sew)."""
+
+
+def _stripe_parts(data: Any, options: Options, whole_only: bool = False) -> PartsResult:
+    """Stripes and caps of every part of a mesh, sections or STEP input, as one set of pieces.
+    whole_only: give up (_Uncovered) as soon as the division of a mesh leaves a slab uncovered."""
     from .pipeline import _assemble, flatten_surface
 
-    if data.kind == "mesh" and _by_facets(data, options):
-        return _facet_parts(data, options)
     if data.kind == "mesh":
         from .mesh_parts import mesh_parts
 
         parts, division = mesh_parts(data, options)
+        if whole_only and division.get("not_covered"):
+            raise _Uncovered()
     elif data.kind == "sections":
         from .section_parts import section_parts
 
@@ -282,13 +315,9 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
         if block.get("area") is None:
             block["area"] = float(summary["area_3d"])
 
-    return PartsResult(np.vstack(tables), pieces, all_stripes, surface, direction, gap, patch)
-
-
-def _by_facets(data: Any, options: Options) -> bool:
-    from .options import Division
-
-    return options.division != Division.sections
+    uncovered = division.get("not_covered") or any(c.get("not_covered") for c in division.get("caps", []))
+    complete = not uncovered and all(p.stats.within_tolerance for p in pieces)
+    return PartsResult(np.vstack(tables), pieces, all_stripes, surface, direction, gap, patch, complete)
 
 
 @dataclass
@@ -301,10 +330,11 @@ class _MeshFrame:
     poles: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=bool))
 
 
-def _facet_parts(data: Any, options: Options) -> PartsResult:
+def _facet_parts(data: Any, options: Options, division: Any = None) -> PartsResult:
     from .meshes.divide import divide_into_facets, facet_pieces
 
-    division = divide_into_facets(data.vertices, data.faces, options, data.path)
+    if division is None:
+        division = divide_into_facets(data.vertices, data.faces, options, data.path)
     points, pieces, block = facet_pieces(division, options)
 
     def patch(report: dict[str, Any]) -> None:

@@ -20,7 +20,7 @@ from .readers import GridInput, read_input
 from .stripes import Stripe, approximate
 from .surface import Directrix, GridSurface
 
-__all__ = ["RunResult", "flatten_file", "flatten_surface", "grid_area"]
+__all__ = ["RunResult", "flatten_file", "flatten_surface", "grid_area", "resolved_tolerance"]
 
 
 @dataclass
@@ -157,13 +157,21 @@ def _report(path: Path, options: Options, units: Units, kind: str, surface: Grid
     }
 
 
+def resolved_tolerance(data: Any, options: Options) -> float:
+    """The absolute tolerance: options.tolerance, or its share of the input's bounding-box diagonal."""
+    if options.tolerance_relative is None:
+        return options.tolerance
+    pts = np.asarray(data.points, dtype=float).reshape(-1, 3)
+    return float(options.tolerance_relative * np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
+
+
 def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResult:
     """Flatten one input file and write its pattern files into out_dir (None: write nothing).
     With options.preview, also its pictures and NAME.report.html."""
     started = time.perf_counter()
     grid = read_input(path)
     units = options.units or Units(grid.units or "mm")
-    options = dataclasses.replace(options, units=units)
+    options = dataclasses.replace(options, units=units, tolerance=resolved_tolerance(grid, options))
     patch = None
     if not isinstance(grid, GridInput):  # meshes, cross-sections, STEP: several parts (parts.py)
         if options.method != Method.dc:

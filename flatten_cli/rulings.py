@@ -176,6 +176,9 @@ def _banded_path(c1: Directrix, c2: Directrix, length_weight: float, half: int) 
     return path
 
 
+MAX_SEARCH_CELLS = 40_000_000  # (m, n) cells of the ruling search: three float arrays, under 1 GiB
+
+
 def optimal_correspondence(c1: Directrix, c2: Directrix, length_weight: float,
                            max_sine: float) -> Correspondence:
     """The monotone rulings of least summed developability residual (plus a small length term).
@@ -184,6 +187,11 @@ def optimal_correspondence(c1: Directrix, c2: Directrix, length_weight: float,
     mean residual above max_sine, i.e. no near-developable stripe joins the two curves.
     """
     m, n = len(c1.points), len(c2.points)
+    if m * n > MAX_SEARCH_CELLS:
+        from .errors import BudgetError
+
+        raise BudgetError(f"the rulings between two directrices of {m} and {n} points would need "
+                          f"{3 * 8 * m * n / 2**30:.1f} GiB")
     if m == 1 or n == 1:
         path = np.column_stack([np.arange(max(m, n)) * (m > 1), np.arange(max(m, n)) * (n > 1)])
         return _finish(c1, c2, path, fallback=False)

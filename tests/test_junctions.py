@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from flatten_cli.distance import points_to_triangles
-from flatten_cli.options import Axis, Options
+from flatten_cli.options import Axis, Division, Options
 from flatten_cli.pipeline import flatten_file
 from flatten_cli.stripes import SLIVER_FRACTION
 
@@ -174,10 +174,15 @@ def test_two_legs_each_foot_is_its_own_cap(tmp_path: Path) -> None:
 def test_three_legs_splitting_at_once_are_reported_not_covered(tmp_path: Path) -> None:
     path = tmp_path / "trident.stl"
     legged_body(3).save(path)
-    report = flatten_file(path, tmp_path / "out", Options(tolerance=TOLERANCE)).pattern.report
+    sections = Options(tolerance=TOLERANCE, division=Division.sections)
+    report = flatten_file(path, tmp_path / "out", sections).pattern.report
     runs = report["surface"]["division"]["runs"]
     # three legs with round feet (caps, not points), and the torso above
     assert len(runs) == 4 and sum(r["ends"] == ["cap", "junction"] for r in runs) == 3
     (note,) = report["summary"]["not_covered"]
     assert "3 section(s) become 1" in note
     assert report["summary"]["within_tolerance"] is False
+    # by default such a body is divided into pieces of its facets instead: nothing left uncovered
+    report = flatten_file(path, tmp_path / "auto", Options(tolerance=TOLERANCE)).pattern.report
+    assert report["surface"]["division"]["method"] == "facets"
+    assert "not_covered" not in report["summary"] and report["summary"]["within_tolerance"]

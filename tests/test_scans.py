@@ -58,15 +58,15 @@ def sphere_mesh(radius: float = 50.0, n: int = 80) -> tuple[np.ndarray, np.ndarr
     return np.array(m.points, float), np.array(m.faces).reshape(-1, 4)[:, 1:]
 
 
-def flattened(mesh: Any, folder: Path, name: str, tolerance: float = 0.5) -> tuple[Path, Path, dict]:
-    """The mesh (a pyvista PolyData) saved as NAME.stl and run at the tolerance: (its path, the
-    run's output folder, its report)."""
+def flattened(mesh: Any, folder: Path, name: str, tolerance: float = 0.5, *args: str) -> tuple[Path, Path, dict]:
+    """The mesh (a pyvista PolyData) saved as NAME.stl and run at the tolerance, with more options
+    args: (its path, the run's output folder, its report)."""
     import json
 
     path = folder / f"{name}.stl"
     mesh.save(path)
     out = folder / "out"
-    result = runner.invoke(app, ["run", str(path), "-o", str(out), "-t", str(tolerance), "--quiet"])
+    result = runner.invoke(app, ["run", str(path), "-o", str(out), "-t", str(tolerance), "--quiet", *args])
     assert result.exit_code == 0, result.output
     return path, out / name, json.loads((out / name / f"{name}.report.json").read_text())
 
@@ -162,7 +162,7 @@ def test_a_noisy_scan_keeps_its_tips_within_tolerance(tmp_path: Path) -> None:
 
     mesh = pv.ParametricEllipsoid(60, 40, 30, u_res=160, v_res=100).triangulate().clean()
     mesh.points = mesh.points + np.random.default_rng(1).normal(0.0, 0.05, mesh.points.shape)  # scanner noise
-    _, _, report = flattened(mesh, tmp_path, "scan")
+    _, _, report = flattened(mesh, tmp_path, "scan", 0.5, "--division", "sections")
     # the noise pokes beyond a tip's cut in islands outside the last loop: those are measured to
     # the band's last stripe beside them, not to the tip's disk 2 mm away (2.02 reported before)
     tips = [s for s in report["stripes"] if s["id"].startswith("C")]

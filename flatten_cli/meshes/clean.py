@@ -20,9 +20,10 @@ class CleanMesh:
     diagonal: float
 
 
-def clean_mesh(vertices: np.ndarray, faces: np.ndarray) -> CleanMesh:
-    """Weld vertices closer than 1e-9 of the bounding-box diagonal; drop triangles that lose
-    their area or repeat another one; drop unused vertices.
+def clean_mesh(vertices: np.ndarray, faces: np.ndarray, crack: float = 0.0) -> CleanMesh:
+    """Weld vertices closer than 1e-9 of the bounding-box diagonal, and boundary vertices closer
+    than `crack` to another boundary vertex (the two sides of an unwelded seam); drop triangles
+    that lose their area or repeat another one; drop unused vertices.
 
     vertices : (n, 3) float ; faces : (t, 3) int
     """
@@ -33,6 +34,8 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray) -> CleanMesh:
     _, first, inverse = np.unique(grid, axis=0, return_index=True, return_inverse=True)
     f = inverse.reshape(-1)[f]
     v = v[first]
+    if crack > 0:
+        v, f = _stitch_cracks(v, f, crack)
     f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
     area2 = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
     f = f[area2 > 1e-14 * diag * diag]
@@ -40,6 +43,31 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray) -> CleanMesh:
     f = f[np.sort(keep)]
     used, f = np.unique(f, return_inverse=True)
     return CleanMesh(v[used], f.reshape(-1, 3), diag)
+
+
+def _stitch_cracks(v: np.ndarray, f: np.ndarray, gap: float) -> tuple[np.ndarray, np.ndarray]:
+    """Boundary vertices within `gap` of each other merged at their mean position."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    a = f.reshape(-1)
+    b = np.roll(f, -1, axis=1).reshape(-1)
+    key = np.minimum(a, b) * (len(v) + 1) + np.maximum(a, b)
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    rim = np.unique(np.concatenate([a[counts[inverse] == 1], b[counts[inverse] == 1]]))
+    if len(rim) < 2:
+        return v, f
+    pairs = cKDTree(v[rim]).query_pairs(gap, output_type="ndarray")
+    if len(pairs) == 0:
+        return v, f
+    n = len(v)
+    graph = coo_matrix((np.ones(len(pairs)), (rim[pairs[:, 0]], rim[pairs[:, 1]])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    sums = np.zeros((label.max() + 1, 3))
+    np.add.at(sums, label, v)
+    size = np.bincount(label)
+    return sums / size[:, None], label[f]
 
 
 def edge_table(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

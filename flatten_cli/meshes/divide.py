@@ -21,21 +21,24 @@ from .clean import CleanMesh, clean_mesh, edge_table
 from .simplify import Simplified, lattice_points, simplify_within
 from .unfold import GrownPiece, crease_edges, grow_pieces, guide_field
 
-__all__ = ["FacetDivision", "divide_into_facets", "facet_pieces", "BAND_EDGES"]
+__all__ = ["FacetDivision", "divide_into_facets", "facet_pieces", "sections_may_serve", "BAND_EDGES"]
 
-import os
-BAND_EDGES = float(os.environ.get('BAND', '1.0'))  # how far along the guide a piece reaches, in median facet edges
+CRACK_FRACTION = 0.25  # boundary vertices closer than this share of the tolerance are one (an unwelded seam)
+BAND_EDGES = 2.0  # how far along the guide a piece reaches, in spans of a facet along it (90th percentile)
 
 
 @dataclass
 class FacetDivision:
     """The simplified facets and the pieces grown over them."""
 
-    mesh: CleanMesh
+    mesh: CleanMesh  # the input, its cracks stitched: what the facets simplify
     facets: Simplified
     pieces: list[GrownPiece]
     creases: int  # crease edges of the facets (seams by the crease angle)
     parts: int  # connected parts of the facets
+    crease_mask: np.ndarray  # (t, 3) bool: edge k of each facet is a crease
+    component: np.ndarray  # (t,) int: the connected part of each facet
+    reference: CleanMesh  # the input as read (welded only where vertices coincide): what pieces are measured to
 
 
 def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options, path: str = "") -> FacetDivision:
@@ -45,19 +48,113 @@ def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options
     """
     from ..slicing import mesh_components
 
-    mesh = clean_mesh(vertices, faces)
-    if len(mesh.faces) == 0:
+    reference = clean_mesh(vertices, faces)
+    if len(reference.faces) == 0:
         raise InputError(path, "no triangle of the mesh has any area")
+    mesh = clean_mesh(vertices, faces, crack=CRACK_FRACTION * options.tolerance)
     facets = simplify_within(mesh, options.tolerance)
     v, f = facets.vertices, facets.faces
-    _, face_edges, neighbours = edge_table(f)
-    del face_edges
-    creases = crease_edges(v, f, neighbours, options.crease_angle)
+    _, _, neighbours = edge_table(f)
+    creases = crease_edges(v, f, neighbours, options.crease_angle) & _near_input_creases(
+        mesh, v, f, options.crease_angle, options.tolerance)
     count, _, component = mesh_components(len(v), f)
     guide = guide_field(v, f, component)
     spread = guide.max(axis=1) - guide.min(axis=1)
     pieces = grow_pieces(v, f, neighbours, creases, guide, BAND_EDGES * float(np.quantile(spread, 0.9)))
-    return FacetDivision(mesh, facets, pieces, int(creases.sum()) // 2, count)
+    return FacetDivision(mesh, facets, pieces, int(creases.sum()) // 2, count, creases, component, reference)
+
+
+def sections_may_serve(division: FacetDivision, axis: np.ndarray, seam: np.ndarray) -> bool:
+    """Whether plane sections across the axis can divide this mesh: run on its facets (a coarse
+    copy, cheap to slice), they leave no slab uncovered, and every crease runs across the axis
+    (the rim of an end face), not along it for more than a tenth of the diagonal."""
+    from ..bodies import mesh_runs
+    from ..readers.base import MeshInput
+
+    v, f = division.facets.vertices, division.facets.faces
+    face, corner = np.nonzero(division.crease_mask)
+    if len(face):  # (each crease edge is seen from both its facets)
+        d = v[f[face, (corner + 1) % 3]] - v[f[face, corner]]
+        length = np.linalg.norm(d, axis=1)
+        along = np.abs(d @ axis) > 0.3 * length
+        if length[along].sum() > 2 * 0.1 * division.mesh.diagonal:
+            return False
+    runs, plan = mesh_runs(MeshInput("facets", "mesh", v, f, None), axis, seam, division.facets.deviation + 1e-9)
+    return bool(runs) and not plan.get("not_covered")
+
+
+def _near_input_creases(mesh: CleanMesh, v: np.ndarray, f: np.ndarray, angle: float | None,
+                        tolerance: float) -> np.ndarray:
+    """(t, 3) bool: facet edges that run along creases of the input itself (within the tolerance
+    at both ends and the middle). Coarse facets meet at steep angles over smooth curvature too; only
+    where the input has a sharp edge is that a crease."""
+    if angle is None:
+        return np.zeros(f.shape, dtype=bool)
+    _, _, nb = edge_table(mesh.faces)
+    sharp = crease_edges(mesh.vertices, mesh.faces, nb, angle)
+    face, corner = np.nonzero(sharp)
+    keep = _sharp_at_scale(mesh, face, corner, angle, 4 * tolerance)
+    face, corner = face[keep], corner[keep]
+    if len(face) == 0:
+        return np.zeros(f.shape, dtype=bool)
+    ia, ib = mesh.faces[face, corner], mesh.faces[face, (corner + 1) % 3]
+    keep = _long_chains(ia, ib, mesh.vertices, max(10 * tolerance, 0.02 * mesh.diagonal))
+    if not keep.any():
+        return np.zeros(f.shape, dtype=bool)
+    a, b = mesh.vertices[ia[keep]], mesh.vertices[ib[keep]]
+    from scipy.spatial import cKDTree
+
+    points = np.vstack([a, b, 0.5 * (a + b)])
+    tree = cKDTree(points)
+    step = float(np.linalg.norm(b - a, axis=1).max())
+    ends = v[f], v[np.roll(f, -1, axis=1)]
+    near = np.ones(f.shape, dtype=bool)
+    for p in (ends[0], ends[1], 0.5 * (ends[0] + ends[1])):
+        gap, _ = tree.query(p.reshape(-1, 3))
+        near &= (gap <= tolerance + step).reshape(f.shape)
+    return near
+
+
+def _sharp_at_scale(mesh: CleanMesh, face: np.ndarray, corner: np.ndarray, angle: float,
+                    radius: float) -> np.ndarray:
+    """(e,) bool: which steep edges (edge `corner` of `face`) stay steep at the tolerance's scale:
+    the mean normals of the input within a third of the radius, half the radius away on either
+    side, differ by more than the angle. Scan noise tilts single triangles, not their mean."""
+    if len(face) == 0:
+        return np.zeros(0, dtype=bool)
+    from scipy.spatial import cKDTree
+
+    v, f = mesh.vertices, mesh.faces
+    cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # twice the area along the normal
+    centroids = v[f].mean(axis=1)
+    a, b = v[f[face, corner]], v[f[face, (corner + 1) % 3]]
+    middle = 0.5 * (a + b)
+    tree = cKDTree(centroids)
+    _, _, nb = edge_table(f)
+    sides = []
+    for g in (face, nb[face, corner]):
+        inward = centroids[g] - middle
+        d = (b - a) / np.maximum(np.linalg.norm(b - a, axis=1, keepdims=True), 1e-300)
+        inward -= np.einsum("ij,ij->i", inward, d)[:, None] * d
+        inward /= np.maximum(np.linalg.norm(inward, axis=1, keepdims=True), 1e-300)
+        balls = tree.query_ball_point(middle + 0.5 * radius * inward, r=radius / 3)
+        sums = np.array([cross[k].sum(axis=0) if len(k) else cross[g_].copy() for k, g_ in zip(balls, g, strict=True)])
+        sides.append(sums / np.maximum(np.linalg.norm(sums, axis=1, keepdims=True), 1e-300))
+    return np.einsum("ij,ij->i", sides[0], sides[1]) < np.cos(np.radians(angle))
+
+
+def _long_chains(a: np.ndarray, b: np.ndarray, vertices: np.ndarray, length: float) -> np.ndarray:
+    """(e,) bool: the edges a[k]-b[k] on chains of edges at least this long in all (a crease is
+    a curve; scan noise makes steep edges one at a time)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = len(vertices)
+    graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    edge_length = np.linalg.norm(vertices[a] - vertices[b], axis=1)
+    total = np.bincount(label[a], weights=edge_length, minlength=n)
+    return total[label[a]] >= 2 * length  # each edge is seen from both its facets
 
 
 def _stats(piece: GrownPiece, v3: np.ndarray, to_surface: np.ndarray, cover: np.ndarray, tolerance: float,
@@ -95,7 +192,7 @@ def facet_pieces(division: FacetDivision, options: Options, offset: int = 0,
 
     returns (the facets' vertices (n, 3), the pieces, the report's division block)
     """
-    mesh, facets = division.mesh, division.facets
+    mesh, facets = division.reference, division.facets
     v3, f3 = facets.vertices, facets.faces
     order = 3
     per = (order + 1) * (order + 2) // 2

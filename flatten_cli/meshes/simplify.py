@@ -16,8 +16,9 @@ import numpy as np
 from ..distance import TriangleSearch
 from .clean import CleanMesh
 
-__all__ = ["Simplified", "simplify_within", "lattice_points", "BUDGET"]
+__all__ = ["Simplified", "simplify_within", "lattice_points", "flip_slivers", "BUDGET"]
 
+SLIVER_FRACTION = 0.25  # a facet lower than this share of the tolerance is flipped (the seam check's reach is 1/20)
 BUDGET = 0.8  # share of the tolerance the facets may use; the rest covers what sampling misses
 _PRE_SIMPLIFY = 200_000  # a larger mesh is first simplified to this size, measured once
 _PROBE = 120_000  # points of the input measured during the bisection (all of them at the end)
@@ -62,6 +63,53 @@ def _collapse(v: np.ndarray, f: np.ndarray, keep: int) -> tuple[np.ndarray, np.n
     v2 = np.asarray(v2, dtype=float)
     f2 = f2[(f2[:, 0] != f2[:, 1]) & (f2[:, 1] != f2[:, 2]) & (f2[:, 0] != f2[:, 2])]
     return v2, f2
+
+
+def flip_slivers(v: np.ndarray, f: np.ndarray, min_height: float) -> np.ndarray:
+    """Faces (t, 3) with every sliver (a facet whose corner lies within min_height of its longest
+    edge) flipped with its neighbour across that edge, where the flip makes both facets taller.
+
+    Such a corner moves less than min_height off the surface, but its two short edges would run
+    along the neighbour's edge a hair apart: no seam could be sewn there.
+    """
+    from .clean import edge_table
+
+    f = f.copy()
+    for _ in range(8):
+        p = v[f]
+        lengths = np.linalg.norm(np.roll(p, -1, axis=1) - p, axis=2)  # edge k: corner k -> k + 1
+        area2 = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+        longest = lengths.argmax(axis=1)
+        height = area2 / np.maximum(lengths.max(axis=1), 1e-300)
+        slivers = np.flatnonzero(height < min_height)
+        if len(slivers) == 0:
+            break
+        _, _, nb = edge_table(f)
+        edges = {tuple(sorted(e)) for e in np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]).tolist()}
+        changed = np.zeros(len(f), dtype=bool)
+        flipped = 0
+        for s_ in slivers:
+            k = int(longest[s_])
+            g = int(nb[s_, k])
+            if g < 0 or changed[s_] or changed[g]:
+                continue
+            a, b, c = int(f[s_, k]), int(f[s_, (k + 1) % 3]), int(f[s_, (k + 2) % 3])
+            d = next(int(x) for x in f[g] if x != a and x != b)
+            if tuple(sorted((c, d))) in edges:
+                continue
+            new = np.array([[a, d, c], [d, b, c]])
+            q = v[new]
+            heights = np.linalg.norm(np.cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]), axis=1) / np.linalg.norm(
+                np.roll(q, -1, axis=1) - q, axis=2).max(axis=1)
+            if heights.min() <= height[s_]:
+                continue
+            f[s_], f[g] = new
+            edges.add(tuple(sorted((c, d))))
+            changed[s_] = changed[g] = True
+            flipped += 1
+        if flipped == 0:
+            break
+    return f
 
 
 def _deviation(v: np.ndarray, f: np.ndarray, probe: np.ndarray, search: TriangleSearch) -> tuple[float, float]:
@@ -123,5 +171,11 @@ def simplify_within(mesh: CleanMesh, tolerance: float) -> Simplified:
             v2, f2, to_surface, from_surface = v, f, 0.0, 0.0
     else:
         to_surface = from_surface = 0.0
+    if f2 is not f:  # slivers flipped with their neighbours: measured again
+        flipped = flip_slivers(v2, f2, SLIVER_FRACTION * tolerance)
+        if not np.array_equal(flipped, f2):
+            f2 = flipped
+            to_surface = float(search.distances(lattice_points(v2, f2)).max())
+            from_surface = float(TriangleSearch(v2[f2]).distances(points).max())
     used, f2 = np.unique(f2, return_inverse=True)
     return Simplified(v2[used], f2.reshape(-1, 3), max(to_surface, from_surface), to_surface, from_surface)

@@ -19,8 +19,6 @@ import numpy as np
 
 __all__ = ["GrownPiece", "grow_pieces", "crease_edges", "guide_field"]
 
-high_of: list[np.ndarray] = [np.zeros(0)]
-
 
 @dataclass
 class GrownPiece:
@@ -34,7 +32,8 @@ class GrownPiece:
     outline: np.ndarray
 
 
-def crease_edges(vertices: np.ndarray, faces: np.ndarray, neighbours: np.ndarray, angle_deg: float | None) -> np.ndarray:
+def crease_edges(vertices: np.ndarray, faces: np.ndarray, neighbours: np.ndarray,
+                 angle_deg: float | None) -> np.ndarray:
     """(t, 3) bool: the edges whose two facets' normals differ by more than angle_deg."""
     if angle_deg is None:
         return np.zeros(neighbours.shape, dtype=bool)
@@ -46,8 +45,8 @@ def crease_edges(vertices: np.ndarray, faces: np.ndarray, neighbours: np.ndarray
 
 
 def guide_field(vertices: np.ndarray, faces: np.ndarray, component: np.ndarray) -> np.ndarray:
-    """(t,) a distance over the surface (shortest paths along edges) from the lowest vertex of each
-    part along its longest principal axis, at each facet's centroid."""
+    """(t, 3) a distance over the surface (shortest paths along edges) from the lowest vertex of
+    each part along its longest principal axis, at each facet's corners."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import dijkstra
 
@@ -96,31 +95,48 @@ def _overlaps(tri: np.ndarray, others: np.ndarray) -> bool:
     return bool((~separated.any(axis=1)).any())
 
 
+def _touches(point: np.ndarray, others: np.ndarray, reach: float) -> bool:
+    """Whether point (2,) lies within reach of a corner of others (k, 3, 2): the outline would touch itself."""
+    if len(others) == 0:
+        return False
+    return bool((np.linalg.norm(others.reshape(-1, 2) - point, axis=1) <= reach).any())
+
+
 class _Cells:
-    """A uniform grid of cells holding the flat triangles of one piece, for overlap queries."""
+    """A uniform grid of cells holding the flat triangles of one piece, for overlap queries;
+    triangles spanning very many cells are kept aside and always returned."""
 
     def __init__(self, size: float):
         self.size = size
         self.cells: dict[tuple[int, int], list[int]] = {}
+        self.big: list[int] = []
         self.triangles: list[np.ndarray] = []
 
-    def _keys(self, tri: np.ndarray) -> list[tuple[int, int]]:
-        lo = np.floor(tri.min(axis=0) / self.size).astype(int)
-        hi = np.floor(tri.max(axis=0) / self.size).astype(int)
-        if (hi - lo).prod() > 4096:  # a huge facet: one coarse key range is enough to find it
-            hi = lo + np.minimum(hi - lo, 63)
-        return [(i, j) for i in range(lo[0], hi[0] + 1) for j in range(lo[1], hi[1] + 1)]
+    def _range(self, tri: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        lo = np.floor(tri.min(axis=0) / self.size).astype(np.int64)
+        hi = np.floor(tri.max(axis=0) / self.size).astype(np.int64)
+        return lo, hi
 
     def add(self, tri: np.ndarray) -> None:
         k = len(self.triangles)
         self.triangles.append(tri)
-        for key in self._keys(tri):
-            self.cells.setdefault(key, []).append(k)
+        lo, hi = self._range(tri)
+        if (hi - lo + 1).prod() > 256:
+            self.big.append(k)
+            return
+        for i in range(lo[0], hi[0] + 1):
+            for j in range(lo[1], hi[1] + 1):
+                self.cells.setdefault((i, j), []).append(k)
 
     def near(self, tri: np.ndarray) -> np.ndarray:
-        found: set[int] = set()
-        for key in self._keys(tri):
-            found.update(self.cells.get(key, ()))
+        found: set[int] = set(self.big)
+        lo, hi = self._range(tri)
+        if (hi - lo + 1).prod() > 256:
+            found.update(range(len(self.triangles)))
+        else:
+            for i in range(lo[0], hi[0] + 1):
+                for j in range(lo[1], hi[1] + 1):
+                    found.update(self.cells.get((i, j), ()))
         if not found:
             return np.zeros((0, 3, 2))
         return np.array([self.triangles[k] for k in found])
@@ -131,9 +147,10 @@ def grow_pieces(vertices: np.ndarray, faces: np.ndarray, neighbours: np.ndarray,
     """Every facet in exactly one piece.
 
     vertices (n, 3), faces (t, 3) oriented outward, neighbours (t, 3) the facet across edge k
-    (corner k to k + 1) or -1, blocked (t, 3) bool edges no piece crosses (creases), guide (t,)
-    the order in which facets are taken; band: how far along the guide one piece may reach from
-    its first facet (a band of the surface, so pieces run along the guide's level curves).
+    (corner k to k + 1) or -1, blocked (t, 3) bool edges no piece crosses (creases), guide (t, 3)
+    the guiding field at each facet's corners: facets are taken by its mean, and a piece takes only
+    facets starting (by their lowest corner) within band of its first facet's lowest corner, so
+    pieces run along the guide's level curves.
     """
     t = len(faces)
     owner = np.full(t, -1, dtype=np.int64)
@@ -141,19 +158,19 @@ def grow_pieces(vertices: np.ndarray, faces: np.ndarray, neighbours: np.ndarray,
     cell = float(np.median(edge_len)) or 1.0
     pieces: list[GrownPiece] = []
     open_nb = np.where(blocked, -1, neighbours)
-    low, high = guide.min(axis=1), guide.max(axis=1)
-    guide = guide.mean(axis=1)
-    high_of[0] = high
-    for seed in np.argsort(guide, kind="stable"):
+    low = guide.min(axis=1)
+    order = guide.mean(axis=1)
+    for seed in np.argsort(order, kind="stable"):
         if owner[seed] >= 0:
             continue
-        pieces.append(_grow(int(seed), len(pieces), vertices, faces, open_nb, edge_len, guide, owner, cell,
+        pieces.append(_grow(int(seed), len(pieces), vertices, faces, open_nb, edge_len, order, low, owner, cell,
                             float(low[seed]) + band))
     return pieces
 
 
 def _grow(seed: int, label: int, vertices: np.ndarray, faces: np.ndarray, open_nb: np.ndarray,
-          edge_len: np.ndarray, guide: np.ndarray, owner: np.ndarray, cell: float, reach: float) -> GrownPiece:
+          edge_len: np.ndarray, order: np.ndarray, low: np.ndarray, owner: np.ndarray, cell: float,
+          reach: float) -> GrownPiece:
     a, b, c = (int(x) for x in faces[seed])
     lab, lbc, lca = edge_len[seed]
     pa = np.zeros(2)
@@ -174,9 +191,9 @@ def _grow(seed: int, label: int, vertices: np.ndarray, faces: np.ndarray, open_n
         nonlocal counter
         for k in range(3):
             g = int(open_nb[face, k])
-            if g >= 0 and owner[g] < 0 and high_of[0][g] <= reach:
+            if g >= 0 and owner[g] < 0 and low[g] <= reach:
                 counter += 1
-                heapq.heappush(heap, (float(guide[g]), face, k, counter))
+                heapq.heappush(heap, (float(order[g]), face, k, counter))
 
     push(seed)
     while heap:
@@ -210,7 +227,8 @@ def _grow(seed: int, label: int, vertices: np.ndarray, faces: np.ndarray, open_n
                 nxt[r], prv[q] = q, r
         else:
             new = np.array([flat[p], pr, flat[q]])
-            if _overlaps(new, cells.near(new)):
+            near = cells.near(new)
+            if _overlaps(new, near) or _touches(pr, near, 1e-7 * (lpr + lrq)):
                 continue
             flat[r] = pr
             nxt[p], nxt[r] = r, q

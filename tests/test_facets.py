@@ -1,0 +1,140 @@
+"""Meshes divided into pieces of their simplified facets (flatten_cli/meshes): closed forms
+(a box is six exact rectangles, a tube's facets unroll to its area) and the invariants every
+piece keeps (its flat image keeps every 3D edge, no triangle folds, seams share their vertices,
+nothing of the input is farther than the tolerance from the pieces)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from flatten_cli.cli import app
+from flatten_cli.distance import TriangleSearch
+from flatten_cli.meshes.clean import clean_mesh, edge_table
+from flatten_cli.meshes.simplify import lattice_points, simplify_within
+from flatten_cli.options import Division, Options
+from flatten_cli.pipeline import flatten_file
+
+runner = CliRunner()
+
+
+def _box(path: Path, size: tuple[float, float, float] = (100.0, 60.0, 40.0)) -> Path:
+    import pyvista as pv
+
+    pv.Cube(x_length=size[0], y_length=size[1], z_length=size[2]).triangulate().subdivide(3).save(path)
+    return path
+
+
+def _torus(path: Path, noise: float = 0.0) -> Path:
+    import pyvista as pv
+
+    m = pv.ParametricTorus(ringradius=50, crosssectionradius=18, u_res=160, v_res=60).triangulate().clean()
+    if noise:
+        m.points = m.points + np.random.default_rng(3).normal(0, noise, m.points.shape)
+    m.save(path)
+    return path
+
+
+def _pieces_keep_their_shape(pattern, tolerance: float) -> None:
+    """Every flat edge as long as in 3D, every flat triangle counter-clockwise, pieces apart."""
+    import shapely
+
+    polygons = []
+    for piece in pattern.pieces:
+        p3 = pattern.points_3d[piece.vertex_ids][piece.triangles]
+        p2 = piece.flat[piece.triangles]
+        for i, j in ((0, 1), (1, 2), (2, 0)):
+            l3 = np.linalg.norm(p3[:, i] - p3[:, j], axis=1)
+            l2 = np.linalg.norm(p2[:, i] - p2[:, j], axis=1)
+            assert np.max(np.abs(l2 - l3) / l3) < 1e-9
+        e1, e2 = p2[:, 1] - p2[:, 0], p2[:, 2] - p2[:, 0]
+        assert np.all(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0] > 0)
+        outline = shapely.Polygon(piece.flat[piece.outline])
+        assert outline.is_valid and outline.exterior.is_simple
+        polygons.append(outline)
+    union = shapely.unary_union(polygons).area
+    assert union == pytest.approx(sum(p.area for p in polygons), rel=1e-9)
+    assert all(p.stats.max_deviation <= tolerance for p in pattern.pieces)
+
+
+def test_box_is_six_exact_rectangles(tmp_path: Path) -> None:
+    path = _box(tmp_path / "box.stl")
+    result = flatten_file(path, tmp_path / "out", Options(tolerance=0.5, division=Division.facets))
+    pieces = result.pattern.pieces
+    areas = sorted(round(p.stats.area_flat, 6) for p in pieces)
+    assert areas == sorted([6000.0, 6000.0, 4000.0, 4000.0, 2400.0, 2400.0])
+    assert result.pattern.report["summary"]["max_deviation"] < 1e-9
+    division = result.pattern.report["surface"]["division"]
+    assert division["method"] == "facets" and division["crease_edges"] == 12
+    _pieces_keep_their_shape(result.pattern, 0.5)
+    # every edge of the box is a seam between two faces: 12 shared edges of the box's own lengths
+    summary = result.pattern.report["summary"]
+    assert summary["shared_edges"] == 12 and summary["worst_seam_mismatch"] < 1e-9
+
+
+def test_crease_angle_off_joins_the_faces(tmp_path: Path) -> None:
+    path = _box(tmp_path / "box.stl")
+    result = flatten_file(path, tmp_path / "out", Options(tolerance=0.5, division=Division.facets,
+                                                          crease_angle=None))
+    assert len(result.pattern.pieces) < 6
+    _pieces_keep_their_shape(result.pattern, 0.5)
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.05])
+def test_torus_facets_cover_the_surface_within_tolerance(tmp_path: Path, noise: float) -> None:
+    tolerance = 0.8
+    path = _torus(tmp_path / "torus.stl", noise)
+    result = flatten_file(path, tmp_path / "out", Options(tolerance=tolerance, division=Division.facets))
+    pattern = result.pattern
+    _pieces_keep_their_shape(pattern, tolerance)
+    # measured here on the input itself, both ways
+    from flatten_cli.readers import read_input
+
+    mesh = read_input(path)
+    triangles = np.vstack([pattern.points_3d[p.vertex_ids][p.triangles] for p in pattern.pieces])
+    cover = TriangleSearch(triangles).distances(np.vstack([mesh.vertices, mesh.vertices[mesh.faces].mean(axis=1)]))
+    hug = TriangleSearch(mesh.vertices[mesh.faces]).distances(
+        lattice_points(triangles.reshape(-1, 3), np.arange(3 * len(triangles)).reshape(-1, 3), 4))
+    assert max(cover.max(), hug.max()) <= tolerance
+    assert pattern.report["summary"]["max_deviation"] == pytest.approx(max(cover.max(), hug.max()), rel=0.1)
+    # the torus's area is 4 pi^2 R r; the facets lie within the tolerance of it, either side
+    area = sum(p.stats.area_flat for p in pattern.pieces)
+    assert area == pytest.approx(4 * np.pi**2 * 50 * 18, rel=0.02)
+    # seams: both sides of every shared edge are the same 3D vertices, so equal lengths
+    assert pattern.report["summary"]["seams_match"]
+
+
+def test_simplification_meets_its_budget_and_collapses_noise() -> None:
+    import pyvista as pv
+
+    m = pv.Sphere(radius=50, theta_resolution=120, phi_resolution=60).triangulate().clean()
+    v = np.array(m.points) + np.random.default_rng(0).normal(0, 0.03, (m.n_points, 3))
+    mesh = clean_mesh(v, np.array(m.faces).reshape(-1, 4)[:, 1:])
+    facets = simplify_within(mesh, 1.0)
+    assert facets.deviation <= 0.8 and len(facets.faces) < len(mesh.faces) / 10
+    # R (1 - cos(a / 2)) <= budget bounds the facet size on a sphere: some hundreds of facets
+    assert 100 < len(facets.faces) < 2000
+    _, _, neighbours = edge_table(facets.faces)
+    assert (neighbours >= 0).all()  # still closed and consistently oriented
+
+
+def test_relative_tolerance_is_a_share_of_the_diagonal(tmp_path: Path) -> None:
+    path = _box(tmp_path / "box.stl")
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["run", str(path), "-o", str(out), "-t", "1%", "--quiet"])
+    assert result.exit_code == 0, result.output
+    report = json.loads((out / "box" / "box.report.json").read_text())
+    assert report["tolerance"] == pytest.approx(0.01 * np.sqrt(100**2 + 60**2 + 40**2))
+    bad = runner.invoke(app, ["run", str(path), "-o", str(out), "-t", "abc%"])
+    assert bad.exit_code == 2 and "percentage" in bad.output
+
+
+def test_info_prints_the_division_of_a_mesh(tmp_path: Path) -> None:
+    path = _box(tmp_path / "box.stl")
+    result = runner.invoke(app, ["info", str(path), "-t", "0.5%"])
+    assert result.exit_code == 0, result.output
+    assert "division by facets at tolerance 0.616" in result.output and "6 pieces" in result.output
