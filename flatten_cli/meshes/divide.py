@@ -24,6 +24,7 @@ from .unfold import GrownPiece, crease_edges, grow_pieces, guide_field
 __all__ = ["FacetDivision", "divide_into_facets", "facet_pieces", "sections_may_serve", "BAND_EDGES"]
 
 CRACK_FRACTION = 0.25  # boundary vertices closer than this share of the tolerance are one (an unwelded seam)
+CREASE_SCALE = 4.0  # creases are judged between the input's mean normals over this many tolerances
 BAND_EDGES = 2.0  # how far along the guide a piece reaches, in spans of a facet along it (90th percentile)
 
 
@@ -54,9 +55,12 @@ def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options
     mesh = clean_mesh(vertices, faces, crack=CRACK_FRACTION * options.tolerance)
     facets = simplify_within(mesh, options.tolerance)
     v, f = facets.vertices, facets.faces
-    _, _, neighbours = edge_table(f)
-    creases = crease_edges(v, f, neighbours, options.crease_angle) & _near_input_creases(
-        mesh, v, f, options.crease_angle, options.tolerance)
+    edges, face_edges, neighbours = edge_table(f)
+    steep = crease_edges(v, f, neighbours, options.crease_angle)
+    judged = _input_creases(mesh, v, f, steep, options.crease_angle, CREASE_SCALE * options.tolerance)
+    on_edge = np.zeros(len(edges), dtype=bool)
+    on_edge[face_edges[judged]] = True  # both facets of an edge see the same crease
+    creases = on_edge[face_edges] & (neighbours >= 0)
     count, _, component = mesh_components(len(v), f)
     guide = guide_field(v, f, component)
     spread = guide.max(axis=1) - guide.min(axis=1)
@@ -83,78 +87,39 @@ def sections_may_serve(division: FacetDivision, axis: np.ndarray, seam: np.ndarr
     return bool(runs) and not plan.get("not_covered")
 
 
-def _near_input_creases(mesh: CleanMesh, v: np.ndarray, f: np.ndarray, angle: float | None,
-                        tolerance: float) -> np.ndarray:
-    """(t, 3) bool: facet edges that run along creases of the input itself (within the tolerance
-    at both ends and the middle). Coarse facets meet at steep angles over smooth curvature too; only
-    where the input has a sharp edge is that a crease."""
-    if angle is None:
-        return np.zeros(f.shape, dtype=bool)
-    _, _, nb = edge_table(mesh.faces)
-    sharp = crease_edges(mesh.vertices, mesh.faces, nb, angle)
-    face, corner = np.nonzero(sharp)
-    keep = _sharp_at_scale(mesh, face, corner, angle, 4 * tolerance)
-    face, corner = face[keep], corner[keep]
-    if len(face) == 0:
-        return np.zeros(f.shape, dtype=bool)
-    ia, ib = mesh.faces[face, corner], mesh.faces[face, (corner + 1) % 3]
-    keep = _long_chains(ia, ib, mesh.vertices, max(10 * tolerance, 0.02 * mesh.diagonal))
-    if not keep.any():
-        return np.zeros(f.shape, dtype=bool)
-    a, b = mesh.vertices[ia[keep]], mesh.vertices[ib[keep]]
+def _input_creases(mesh: CleanMesh, v: np.ndarray, f: np.ndarray, steep: np.ndarray, angle: float | None,
+                   radius: float) -> np.ndarray:
+    """(t, 3) bool: which steep facet edges are creases of the input itself: the input's mean
+    normals near the edge's middle, inside each of its two facets, differ by more than the angle.
+
+    Coarse facets meet at steep angles over smooth curvature too, and scan noise tilts single
+    triangles; only a sharp edge of the input keeps its angle between means taken over a
+    neighbourhood of the given radius (a few tolerances) on either side.
+    """
+    out = np.zeros(f.shape, dtype=bool)
+    face, corner = np.nonzero(steep)
+    if angle is None or len(face) == 0:
+        return out
     from scipy.spatial import cKDTree
 
-    points = np.vstack([a, b, 0.5 * (a + b)])
-    tree = cKDTree(points)
-    step = float(np.linalg.norm(b - a, axis=1).max())
-    ends = v[f], v[np.roll(f, -1, axis=1)]
-    near = np.ones(f.shape, dtype=bool)
-    for p in (ends[0], ends[1], 0.5 * (ends[0] + ends[1])):
-        gap, _ = tree.query(p.reshape(-1, 3))
-        near &= (gap <= tolerance + step).reshape(f.shape)
-    return near
-
-
-def _sharp_at_scale(mesh: CleanMesh, face: np.ndarray, corner: np.ndarray, angle: float,
-                    radius: float) -> np.ndarray:
-    """(e,) bool: which steep edges (edge `corner` of `face`) stay steep at the tolerance's scale:
-    the mean normals of the input within a third of the radius, half the radius away on either
-    side, differ by more than the angle. Scan noise tilts single triangles, not their mean."""
-    if len(face) == 0:
-        return np.zeros(0, dtype=bool)
-    from scipy.spatial import cKDTree
-
-    v, f = mesh.vertices, mesh.faces
-    cross = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])  # twice the area along the normal
-    centroids = v[f].mean(axis=1)
+    mv, mf = mesh.vertices, mesh.faces
+    weighted = np.cross(mv[mf[:, 1]] - mv[mf[:, 0]], mv[mf[:, 2]] - mv[mf[:, 0]])  # area times normal
+    tree = cKDTree(mv[mf].mean(axis=1))
     a, b = v[f[face, corner]], v[f[face, (corner + 1) % 3]]
     middle = 0.5 * (a + b)
-    tree = cKDTree(centroids)
     _, _, nb = edge_table(f)
-    sides = []
+    means = []
     for g in (face, nb[face, corner]):
-        inward = centroids[g] - middle
-        d = (b - a) / np.maximum(np.linalg.norm(b - a, axis=1, keepdims=True), 1e-300)
-        inward -= np.einsum("ij,ij->i", inward, d)[:, None] * d
-        inward /= np.maximum(np.linalg.norm(inward, axis=1, keepdims=True), 1e-300)
-        balls = tree.query_ball_point(middle + 0.5 * radius * inward, r=radius / 3)
-        sums = np.array([cross[k].sum(axis=0) if len(k) else cross[g_].copy() for k, g_ in zip(balls, g, strict=True)])
-        sides.append(sums / np.maximum(np.linalg.norm(sums, axis=1, keepdims=True), 1e-300))
-    return np.einsum("ij,ij->i", sides[0], sides[1]) < np.cos(np.radians(angle))
-
-
-def _long_chains(a: np.ndarray, b: np.ndarray, vertices: np.ndarray, length: float) -> np.ndarray:
-    """(e,) bool: the edges a[k]-b[k] on chains of edges at least this long in all (a crease is
-    a curve; scan noise makes steep edges one at a time)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    n = len(vertices)
-    graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n))
-    _, label = connected_components(graph, directed=False)
-    edge_length = np.linalg.norm(vertices[a] - vertices[b], axis=1)
-    total = np.bincount(label[a], weights=edge_length, minlength=n)
-    return total[label[a]] >= 2 * length  # each edge is seen from both its facets
+        inward = v[f[g]].mean(axis=1) - middle
+        span = np.linalg.norm(inward, axis=1, keepdims=True)
+        reach = np.minimum(0.5 * radius, 0.7 * span)  # stay inside the facet
+        point = middle + inward / np.maximum(span, 1e-300) * reach
+        balls = tree.query_ball_point(point, r=radius / 3)
+        sums = np.array([weighted[k].sum(axis=0) if len(k) else np.zeros(3) for k in balls])
+        means.append(sums / np.maximum(np.linalg.norm(sums, axis=1, keepdims=True), 1e-300))
+    sharp = np.einsum("ij,ij->i", means[0], means[1]) < np.cos(np.radians(angle))
+    out[face[sharp], corner[sharp]] = True
+    return out
 
 
 def _stats(piece: GrownPiece, v3: np.ndarray, to_surface: np.ndarray, cover: np.ndarray, tolerance: float,
