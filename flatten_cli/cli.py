@@ -314,6 +314,37 @@ def preview(
                f" (tolerance {tolerance:g}) -> {out}")
 
 
+@app.command()
+def check(
+    run_dir: Annotated[Path, typer.Argument(help="One run's output folder (OUT/NAME).")],
+    surface: Annotated[Path | None, typer.Option(
+        help="The input that was flattened, for the deviation [default: the report's input, when found].")] = None,
+    tolerance: Annotated[float | None, typer.Option(
+        "-t", "--tolerance", min=1e-9, help="Allowed deviation, input units [default: the report's tolerance].")]
+    = None,
+    max_strain: Annotated[float | None, typer.Option(
+        min=0.0, help="Elastic material: principal stretches within 1 +- E instead of isometry (0: isometry).")]
+    = None,
+    samples: Annotated[int | None, typer.Option(
+        min=0, help="Random points on the surface and on the stripes for the deviation, besides their vertices"
+                    " [default: 100000].")] = None,
+) -> None:
+    """Verify what a run wrote, from its files alone: isometry, folds, outlines, overlaps, DXF and SVG,
+    seams, the deviation from the surface both ways, and the report's figures. Exit 1 when a check fails."""
+    from .check import check_run, summary_line
+    from .errors import FlattenError
+
+    try:
+        findings = check_run(run_dir, surface=surface, tolerance=tolerance, max_strain=max_strain, samples=samples)
+    except FlattenError as exc:
+        _error_line(str(exc))
+        raise typer.Exit(exc.exit_code) from None
+    for finding in findings:
+        typer.echo(finding.line)
+    typer.echo(summary_line(findings))
+    raise typer.Exit(EXIT_OUT_OF_TOLERANCE if any(f.failed for f in findings) else EXIT_OK)
+
+
 def main() -> None:
     try:
         app()

@@ -8,7 +8,7 @@ from enum import Enum
 __all__ = [
     "Metric", "Method", "Split", "Direction", "Axis", "Seam", "Units", "Options", "StripeSettings",
     "UNIT_INSUNITS", "UNIT_MM",
-    "Layout", "DxfFlavor", "PatternSettings", "NestSettings", "MethodSettings", "parse_grain",
+    "Layout", "DxfFlavor", "PatternSettings", "NestSettings", "MethodSettings", "CheckSettings", "parse_grain",
 ]
 
 
@@ -153,6 +153,29 @@ class MethodSettings:
     gaussian_max_darts: int = 64
     gaussian_dart_spacing: int = 3  # edges between darts, at least
     gaussian_min_area: float = 0.1  # a flat triangle keeps at least this share of its 3D area
+
+
+@dataclass(frozen=True)
+class CheckSettings:
+    """The limits of `flatten check` (flatten_cli/check.py), which re-measures what a run wrote."""
+
+    edge_error: float = 1e-6  # a flat edge keeps its 3D length within this (relative; short edges: of the part)
+    strain_slack: float = 1e-6  # --max-strain E: principal stretches within 1 +- (E + this)
+    overlap_share: float = 1e-9  # two pieces overlap when they share more than this share of the flat area
+    seam_reach: float = 1e-6  # an edge lies on another piece's boundary within this x the part's diagonal
+    seam_abs_mm: float = 0.1  # the two sides of a seam agree within 0.1 mm + 0.05 %, as the pattern stage
+    seam_relative: float = 5e-4
+    dxf_match: float = 1e-6  # DXF outlines: areas (relative) and centres (x the piece's size) as in the OBJ
+    area_match: float = 1e-6  # the report's areas against the pieces', relative
+    report_relative: float = 0.3  # the report's max deviation within 30 % of the measured one,
+    report_tolerance_share: float = 0.1  # ... or within 0.1 x the tolerance
+    samples: int = 50_000  # random points on the surface and on the stripes, besides their vertices
+    # then around the farthest 1 / refine_share of them, refine_points more each, within these
+    # barycentric radii in turn: the peaks that uniform points miss by a little
+    refine_share: int = 50
+    refine_points: int = 8
+    refine_radii: tuple[float, ...] = (0.3, 0.08, 0.02)
+    seed: int = 1
 
 
 @dataclass(frozen=True)
