@@ -5,8 +5,6 @@ piece. Checked against the closed forms of the body and by the independent accep
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -17,8 +15,8 @@ from typer.testing import CliRunner
 from flatten_cli.cli import app
 from flatten_cli.slicing import MeshSlicer, clip_beyond
 
-ROOT = Path(__file__).resolve().parents[1]
-CHECKER = ROOT.parent / "shared" / "tools" / "check_pattern.py"
+from .checking import assert_check_passes
+
 runner = CliRunner()
 
 RADIUS, HEIGHT = 40.0, 120.0
@@ -111,7 +109,6 @@ def test_clip_beyond_cuts_exactly_at_the_section() -> None:
         np.testing.assert_allclose(np.sort(p[rim], axis=0), np.sort(section.points, axis=0), atol=1e-12)
 
 
-@pytest.mark.skipif(not CHECKER.exists(), reason="shared acceptance checker absent")
 def test_saddle_top_is_flattened_in_stripes_across_the_axis(tmp_path: Path) -> None:
     tolerance = 0.5
     path = write_stl(tmp_path / "saddle.stl", *capped_cylinder(saddle(4 * tolerance)))
@@ -139,9 +136,7 @@ def test_saddle_top_is_flattened_in_stripes_across_the_axis(tmp_path: Path) -> N
     a = beyond_v[beyond_f]
     beyond = float(0.5 * np.linalg.norm(np.cross(a[:, 1] - a[:, 0], a[:, 2] - a[:, 0]), axis=1).sum())
     assert cap_area == pytest.approx(beyond, rel=5e-3)
-    check = subprocess.run([sys.executable, str(CHECKER), str(tmp_path / "out" / "saddle"), "--surface", str(path),
-                            "--tolerance", str(tolerance), "--samples", "60000"], capture_output=True, text=True)
-    assert check.returncode == 0, check.stdout
+    assert_check_passes(tmp_path / "out" / "saddle", path, tolerance=tolerance, samples=60000)
 
 
 def test_gently_curved_top_within_the_fraction_stays_one_planar_piece(tmp_path: Path) -> None:
@@ -174,7 +169,6 @@ CURVED_TOPS = {
 }
 
 
-@pytest.mark.skipif(not CHECKER.exists(), reason="shared acceptance checker absent")
 @pytest.mark.parametrize("name", sorted(CURVED_TOPS))
 def test_curved_cap_passes_the_acceptance_checker(tmp_path: Path, name: str) -> None:
     tolerance = 0.5
@@ -185,9 +179,7 @@ def test_curved_cap_passes_the_acceptance_checker(tmp_path: Path, name: str) -> 
     assert result.exit_code == 0, result.output
     report = json.loads((out / name / f"{name}.report.json").read_text())
     assert any(c["as"] == "stripes" for c in report["surface"]["division"]["caps"])
-    check = subprocess.run([sys.executable, str(CHECKER), str(out / name), "--surface", str(path),
-                            "--tolerance", str(tolerance), "--samples", "60000"], capture_output=True, text=True)
-    assert check.returncode == 0, check.stdout
+    assert_check_passes(out / name, path, tolerance=tolerance, samples=60000)
 
 
 def test_a_slanted_section_turns_to_meet_the_rim_square() -> None:

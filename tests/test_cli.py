@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,9 +11,9 @@ from typer.testing import CliRunner
 
 from flatten_cli.cli import app
 
+from .checking import assert_check_passes
 from .surfaces import cylinder, sphere
 
-SHARED = Path(__file__).resolve().parents[2] / "shared"
 runner = CliRunner()
 
 
@@ -41,15 +39,10 @@ def test_run_writes_every_contract_file(sphere_file: Path, tmp_path: Path):
     assert not list(folder.glob("*.tmp*"))
 
 
-@pytest.mark.skipif(not (SHARED / "tools" / "check_pattern.py").exists(), reason="shared checker absent")
 def test_acceptance_check_passes(sphere_file: Path, tmp_path: Path):
     out = tmp_path / "out"
     assert runner.invoke(app, ["run", str(sphere_file), "-o", str(out), "-t", "1.0"]).exit_code == 0
-    check = subprocess.run(
-        [sys.executable, str(SHARED / "tools" / "check_pattern.py"), str(out / "ball"),
-         "--surface", str(sphere_file), "--tolerance", "1.0", "--samples", "50000"],
-        capture_output=True, text=True)
-    assert check.returncode == 0, check.stdout
+    assert_check_passes(out / "ball", sphere_file, tolerance=1.0, samples=50000)
 
 
 BAD_FILES = {

@@ -5,8 +5,6 @@ form and by the independent acceptance checker."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -18,8 +16,9 @@ from flatten_cli.options import Axis, Options
 from flatten_cli.pipeline import flatten_file
 from flatten_cli.stripes import SLIVER_FRACTION
 
+from .checking import assert_check_passes
+
 TOLERANCE = 0.5
-CHECKER = Path(__file__).resolve().parents[2] / "shared" / "tools" / "check_pattern.py"
 
 
 @pytest.fixture(scope="module")
@@ -100,17 +99,15 @@ def test_no_run_ends_in_a_sliver(torus) -> None:
             assert c - b >= SLIVER_FRACTION * (b - a) * 0.999, part["id"]
 
 
-@pytest.mark.skipif(not CHECKER.exists(), reason="shared acceptance checker absent")
 def test_the_ring_passes_the_acceptance_checker(torus) -> None:
     """Mating edges included: at the junctions the seams are exact, not two loops a hair apart."""
     path, _, _ = torus
-    check = subprocess.run([sys.executable, str(CHECKER), str(path.parent / "out"), "--surface", str(path),
-                            "--tolerance", str(TOLERANCE)], capture_output=True, text=True)
-    assert check.returncode == 0, check.stdout
-    assert "PASS mating edges agree in length" in check.stdout
+    checked = assert_check_passes(path.parent / "out", path, tolerance=TOLERANCE)
+    (seams,) = checked.finding("seams")
+    assert seams.status == "pass" and " 0 unequal" in seams.message
+    assert checked.shared is None or "PASS mating edges agree in length" in checked.shared
 
 
-@pytest.mark.skipif(not CHECKER.exists(), reason="shared acceptance checker absent")
 def test_a_lopsided_ring_passes_the_acceptance_checker(tmp_path: Path) -> None:
     """A ring bent out of its symmetry: the lobes meet off its middle plane and the neck is a
     chord shorter than the seam check's reach (0.04 here, against 1.6 on the round ring)."""
@@ -124,9 +121,7 @@ def test_a_lopsided_ring_passes_the_acceptance_checker(tmp_path: Path) -> None:
     result = flatten_file(path, tmp_path / "out", Options(tolerance=TOLERANCE, axis=Axis.x))
     necks = [j["neck"] for j in result.pattern.report["surface"]["division"]["junctions"]]
     assert len(necks) == 2 and max(necks) < TOLERANCE
-    check = subprocess.run([sys.executable, str(CHECKER), str(tmp_path / "out"), "--surface", str(path),
-                            "--tolerance", str(TOLERANCE)], capture_output=True, text=True)
-    assert check.returncode == 0, check.stdout
+    assert_check_passes(tmp_path / "out", path, tolerance=TOLERANCE)
 
 
 def legged_body(legs: int, n: int = 90) -> Any:
@@ -154,7 +149,6 @@ def legged_body(legs: int, n: int = 90) -> Any:
     return grid.contour([0.0], scalars="d").triangulate().clean()
 
 
-@pytest.mark.skipif(not CHECKER.exists(), reason="shared acceptance checker absent")
 def test_two_legs_each_foot_is_its_own_cap(tmp_path: Path) -> None:
     path = tmp_path / "pants.stl"
     legged_body(2).save(path)
@@ -166,9 +160,7 @@ def test_two_legs_each_foot_is_its_own_cap(tmp_path: Path) -> None:
     # each foot's cap is measured against its own foot, not the other one 32 mm away
     assert len(feet) == 2 and all(f["max_deviation"] <= TOLERANCE for f in feet)
     assert report["summary"]["within_tolerance"]
-    check = subprocess.run([sys.executable, str(CHECKER), str(tmp_path / "out"), "--surface", str(path),
-                            "--tolerance", str(TOLERANCE)], capture_output=True, text=True)
-    assert check.returncode == 0, check.stdout
+    assert_check_passes(tmp_path / "out", path, tolerance=TOLERANCE)
 
 
 def test_three_legs_splitting_at_once_are_reported_not_covered(tmp_path: Path) -> None:

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -21,10 +19,9 @@ from flatten_cli.methods.common import boundary_loop, signed_areas
 from flatten_cli.options import Method, Options
 from flatten_cli.surface import GridSurface
 
+from .checking import assert_check_passes
 from .surfaces import cone_frustum, cylinder, sphere
 
-SHARED = Path(__file__).resolve().parents[2] / "shared"
-CHECKER = SHARED / "tools" / "check_pattern.py"
 runner = CliRunner()
 
 
@@ -58,11 +55,6 @@ def assert_flat_triangles_never_overlap(flat: np.ndarray, tri: np.ndarray) -> No
     keep = i < j
     shared = shapely.area(shapely.intersection(polygons[i[keep]], polygons[j[keep]]))
     assert shared.sum() <= 1e-9 * shapely.area(polygons).sum(), f"{int(np.sum(shared > 0))} overlapping pairs"
-
-
-def _check_pattern(run_dir: Path, surface_file: Path, tolerance: float) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, str(CHECKER), str(run_dir), "--surface", str(surface_file),
-                           "--tolerance", str(tolerance), "--samples", "50000"], capture_output=True, text=True)
 
 
 @pytest.fixture(scope="module")
@@ -155,13 +147,11 @@ def test_hoschek_refuses_a_surface_not_of_revolution(tmp_path: Path):
     assert not (tmp_path / "out" / "saddle" / "saddle.dxf").exists()
 
 
-@pytest.mark.skipif(not CHECKER.exists(), reason="shared checker absent")
 def test_hoschek_gores_pass_the_acceptance_check(sphere_file: Path, tmp_path: Path):
     out = tmp_path / "out"
     result = runner.invoke(app, ["run", str(sphere_file), "-o", str(out), "-t", "1.0", "--method", "hoschek"])
     assert result.exit_code == 0, result.output
-    check = _check_pattern(out / "ball", sphere_file, 1.0)
-    assert check.returncode == 0, check.stdout
+    assert_check_passes(out / "ball", sphere_file, tolerance=1.0, samples=50000)
 
 
 # ---- Elber ------------------------------------------------------------------------------------
@@ -176,7 +166,6 @@ def test_elber_splits_at_the_curvature_peak():
     assert elber.split_level(0.2, 0.6, levels, levels.copy(), 0.05) == (pytest.approx(0.4), False)
 
 
-@pytest.mark.skipif(not CHECKER.exists(), reason="shared checker absent")
 def test_elber_ruled_stripes_pass_the_acceptance_check(sphere_file: Path, tmp_path: Path):
     out = tmp_path / "out"
     result = runner.invoke(app, ["run", str(sphere_file), "-o", str(out), "-t", "1.0", "--method", "elber"])
@@ -188,8 +177,7 @@ def test_elber_ruled_stripes_pass_the_acceptance_check(sphere_file: Path, tmp_pa
     # u' = u is Elber's method, not a fallback for want of developable rulings
     assert report["summary"]["ruled_fallbacks"] == 0
     assert not any(s["ruled_fallback"] for s in report["stripes"])
-    check = _check_pattern(out / "ball", sphere_file, 1.0)
-    assert check.returncode == 0, check.stdout
+    assert_check_passes(out / "ball", sphere_file, tolerance=1.0, samples=50000)
 
 
 # ---- Gaussian ---------------------------------------------------------------------------------

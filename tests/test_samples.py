@@ -1,4 +1,5 @@
-"""Every sample surface, at 0.5 and 0.1, passes the independent acceptance check."""
+"""Every sample surface, at 0.5 and 0.1, passes `flatten check` (and the independent shared checker,
+where it is present)."""
 
 from __future__ import annotations
 
@@ -12,8 +13,9 @@ import pytest
 
 from flatten_cli.readers import read_input
 
+from .checking import SHARED_CHECKER, assert_check_passes
+
 ROOT = Path(__file__).resolve().parents[1]
-CHECKER = ROOT.parent / "shared" / "tools" / "check_pattern.py"
 # Scans and CAD are checked against their own reference surface at the default tolerance (below).
 SCANS = {"shoe_last.csv": "truth/shoe_last.ply", "pebble.ply": "pebble.ply", "hull_panel.step": "truth/hull_panel.ply"}
 SAMPLES = sorted(p for p in (ROOT / "sample_surfaces").glob("*.*") if p.name not in SCANS)
@@ -22,7 +24,6 @@ SAMPLES = sorted(p for p in (ROOT / "sample_surfaces").glob("*.*") if p.name not
 COUNTS_AT_0_1 = {"sphere": (36, 40, "v"), "torus": (39, 44, "v")}
 
 
-@pytest.mark.skipif(not CHECKER.exists(), reason="shared acceptance checker absent")
 @pytest.mark.parametrize("tolerance", [0.5, 0.1])
 @pytest.mark.parametrize("sample", SAMPLES, ids=[p.name for p in SAMPLES])
 def test_sample_passes_the_acceptance_check(sample: Path, tolerance: float, tmp_path: Path):
@@ -30,13 +31,11 @@ def test_sample_passes_the_acceptance_check(sample: Path, tolerance: float, tmp_
     run = subprocess.run([sys.executable, "-m", "flatten_cli", "run", str(sample), "-o", str(out),
                           "-t", str(tolerance), "--quiet"], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
-    surface = sample
-    if sample.suffix not in (".npz", ".npy"):  # the checker reads grids only as numpy files
-        surface = tmp_path / "surface.npz"
-        np.savez(surface, points=read_input(sample).points)
-    check = subprocess.run([sys.executable, str(CHECKER), str(out / sample.stem), "--surface", str(surface),
-                            "--tolerance", str(tolerance), "--samples", "60000"], capture_output=True, text=True)
-    assert check.returncode == 0, check.stdout
+    shared_surface = sample
+    if sample.suffix not in (".npz", ".npy") and SHARED_CHECKER.exists():  # it reads grids as numpy files only
+        shared_surface = tmp_path / "surface.npz"
+        np.savez(shared_surface, points=read_input(sample).points)
+    assert_check_passes(out / sample.stem, sample, tolerance=tolerance, samples=60000, shared_surface=shared_surface)
     report = json.loads((out / sample.stem / f"{sample.stem}.report.json").read_text())
     assert report["summary"]["within_tolerance"] is True
     if tolerance == 0.1 and sample.stem in COUNTS_AT_0_1:
@@ -46,7 +45,6 @@ def test_sample_passes_the_acceptance_check(sample: Path, tolerance: float, tmp_
 
 
 
-@pytest.mark.skipif(not CHECKER.exists(), reason="shared acceptance checker absent")
 @pytest.mark.parametrize("name", sorted(SCANS))
 def test_scan_and_cad_samples_pass_against_their_truth(name: str, tmp_path: Path):
     """The shoe-last sections (caps included) against the noise-free last, the closed pebble
@@ -56,10 +54,7 @@ def test_scan_and_cad_samples_pass_against_their_truth(name: str, tmp_path: Path
     run = subprocess.run([sys.executable, "-m", "flatten_cli", "run", str(sample), "-o", str(out), "-t", "0.5",
                           "--quiet"], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
-    check = subprocess.run([sys.executable, str(CHECKER), str(out / sample.stem), "--surface",
-                            str(ROOT / "sample_surfaces" / SCANS[name]), "--tolerance", "0.5", "--samples", "60000"],
-                           capture_output=True, text=True)
-    assert check.returncode == 0, check.stdout
+    assert_check_passes(out / sample.stem, ROOT / "sample_surfaces" / SCANS[name], tolerance=0.5, samples=60000)
     report = json.loads((out / sample.stem / f"{sample.stem}.report.json").read_text())
     assert report["summary"]["within_tolerance"] is True
     assert report["surface"]["kind"] == {".csv": "sections", ".ply": "mesh", ".step": "step"}[sample.suffix]

@@ -19,6 +19,7 @@ from flatten_cli.errors import InputError
 from flatten_cli.readers import MeshInput, SectionsInput, read_input
 from flatten_cli.slicing import MeshSlicer, chain_segments
 
+from .checking import assert_check_passes
 from .fuzzing import assert_reads_or_input_error, edited
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -171,9 +172,6 @@ def test_a_noisy_scan_keeps_its_tips_within_tolerance(tmp_path: Path) -> None:
 
 
 def test_a_cone_ends_in_a_fan_to_its_apex(tmp_path: Path) -> None:
-    import subprocess
-    import sys
-
     import pyvista as pv
 
     cone = pv.Cone(radius=40, height=100, resolution=360, capping=True).triangulate().subdivide(1, "linear")
@@ -184,11 +182,7 @@ def test_a_cone_ends_in_a_fan_to_its_apex(tmp_path: Path) -> None:
     band = next(s for s in report["stripes"] if s["id"].startswith("S"))
     assert band["max_deviation"] < 0.05 and band["max_edge_strain"] < 1e-9
     assert [s["id"] for s in report["stripes"]] == ["S01", "C1"]
-    checker = Path(__file__).resolve().parents[2] / "shared" / "tools" / "check_pattern.py"
-    if checker.exists():
-        check = subprocess.run([sys.executable, str(checker), str(folder), "--surface", str(path),
-                                "--tolerance", "0.5"], capture_output=True, text=True)
-        assert check.returncode == 0, check.stdout
+    assert_check_passes(folder, path, tolerance=0.5)
 
 
 def test_sections_csv_reads_unequal_sections(tmp_path: Path) -> None:

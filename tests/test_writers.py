@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -16,6 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import flatten_cli.writers as writers
+from flatten_cli.check import boundary_of, outline_loops, read_stripes
 from flatten_cli.errors import OptionsError
 from flatten_cli.layout import layout_rows, rotate
 from flatten_cli.model import FlatPiece, Pattern, PieceStats
@@ -27,7 +27,8 @@ from flatten_cli.writers.obj import format_rows, write_obj
 from flatten_cli.writers.report import report_markdown, to_json_value, write_report_json
 from flatten_cli.writers.svg import write_svg
 
-SHARED = Path(__file__).resolve().parents[2] / "shared"
+from .checking import SHARED_CHECKER, assert_check_passes
+
 RADIUS, HEIGHT, SPAN, COLUMNS = 50.0, 30.0, 1.2, 8
 
 
@@ -40,7 +41,7 @@ def stats(k: int, **extra) -> PieceStats:
     return PieceStats(**{**values, **extra})
 
 
-def cylinder_pattern(pieces: int = 2, name: str = "cyl", angles=(0.3, -2.0, 1.0)) -> Pattern:
+def cylinder_pattern(pieces: int = 2, name: str = "cyl", angles=(0.3, -2.0, 1.0), gap: float = 5.0) -> Pattern:
     """Stripes of a cylinder r=50, each a band 30 high; shared rows of 3D points along the seams.
 
     Each quad of the band is a planar rectangle, chord x 30, so the flat strip is its exact
@@ -67,7 +68,7 @@ def cylinder_pattern(pieces: int = 2, name: str = "cyl", angles=(0.3, -2.0, 1.0)
             flat=rotate(flat, angles[k % len(angles)]) + [100.0 * k, -50.0], triangles=triangles,
             outline=outline, rulings=rulings, stats=stats(k),
         ))
-    placed, sheet = layout_rows(made, gap=5.0, sheet_width=None, sheet_length=None)
+    placed, sheet = layout_rows(made, gap=gap, sheet_width=None, sheet_length=None)
     area = float(n * chord * HEIGHT)
     report = {
         "input": f"{name}.npz", "units": "mm", "method": "dc", "split": "adaptive", "direction": "v",
@@ -139,16 +140,25 @@ def test_obj_triangles_are_isometric(tmp_path):
         np.testing.assert_allclose(l2, l3, rtol=1e-12)
 
 
-@pytest.mark.skipif(not (SHARED / "tools" / "check_pattern.py").exists(), reason="shared checker absent")
-def test_obj_agrees_with_the_acceptance_reader(tmp_path):
-    sys.path.insert(0, str(SHARED / "tools"))
-    try:
-        import check_pattern
-    finally:
-        sys.path.remove(str(SHARED / "tools"))
+def test_obj_agrees_with_the_check_reader(tmp_path):
+    """flatten check's reader, and the shared checker's where it is present."""
     pattern = cylinder_pattern(2)
     path = tmp_path / "cyl.stripes.obj"
     write_obj(pattern, path)
+    stripes = read_stripes(path)
+    np.testing.assert_allclose(stripes.v, pattern.points_3d, atol=1e-12)
+    np.testing.assert_allclose(stripes.vt, np.vstack([p.flat for p in pattern.pieces]), atol=1e-12)
+    assert stripes.names == tuple(p.id for p in pattern.pieces)
+    _, loop_of, piece_of_loop, simple = outline_loops(stripes, boundary_of(stripes))
+    assert simple.all() and np.bincount(piece_of_loop).tolist() == [1] * len(pattern.pieces)
+    assert np.bincount(loop_of)[np.argsort(piece_of_loop)].tolist() == [len(p.outline) for p in pattern.pieces]
+    if not SHARED_CHECKER.exists():
+        return
+    sys.path.insert(0, str(SHARED_CHECKER.parent))
+    try:
+        import check_pattern
+    finally:
+        sys.path.remove(str(SHARED_CHECKER.parent))
     v, vt, groups = check_pattern.read_stripes_obj(path)
     np.testing.assert_allclose(v, pattern.points_3d, atol=1e-12)
     np.testing.assert_allclose(vt, np.vstack([p.flat for p in pattern.pieces]), atol=1e-12)
@@ -445,14 +455,13 @@ def test_atomic_output_replaces_only_on_success(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b", "c"]
 
 
-@pytest.mark.skipif(not (SHARED / "tools" / "check_pattern.py").exists(), reason="shared checker absent")
 @pytest.mark.parametrize("allowance", [0.0, 3.0])
 def test_acceptance_checker_passes_on_written_files(tmp_path, allowance):
     out = tmp_path / "cyl"
-    write_pattern(cylinder_pattern(3), out, Options(seam_allowance=allowance))
-    run = subprocess.run(
-        [sys.executable, str(SHARED / "tools" / "check_pattern.py"), str(out)],
-        capture_output=True, text=True, timeout=300,
-    )
-    assert run.returncode == 0, run.stdout + run.stderr
-    assert "FAIL" not in run.stdout
+    # laid out for the allowance, as a run does: 5 between the cut lines
+    write_pattern(cylinder_pattern(3, gap=5.0 + 2 * allowance), out, Options(seam_allowance=allowance))
+    checked = assert_check_passes(out)
+    assert checked.shared is None or "FAIL" not in checked.shared
+    # the two seams between the three bands, one length on both sides
+    (seams,) = checked.finding("seams")
+    assert seams.status == "pass" and "2 shared boundaries, 0 unequal" in seams.message

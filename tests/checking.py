@@ -1,0 +1,55 @@
+"""The acceptance check of a run's folder, for the tests: `flatten check` (in process) always, and
+the independent shared checker (../shared/tools/check_pattern.py) as a second opinion where it is
+present, so a fresh clone without ../shared skips nothing for want of it."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from flatten_cli.check import Finding, check_run
+
+SHARED_CHECKER = Path(__file__).resolve().parents[2] / "shared" / "tools" / "check_pattern.py"
+
+__all__ = ["SHARED_CHECKER", "Checked", "assert_check_passes"]
+
+
+@dataclass(frozen=True)
+class Checked:
+    """What both checkers said: flatten check's findings, and the shared checker's output (None
+    where it is absent)."""
+
+    findings: list[Finding]
+    shared: str | None
+
+    def finding(self, check: str) -> list[Finding]:
+        return [f for f in self.findings if f.check == check]
+
+
+def assert_check_passes(folder: Path, surface: Path | None = None, tolerance: float | None = None,
+                        samples: int | None = None, shared_surface: Path | None = None) -> Checked:
+    """Assert that the run in ``folder`` passes `flatten check` and, where present, the shared checker.
+
+    surface        : the input, for flatten check (any kind the tool reads)
+    shared_surface : the same for the shared checker, which reads grids only as numpy files
+                     [default: surface]
+    samples        : random points per side for both [default: each checker's own]
+    """
+    findings = check_run(folder, surface=surface, tolerance=tolerance, samples=samples)
+    assert not any(f.failed for f in findings), "\n".join(f.line for f in findings)
+    shared = None
+    if SHARED_CHECKER.exists():
+        args = [sys.executable, str(SHARED_CHECKER), str(folder)]
+        reference = shared_surface if shared_surface is not None else surface
+        if reference is not None:
+            args += ["--surface", str(reference)]
+        if tolerance is not None:
+            args += ["--tolerance", str(tolerance)]
+        if samples is not None:
+            args += ["--samples", str(samples)]
+        run = subprocess.run(args, capture_output=True, text=True, timeout=600)
+        assert run.returncode == 0, run.stdout + run.stderr
+        shared = run.stdout
+    return Checked(findings, shared)
