@@ -45,6 +45,7 @@ __all__ = [
     "find_run",
     "read_stripes",
     "read_report",
+    "DxfLoops",
     "read_dxf_loops",
     "boundary_of",
     "edge_errors",
@@ -478,49 +479,133 @@ def seam_lengths(points: np.ndarray, boundary: Boundary, reach: float) -> tuple[
 # ----------------------------------------------------------------------------- the pattern files
 
 
-def read_dxf_loops(path: Path) -> tuple[dict[str, list[np.ndarray]], dict[str, list[bool]], Any]:
-    """The polylines of a DXF by kind of line: {"OUTLINE": [(k, 2) ...], "CUT": [...]}, whether each
-    is closed, and the document. The layers are named (r2010, r12) or numbered (ASTM: 14 sew line =
-    outline, 1 boundary = cut line); ASTM pieces are blocks, read through their inserts."""
-    import ezdxf
-    from ezdxf.entities import Insert
+@dataclass(frozen=True)
+class DxfLoops:
+    """What the check reads of a DXF: its version ($ACADVER, "AC1009" is R12), $INSUNITS (None where
+    absent), and the polylines of each kind of line, {"OUTLINE": [(k, 2) float, ...], "CUT": [...]},
+    with whether each is closed."""
 
+    version: str
+    insunits: int | None
+    loops: dict[str, list[np.ndarray]]
+    closed: dict[str, list[bool]]
+
+
+def _dxf_pairs(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The (code, value) pairs of an ASCII DXF: codes (p,) int, values (p,) object (str)."""
     try:
-        doc = ezdxf.readfile(str(path))
+        data = path.read_bytes()
     except OSError as exc:
         raise InputError(path, f"cannot be read ({exc.strerror or exc})") from None
-    except Exception as exc:  # ezdxf's structure errors: the file is not a DXF it can read
-        raise InputError(path, f"not a readable DXF ({type(exc).__name__}: {' '.join(str(exc).split())[:160]})"
-                         ) from None
-    layers = {layer.dxf.name.upper() for layer in doc.layers}
-    names = {"OUTLINE": "OUTLINE", "CUT": "CUT"} if "OUTLINE" in layers or "14" not in layers \
+    if data.startswith(b"AutoCAD Binary DXF"):
+        raise InputError(path, "a binary DXF; expected an ASCII DXF as flatten writes")
+    lines = data.decode("utf-8", errors="replace").splitlines()
+    if len(lines) % 2:
+        lines.append("")  # a last code without a value: EOF
+    try:
+        codes = np.fromiter(map(int, lines[0::2]), dtype=np.int64, count=len(lines) // 2)
+    except ValueError:
+        bad = next(k for k, c in enumerate(lines[0::2]) if not c.strip().lstrip("-").isdigit())
+        raise InputError(path, f"line {2 * bad + 1}: {lines[2 * bad][:40]!r} is not a DXF group code;"
+                               " expected an ASCII DXF") from None
+    return codes, np.array(lines[1::2], dtype=object)
+
+
+def read_dxf_loops(path: Path) -> DxfLoops:
+    """The OUTLINE and CUT polylines of a DXF, read straight from its group codes with NumPy.
+
+    Layers are named (r2010, r12) or numbered (ASTM: 14 sew line = outline, 1 boundary = cut line);
+    LWPOLYLINE and R12 POLYLINE/VERTEX entities, in the ENTITIES section or in blocks placed there
+    by INSERT (moved, scaled and turned as the insert says). ezdxf reads every entity of the file
+    into objects, 25 000 rulings and notches of a 1000-piece pattern too: 18 s against 0.3 s here.
+    """
+    codes, values = _dxf_pairs(path)
+    zero = np.flatnonzero(codes == 0)
+    if not len(zero) or "EOF" not in {str(v).strip() for v in values[zero[-3:]]}:
+        raise InputError(path, "not a complete DXF (no EOF); expected an ASCII DXF as flatten writes")
+    kind = np.char.strip(values[zero].astype(str)).astype(object)  # the type of every entity
+    entity = np.cumsum(codes == 0) - 1  # the entity of every pair (-1: before the first)
+    # the section of every entity: its name follows SECTION as code 2
+    section_start = np.flatnonzero(kind == "SECTION")
+    section_name = np.array([str(values[zero[k] + 1]).strip() if zero[k] + 1 < len(values) else ""
+                             for k in section_start], dtype=object)
+    section_of = np.searchsorted(section_start, np.arange(len(kind)), side="right") - 1
+    in_section = np.where(section_of >= 0, section_name[np.maximum(section_of, 0)], "")
+
+    def first_value(k: int, code: int, default: str = "") -> str:
+        """The value of entity k's first pair of this code."""
+        lo, hi = zero[k], zero[k + 1] if k + 1 < len(zero) else len(codes)
+        hit = np.flatnonzero(codes[lo:hi] == code)
+        return str(values[lo + hit[0]]).strip() if len(hit) else default
+
+    header = np.flatnonzero((codes == 9) & (entity >= 0))
+    names = {str(values[k]).strip(): k for k in header}
+    version = str(values[names["$ACADVER"] + 1]).strip() if "$ACADVER" in names else ""
+    insunits = None
+    if "$INSUNITS" in names:
+        try:
+            insunits = int(str(values[names["$INSUNITS"] + 1]))
+        except ValueError:
+            insunits = None
+    # polylines: LWPOLYLINE's own 10/20 pairs; an R12 POLYLINE's come from the VERTEX entities after it
+    polyline = np.flatnonzero(((kind == "LWPOLYLINE") | (kind == "POLYLINE"))
+                              & ((in_section == "ENTITIES") | (in_section == "BLOCKS")))
+    last_polyline = np.full(len(kind), -1)
+    last_polyline[polyline] = polyline
+    last_polyline = np.maximum.accumulate(last_polyline)
+    owner = np.where(kind == "LWPOLYLINE", np.arange(len(kind)), -1)
+    owner = np.where((kind == "VERTEX") & (last_polyline >= 0), last_polyline, owner)
+    pair_owner = np.where(entity >= 0, owner[np.maximum(entity, 0)], -1)
+    xs, ys = (codes == 10) & (pair_owner >= 0), (codes == 20) & (pair_owner >= 0)
+    if np.count_nonzero(xs) != np.count_nonzero(ys) or (pair_owner[xs] != pair_owner[ys]).any():
+        raise InputError(path, "a polyline's vertices have x (code 10) without y (code 20); expected an ASCII DXF")
+    try:
+        xy = np.column_stack([values[xs].astype(float), values[ys].astype(float)])
+    except ValueError:
+        raise InputError(path, "a polyline vertex is not a number (codes 10, 20)") from None
+    which = pair_owner[xs]
+    cut = np.flatnonzero(np.diff(which)) + 1
+    points = dict(zip(which[np.r_[0, cut]].tolist(), np.split(xy, cut), strict=True)) if len(which) else {}
+    # blocks and where they are inserted
+    block_start = np.flatnonzero(kind == "BLOCK")
+    block_of = np.searchsorted(block_start, np.arange(len(kind)), side="right") - 1
+    block_name = {k: first_value(int(b), 2) for k, b in enumerate(block_start)}
+    layer_of = {int(k): first_value(int(k), 8).upper() for k in polyline}
+    used = set(layer_of.values())
+    layers = {"OUTLINE": "OUTLINE", "CUT": "CUT"} if "OUTLINE" in used or "14" not in used \
         else {"OUTLINE": "14", "CUT": "1"}
-    kind_of = {v: k for k, v in names.items()}
+    kind_of = {v: k for k, v in layers.items()}
     loops: dict[str, list[np.ndarray]] = {"OUTLINE": [], "CUT": []}
     closed: dict[str, list[bool]] = {"OUTLINE": [], "CUT": []}
 
-    def take(entity: Any) -> None:
-        kind = kind_of.get(str(entity.dxf.layer).upper())
-        if kind is None:
+    def take(k: int, place: Any = None) -> None:
+        line = kind_of.get(layer_of[k])
+        if line is None:
             return
-        if entity.dxftype() == "LWPOLYLINE":
-            xy = np.asarray(entity.get_points("xy"), dtype=float).reshape(-1, 2)
-            is_closed = bool(entity.closed)
-        elif entity.dxftype() == "POLYLINE":
-            xy = np.asarray([tuple(p)[:2] for p in entity.points()], dtype=float).reshape(-1, 2)
-            is_closed = bool(entity.is_closed)
-        else:
-            return
-        loops[kind].append(xy)
-        closed[kind].append(is_closed)
+        xy = points.get(k, np.zeros((0, 2)))
+        loops[line].append(xy if place is None else place(xy))
+        closed[line].append(bool(int(first_value(k, 70, "0") or 0) & 1))
 
-    for entity in doc.modelspace():
-        if isinstance(entity, Insert):
-            for inner in entity.virtual_entities():
-                take(inner)
-        else:
-            take(entity)
-    return loops, closed, doc
+    for k in polyline:
+        if in_section[k] == "ENTITIES":
+            take(int(k))
+    inserts = np.flatnonzero((kind == "INSERT") & (in_section == "ENTITIES"))
+    members: dict[str, list[int]] = {}
+    for k in polyline:  # a few per piece
+        if in_section[k] == "BLOCKS" and block_of[k] >= 0:
+            members.setdefault(block_name[int(block_of[k])], []).append(int(k))
+    base = {block_name[k]: np.array([float(first_value(int(b), 10, "0")), float(first_value(int(b), 20, "0"))])
+            for k, b in enumerate(block_start)}
+    for k in inserts:  # one per piece in the ASTM flavour
+        name = first_value(int(k), 2)
+        at = np.array([float(first_value(int(k), 10, "0")), float(first_value(int(k), 20, "0"))])
+        scale = np.array([float(first_value(int(k), 41, "1")), float(first_value(int(k), 42, "1"))])
+        turn = math.radians(float(first_value(int(k), 50, "0")))
+        rotation = np.array([[math.cos(turn), -math.sin(turn)], [math.sin(turn), math.cos(turn)]])
+        origin = base.get(name, np.zeros(2))
+        for member in members.get(name, []):
+            take(member, lambda xy, o=origin, s=scale, r=rotation, a=at: ((xy - o) * s) @ r.T + a)
+    return DxfLoops(version, insunits, loops, closed)
 
 
 _SVG_LENGTH = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(mm|cm|in|pt|pc|m)?\s*$")
@@ -864,12 +949,13 @@ def _dxf_findings(path: Path, area: np.ndarray, centre: np.ndarray, units: Units
 
     from .options import UNIT_INSUNITS
 
-    loops, closed, doc = read_dxf_loops(path)
+    dxf = read_dxf_loops(path)
+    loops, closed = dxf.loops, dxf.closed
     findings: list[Finding] = []
-    if doc.dxfversion <= "AC1009":  # R12 has no $INSUNITS: the report states the units
+    if dxf.version <= "AC1009":  # R12 has no $INSUNITS: the report states the units
         findings.append(Finding("dxf-units", "info", f"DXF R12 has no $INSUNITS; units from the report: {units.value}"))
     else:
-        code = doc.header.get("$INSUNITS", 0)
+        code = dxf.insunits
         findings.append(_verdict("dxf-units", code == UNIT_INSUNITS[units],
                                  f"DXF $INSUNITS {code} is the report's units {units.value}"
                                  f" ({UNIT_INSUNITS[units]})"))

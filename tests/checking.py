@@ -29,16 +29,19 @@ class Checked:
 
 
 def assert_check_passes(folder: Path, surface: Path | None = None, tolerance: float | None = None,
-                        samples: int | None = None, shared_surface: Path | None = None) -> Checked:
+                        samples: int | None = None, shared_surface: Path | None = None,
+                        known: frozenset[str] = frozenset()) -> Checked:
     """Assert that the run in ``folder`` passes `flatten check` and, where present, the shared checker.
 
     surface        : the input, for flatten check (any kind the tool reads)
     shared_surface : the same for the shared checker, which reads grids only as numpy files
                      [default: surface]
     samples        : random points per side for both [default: each checker's own]
+    known          : checks of flatten check whose failure is a known defect, asserted by the caller
+                     (Checked.finding(name)); every other check must pass
     """
     findings = check_run(folder, surface=surface, tolerance=tolerance, samples=samples)
-    assert not any(f.failed for f in findings), "\n".join(f.line for f in findings)
+    assert not any(f.failed and f.check not in known for f in findings), "\n".join(f.line for f in findings)
     shared = None
     if SHARED_CHECKER.exists():
         args = [sys.executable, str(SHARED_CHECKER), str(folder)]

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from flatten_cli.check import Boundary, check_run, outline_loops, read_stripes, seam_lengths
+from flatten_cli.check import Boundary, check_run, outline_loops, read_dxf_loops, read_stripes, seam_lengths
 from flatten_cli.cli import app
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -128,6 +128,31 @@ def test_flavours_and_an_allowance_pass(tmp_path: Path) -> None:
     assert_passes(result)
     assert any("R12 has no $INSUNITS" in line for line in lines(result, "INFO"))
     assert any("no two CUT lines overlap" in line for line in lines(result, "PASS"))
+
+
+@pytest.mark.parametrize("flavor", ["r2010", "r12", "astm"])
+def test_the_dxf_reader_reads_what_ezdxf_reads(flavor: str, tmp_path: Path) -> None:
+    """flatten check reads the DXF's group codes itself (ezdxf builds every entity, slowly): the
+    same OUTLINE and CUT polylines as ezdxf's, ASTM blocks through their inserts included."""
+    run = flatten(SAMPLES / "cylinder.npz", tmp_path, 0.5, "--dxf-flavor", flavor, "--seam-allowance", "4")
+    path = run / "cylinder.dxf"
+    mine = read_dxf_loops(path)
+    doc = ezdxf.readfile(path)
+    names = {"OUTLINE": "14", "CUT": "1"} if flavor == "astm" else {"OUTLINE": "OUTLINE", "CUT": "CUT"}
+    theirs: dict[str, list[np.ndarray]] = {"OUTLINE": [], "CUT": []}
+    for entity in doc.modelspace():
+        for e in entity.virtual_entities() if entity.dxftype() == "INSERT" else [entity]:
+            kind = {v: k for k, v in names.items()}.get(e.dxf.layer)
+            if kind and e.dxftype() == "LWPOLYLINE":
+                theirs[kind].append(np.asarray(e.get_points("xy")))
+            elif kind and e.dxftype() == "POLYLINE":
+                theirs[kind].append(np.asarray([tuple(p)[:2] for p in e.points()]))
+    for kind in ("OUTLINE", "CUT"):
+        assert len(mine.loops[kind]) == len(theirs[kind]) >= 1
+        for a, b in zip(mine.loops[kind], theirs[kind], strict=True):
+            np.testing.assert_array_equal(a, b)
+    assert all(mine.closed["OUTLINE"]) and all(mine.closed["CUT"])
+    assert (mine.version, mine.insunits) == (doc.dxfversion, 4 if flavor == "r2010" else None)
 
 
 def test_a_run_without_an_svg_checks_the_rest(broken: Path) -> None:
