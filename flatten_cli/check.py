@@ -29,6 +29,7 @@ import re
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
+from enum import Enum
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +39,7 @@ from .errors import InputError
 from .options import UNIT_MM, CheckSettings, Units
 
 __all__ = [
+    "Status",
     "Finding",
     "RunFiles",
     "Stripes",
@@ -66,31 +68,41 @@ __all__ = [
 # ----------------------------------------------------------------------------- findings
 
 
+class Status(str, Enum):
+    PASS = "pass"
+    FAIL = "fail"
+    INFO = "info"  # what could not be measured, and what was measured against what
+
+
 @dataclass(frozen=True)
 class Finding:
-    """One line of the check: ``status`` is "pass", "fail" or "info"; ``check`` a short name."""
+    """One line of the check; ``check`` is a short name ("isometry", "seams", "deviation", ...)."""
 
     check: str
-    status: str
+    status: Status
     message: str
 
     @property
     def failed(self) -> bool:
-        return self.status == "fail"
+        return self.status is Status.FAIL
 
     @property
     def line(self) -> str:
-        return f"{self.status.upper()} {self.message}"
+        return f"{self.status.value.upper()} {self.message}"
 
 
 def _verdict(check: str, ok: bool, message: str) -> Finding:
-    return Finding(check, "pass" if ok else "fail", message)
+    return Finding(check, Status.PASS if ok else Status.FAIL, message)
+
+
+def _info(check: str, message: str) -> Finding:
+    return Finding(check, Status.INFO, message)
 
 
 def summary_line(findings: Sequence[Finding]) -> str:
     """`N passed, N failed` (infos are not counted)."""
-    failed = sum(f.status == "fail" for f in findings)
-    passed = sum(f.status == "pass" for f in findings)
+    failed = sum(f.status is Status.FAIL for f in findings)
+    passed = sum(f.status is Status.PASS for f in findings)
     return f"{passed} passed, {failed} failed"
 
 
@@ -753,9 +765,8 @@ def _deviation_findings(stripes: Stripes, surface: Path, report: dict[str, Any],
 
     ref = surface_reference(surface)
     if ref.triangles is None:
-        return [Finding("deviation", "info",
-                        f"deviation not measured: {surface.name} holds {ref.what}, no triangulated surface; pass"
-                        " --surface with a mesh of the same surface to measure it")]
+        return [_info("deviation", f"deviation not measured: {surface.name} holds {ref.what}, no triangulated"
+                                   " surface; pass --surface with a mesh of the same surface to measure it")]
     tri = ref.triangles
     tri = tri[np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1) > 0]
     stripes3d = stripes.triangles_3d()
@@ -772,7 +783,7 @@ def _deviation_findings(stripes: Stripes, surface: Path, report: dict[str, Any],
         mean = to_stripes.mean
         findings.append(_verdict("deviation", mean <= limit, f"{head}: mean surface -> stripes {mean:.4g}"
                                                              f" within tolerance {tolerance:g}{reserve} (metric mean)"))
-        findings.append(Finding("deviation", "info", f"max deviation: surface -> stripes {to_stripes.largest:.4g},"
+        findings.append(_info("deviation", f"max deviation: surface -> stripes {to_stripes.largest:.4g},"
                                                      f" stripes -> surface {to_surface.largest:.4g}"))
     else:
         for label, d in (("surface -> stripes", to_stripes), ("stripes -> surface", to_surface)):
@@ -840,14 +851,12 @@ def check_run(folder: str | Path, surface: str | Path | None = None, tolerance: 
 
     Raises InputError when the folder, one of its files or the surface cannot be read.
     """
-    import shapely
-
     settings = settings or CheckSettings()
     run = find_run(folder)
     report = read_report(run.report)
     stripes = read_stripes(run.obj)
     units = _units(report)
-    findings: list[Finding] = [Finding("files", "info", f"{run.folder}: {len(stripes.names)} pieces,"
+    findings: list[Finding] = [_info("files", f"{run.folder}: {len(stripes.names)} pieces,"
                                                         f" {len(stripes.tri_v)} triangles, units {units.value}")]
     if tolerance is None:
         reported_tolerance = report.get("tolerance")
@@ -858,48 +867,19 @@ def check_run(folder: str | Path, surface: str | Path | None = None, tolerance: 
     diagonal = float(np.linalg.norm(np.ptp(stripes.v, axis=0))) if len(stripes.v) else 1.0
     findings += _flat_findings(stripes, max_strain, settings, diagonal)
 
-    # outlines: one simple loop per piece, and no two pieces sharing area on the sheet
     boundary = boundary_of(stripes)
-    order, loop_of, piece_of_loop, one_loop = outline_loops(stripes, boundary)
-    rings = _rings(stripes.vt[order], loop_of)
-    rings_simple = np.asarray(shapely.is_simple(rings), bool)
-    loop_polygons = np.asarray(shapely.polygons(rings), dtype=object)
-    n = len(stripes.names)
-    simple = one_loop.copy()
-    simple[piece_of_loop[~rings_simple]] = False
-    bad = [stripes.names[k] for k in np.flatnonzero(~simple)]
-    findings.append(_verdict("outlines", not bad, f"every piece's outline is one simple polygon"
-                                                  f" ({len(bad)} not{': ' + ', '.join(bad[:5]) if bad else ''})"))
-    polygons = np.full(n, None, dtype=object)
-    first_loop = np.full(n, -1)
-    first_loop[piece_of_loop[::-1]] = np.arange(len(piece_of_loop))[::-1]
-    polygons[simple] = loop_polygons[first_loop[simple]]
-    flat = stripes.flat_triangles()
-    for k in np.flatnonzero(~simple):  # a piece whose outline failed: its own triangles' union
-        polygons[k] = shapely.union_all(shapely.polygons(flat[stripes.piece == k]))
-    flat_area = np.bincount(stripes.piece, weights=np.abs(signed_areas(flat)), minlength=n)
-    i, j, shared = overlapping_pairs(polygons, settings.overlap_share * float(flat_area.sum()))
-    pairs = ", ".join(f"{stripes.names[a]}/{stripes.names[b]} {s:.3g}" for a, b, s in zip(i[:3], j[:3], shared[:3],
-                                                                                             strict=True))
-    findings.append(_verdict("overlaps", not len(i), f"no two pieces overlap on the sheet ({len(i)} overlapping"
-                                                     f" pairs{': ' + pairs if pairs else ''})"))
-
-    # seams: the two sides of every shared boundary have one length
-    mm = UNIT_MM[units]
-    pairs_ab, length = seam_lengths(stripes.v, boundary, settings.seam_reach * diagonal)
-    findings.append(_seam_finding(stripes.names, pairs_ab, length, settings, mm))
-
-    # the DXF and the SVG against the flat pieces
-    outline_area = np.array([p.area for p in polygons])
-    outline_centre = np.array([np.asarray(p.centroid.coords)[0] for p in polygons]).reshape(-1, 2)
+    found, polygons, flat_area = _outline_findings(stripes, boundary, settings)
+    findings += found
+    pairs, length = seam_lengths(stripes.v, boundary, settings.seam_reach * diagonal)
+    findings.append(_seam_finding(stripes.names, pairs, length, settings, UNIT_MM[units]))
     if run.dxf is not None:
-        findings += _dxf_findings(run.dxf, outline_area, outline_centre, units, settings)
+        findings += _dxf_findings(run.dxf, polygons, units, settings)
     else:
-        findings.append(Finding("dxf", "info", f"{run.name}.dxf not written by the run (--format): not checked"))
+        findings.append(_info("dxf", f"{run.name}.dxf not written by the run (--format): not checked"))
     if run.svg is not None:
         findings += _svg_findings(run.svg, stripes.names, units)
     else:
-        findings.append(Finding("svg", "info", f"{run.name}.svg not written by the run (--format): not checked"))
+        findings.append(_info("svg", f"{run.name}.svg not written by the run (--format): not checked"))
 
     # the report against the files
     findings += _report_findings(report, stripes, flat_area, settings)
@@ -908,9 +888,9 @@ def check_run(folder: str | Path, surface: str | Path | None = None, tolerance: 
         named = report.get("input")
         if isinstance(named, str) and Path(named).is_file():
             surface_path = Path(named)
-            findings.append(Finding("deviation", "info", f"surface: {named} (the report's input)"))
+            findings.append(_info("deviation", f"surface: {named} (the report's input)"))
     if surface_path is None:
-        findings.append(Finding("deviation", "info", "deviation not measured: no --surface given and the report's"
+        findings.append(_info("deviation", "deviation not measured: no --surface given and the report's"
                                                      f" input {report.get('input')!r} is not found here"))
     else:
         findings += _deviation_findings(stripes, surface_path, report, tolerance, settings,
@@ -918,10 +898,39 @@ def check_run(folder: str | Path, surface: str | Path | None = None, tolerance: 
     return findings
 
 
+def _outline_findings(stripes: Stripes, boundary: Boundary,
+                      settings: CheckSettings) -> tuple[list[Finding], np.ndarray, np.ndarray]:
+    """One simple loop per piece, and no two pieces sharing area on the sheet; with the pieces'
+    polygons on the sheet (pieces,) object, and their flat areas (pieces,) float."""
+    import shapely
+
+    n = len(stripes.names)
+    order, loop_of, piece_of_loop, one_loop = outline_loops(stripes, boundary)
+    rings = _rings(stripes.vt[order], loop_of)
+    simple = one_loop.copy()
+    simple[piece_of_loop[~np.asarray(shapely.is_simple(rings), bool)]] = False
+    bad = [stripes.names[k] for k in np.flatnonzero(~simple)]
+    findings = [_verdict("outlines", not bad, f"every piece's outline is one simple polygon"
+                                              f" ({len(bad)} not{': ' + ', '.join(bad[:5]) if bad else ''})")]
+    polygons = np.full(n, None, dtype=object)
+    first_loop = np.full(n, -1)
+    first_loop[piece_of_loop[::-1]] = np.arange(len(piece_of_loop))[::-1]
+    polygons[simple] = np.asarray(shapely.polygons(rings), dtype=object)[first_loop[simple]]
+    flat = stripes.flat_triangles()
+    for k in np.flatnonzero(~simple):  # a piece whose outline failed: the union of its own triangles
+        polygons[k] = shapely.union_all(shapely.polygons(flat[stripes.piece == k]))
+    flat_area = np.bincount(stripes.piece, weights=np.abs(signed_areas(flat)), minlength=n)
+    i, j, shared = overlapping_pairs(polygons, settings.overlap_share * float(flat_area.sum()))
+    pairs = [f"{stripes.names[a]}/{stripes.names[b]} {x:.3g}" for a, b, x in zip(i[:3], j[:3], shared[:3], strict=True)]
+    findings.append(_verdict("overlaps", not len(i), f"no two pieces overlap on the sheet ({len(i)} overlapping"
+                                                     f" pairs{': ' + ', '.join(pairs) if pairs else ''})"))
+    return findings, polygons, flat_area
+
+
 def _seam_finding(names: Sequence[str], pairs: np.ndarray, length: np.ndarray, settings: CheckSettings,
                   mm_per_unit: float) -> Finding:
     if not len(pairs):
-        return Finding("seams", "info", "seams: no two pieces share a boundary in 3D")
+        return _info("seams", "seams: no two pieces share a boundary in 3D")
     n = len(names)
     code = pairs[:, 0] * n + pairs[:, 1]
     back = pairs[:, 1] * n + pairs[:, 0]
@@ -942,8 +951,8 @@ def _seam_finding(names: Sequence[str], pairs: np.ndarray, length: np.ndarray, s
                     f" + {settings.seam_relative:.2%})")
 
 
-def _dxf_findings(path: Path, area: np.ndarray, centre: np.ndarray, units: Units,
-                  settings: CheckSettings) -> list[Finding]:
+def _dxf_findings(path: Path, pieces: np.ndarray, units: Units, settings: CheckSettings) -> list[Finding]:
+    """The DXF against the pieces' polygons on the sheet, (pieces,) object."""
     import shapely
     from scipy.spatial import cKDTree
 
@@ -953,47 +962,49 @@ def _dxf_findings(path: Path, area: np.ndarray, centre: np.ndarray, units: Units
     loops, closed = dxf.loops, dxf.closed
     findings: list[Finding] = []
     if dxf.version <= "AC1009":  # R12 has no $INSUNITS: the report states the units
-        findings.append(Finding("dxf-units", "info", f"DXF R12 has no $INSUNITS; units from the report: {units.value}"))
+        findings.append(_info("dxf-units", f"DXF R12 has no $INSUNITS; units from the report: {units.value}"))
     else:
         code = dxf.insunits
         findings.append(_verdict("dxf-units", code == UNIT_INSUNITS[units],
                                  f"DXF $INSUNITS {code} is the report's units {units.value}"
                                  f" ({UNIT_INSUNITS[units]})"))
     outlines = [xy for xy, c in zip(loops["OUTLINE"], closed["OUTLINE"], strict=True) if c and len(xy) >= 3]
-    count_ok = len(outlines) == len(area) and len(outlines) == len(loops["OUTLINE"])
+    count_ok = len(outlines) == len(pieces) and len(outlines) == len(loops["OUTLINE"])
     findings.append(_verdict("dxf-count", count_ok,
                              f"DXF has one closed OUTLINE polyline per piece ({len(outlines)} closed of"
-                             f" {len(loops['OUTLINE'])}, {len(area)} pieces)"))
+                             f" {len(loops['OUTLINE'])}, {len(pieces)} pieces)"))
     if not outlines:
         return findings
     polygons = shapely.polygons([shapely.linearrings(xy) for xy in outlines])
-    dxf_area = shapely.area(polygons)
-    dxf_centre = shapely.get_coordinates(shapely.centroid(polygons))
-    size = np.sqrt(np.maximum(area, 1e-300))
-    # each DXF outline is the piece nearest its centre; the same piece twice is a mismatch
-    _, nearest = cKDTree(centre).query(dxf_centre)
-    moved = np.linalg.norm(dxf_centre - centre[nearest], axis=1) / size[nearest]
-    resized = np.abs(dxf_area - area[nearest]) / np.maximum(area[nearest], 1e-300)
+    # each DXF outline is matched to the piece nearest its centre (the same piece twice: a mismatch),
+    # then compared in area and in place: how far either outline strays from the other
+    area = shapely.area(pieces)
+    _, nearest = cKDTree(shapely.get_coordinates(shapely.centroid(pieces))).query(
+        shapely.get_coordinates(shapely.centroid(polygons)))
+    size = np.sqrt(np.maximum(area[nearest], 1e-300))
+    resized = np.abs(shapely.area(polygons) - area[nearest]) / (size * size)
+    moved = shapely.hausdorff_distance(polygons, pieces[nearest]) / size
     repeated = len(np.unique(nearest)) != len(nearest)
-    worst_move, worst_size = float(moved.max()), float(resized.max())
+    worst_size, worst_move = float(resized.max()), float(moved.max())
     ok = not repeated and worst_move <= settings.dxf_match and worst_size <= settings.dxf_match
     findings.append(_verdict("dxf-outlines", ok,
-                             f"DXF OUTLINE polylines are the flat pieces (areas within {worst_size:.2e}, centres within"
-                             f" {worst_move:.2e} of their size, limit {settings.dxf_match:g}"
+                             f"DXF OUTLINE polylines are the flat pieces (areas within {worst_size:.2e}, outlines"
+                             f" within {worst_move:.2e} of the piece's size, limit {settings.dxf_match:g}"
                              f"{'; two outlines on one piece' if repeated else ''})"))
     cuts = [xy for xy in loops["CUT"] if len(xy) >= 3]
     if not cuts:
         findings.append(_verdict("dxf-cut", False, "DXF has no CUT polylines around the outlines"))
         return findings
     cut_polygons = shapely.make_valid(shapely.polygons([shapely.linearrings(xy) for xy in cuts]))
-    reach = settings.dxf_match * float(np.sqrt(max(area.sum(), 1e-300)))
+    total = float(area.sum())
+    reach = settings.dxf_match * math.sqrt(max(total, 1e-300))
     inside, holder = shapely.STRtree(shapely.buffer(cut_polygons, reach)).query(polygons, predicate="within")
     covered = np.zeros(len(polygons), bool)
     covered[inside] = True
     findings.append(_verdict("dxf-cut", bool(covered.all()) and len(cuts) == len(outlines),
                              f"every OUTLINE lies inside a CUT polyline ({int(covered.sum())} of {len(outlines)};"
                              f" {len(cuts)} CUT polylines)"))
-    i, j, shared = overlapping_pairs(cut_polygons, settings.overlap_share * float(area.sum()))
+    i, _, _ = overlapping_pairs(cut_polygons, settings.overlap_share * total)
     findings.append(_verdict("cut-overlaps", not len(i), f"no two CUT lines overlap on the sheet ({len(i)} pairs)"))
     return findings
 
