@@ -31,18 +31,32 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, crack: float = 0.0) -> C
     f = np.asarray(faces, dtype=np.int64)
     diag = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0))) or 1.0
     grid = np.round((v - v.min(axis=0)) / (1e-9 * diag)).astype(np.int64)
-    _, first, inverse = np.unique(grid, axis=0, return_index=True, return_inverse=True)
-    f = inverse.reshape(-1)[f]
+    first, inverse = _unique_rows(grid)
+    f = inverse[f]
     v = v[first]
     if crack > 0:
         v, f = _stitch_cracks(v, f, crack)
     f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
     area2 = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
     f = f[area2 > 1e-14 * diag * diag]
-    _, keep = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
+    keep, _ = _unique_rows(np.sort(f, axis=1))
     f = f[np.sort(keep)]
     used, f = np.unique(f, return_inverse=True)
     return CleanMesh(v[used], f.reshape(-1, 3), diag)
+
+
+def _unique_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(first, inverse) of the distinct rows of an (n, 3) int array: the index of each distinct
+    row's first occurrence, and for every row the number of its distinct row (a lexicographic
+    sort, several times faster than np.unique(axis=0))."""
+    order = np.lexsort((rows[:, 2], rows[:, 1], rows[:, 0]))
+    sorted_rows = rows[order]
+    starts = np.ones(len(rows), dtype=bool)
+    starts[1:] = (sorted_rows[1:] != sorted_rows[:-1]).any(axis=1)
+    group = np.cumsum(starts) - 1
+    inverse = np.empty(len(rows), dtype=np.int64)
+    inverse[order] = group
+    return order[starts], inverse  # lexsort is stable: a group's first row comes first
 
 
 def _stitch_cracks(v: np.ndarray, f: np.ndarray, gap: float) -> tuple[np.ndarray, np.ndarray]:

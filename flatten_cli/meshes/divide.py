@@ -52,7 +52,7 @@ def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options
     reference = clean_mesh(vertices, faces)
     if len(reference.faces) == 0:
         raise InputError(path, "no triangle of the mesh has any area")
-    mesh = clean_mesh(vertices, faces, crack=CRACK_FRACTION * options.tolerance)
+    mesh = clean_mesh(reference.vertices, reference.faces, crack=CRACK_FRACTION * options.tolerance)
     facets = simplify_within(mesh, options.tolerance)
     v, f = facets.vertices, facets.faces
     edges, face_edges, neighbours = edge_table(f)

@@ -20,7 +20,7 @@ __all__ = ["Simplified", "simplify_within", "lattice_points", "flip_slivers", "B
 
 SLIVER_FRACTION = 0.25  # a facet lower than this share of the tolerance is flipped (the seam check's reach is 1/20)
 BUDGET = 0.8  # share of the tolerance the facets may use; the rest covers what sampling misses
-_PRE_SIMPLIFY = 200_000  # a larger mesh is first simplified to this size, measured once
+_PRE_SIMPLIFY = (200_000, 40_000)  # a larger mesh is first simplified to these sizes, each measured once
 _PROBE = 120_000  # points of the input measured during the bisection (all of them at the end)
 
 
@@ -59,10 +59,11 @@ def _collapse(v: np.ndarray, f: np.ndarray, keep: int) -> tuple[np.ndarray, np.n
     if reduction <= 0:
         return v, f
     v2, f2 = fast_simplification.simplify(v, f, target_reduction=float(reduction), agg=7)
-    f2 = np.asarray(f2, dtype=np.int64)
-    v2 = np.asarray(v2, dtype=float)
-    f2 = f2[(f2[:, 0] != f2[:, 1]) & (f2[:, 1] != f2[:, 2]) & (f2[:, 0] != f2[:, 2])]
-    return v2, f2
+    from .clean import clean_mesh
+
+    # collapses can leave two vertices on one point, or a facet with no area: welded and dropped
+    out = clean_mesh(np.asarray(v2, dtype=float), np.asarray(f2, dtype=np.int64))
+    return out.vertices, out.faces
 
 
 def flip_slivers(v: np.ndarray, f: np.ndarray, min_height: float) -> np.ndarray:
@@ -116,7 +117,9 @@ def _deviation(v: np.ndarray, f: np.ndarray, probe: np.ndarray, search: Triangle
     """(facets to surface, surface probe points to facets)."""
     if len(f) == 0:
         return np.inf, np.inf
-    to_surface = float(search.distances(lattice_points(v, f)).max())
+    # a fine mesh is sampled at its corners and centres; coarse facets need the lattice inside them
+    samples = np.vstack([v, v[f].mean(axis=1)]) if len(f) > 20_000 else lattice_points(v, f)
+    to_surface = float(search.distances(samples).max())
     from_surface = float(TriangleSearch(v[f]).distances(probe).max())
     return to_surface, from_surface
 
@@ -135,11 +138,14 @@ def simplify_within(mesh: CleanMesh, tolerance: float) -> Simplified:
     rng = np.random.default_rng(0)
     probe = points if len(points) <= _PROBE else points[rng.choice(len(points), _PROBE, replace=False)]
     base_v, base_f, spent = v, f, 0.0
-    if len(f) > _PRE_SIMPLIFY:  # collapse the bulk once, then bisect on the smaller mesh
-        pv_, pf = _collapse(v, f, _PRE_SIMPLIFY)
+    for size in _PRE_SIMPLIFY:  # collapse the bulk first, measured, then bisect on the smaller mesh
+        if len(base_f) <= 2 * size:
+            continue
+        pv_, pf = _collapse(base_v, base_f, size)
         t, s = _deviation(pv_, pf, probe, search)
-        if max(t, s) < 0.25 * budget:
-            base_v, base_f, spent = pv_, pf, max(t, s)
+        if max(t, s) >= 0.25 * budget:
+            break
+        base_v, base_f, spent = pv_, pf, max(t, s)
     best: tuple[np.ndarray, np.ndarray, float, float] = (v, f, 0.0, 0.0)
     lo, hi = 4.0, float(len(base_f))  # triangles kept: hi is known good
     base_search = search if base_f is f else TriangleSearch(base_v[base_f])
