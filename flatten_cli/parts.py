@@ -185,15 +185,42 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
     from .meshes.divide import divide_into_facets, sections_may_serve
 
     division = divide_into_facets(data.vertices, data.faces, options, data.path)
-    axis = axis_vector(data.vertices, options.axis.value, data.faces)
-    if options.division == Division.auto and sections_may_serve(division, axis, seam_vector(options.seam.value)):
+    why = "--division facets"
+    if options.division == Division.auto:
+        # sections are the better pattern where they serve; any failure of theirs falls back to the facets,
+        # which serve every mesh, and the report says why
         try:
-            result = _stripe_parts(data, options, whole_only=True)
-            if result.complete:
-                return result
-        except (BudgetError, OptionsError, _Uncovered):  # too many stripes, a ruling search too large, a gap
-            pass
-    return _facet_parts(data, options, division)
+            axis = axis_vector(data.vertices, options.axis.value, data.faces)
+            why = "a dry run of sections on the facets left part of the mesh uncovered, or creases run along the axis"
+            if sections_may_serve(division, axis, seam_vector(options.seam.value)):
+                cleaned = dataclasses.replace(data, vertices=division.reference.vertices,
+                                              faces=division.reference.faces)
+                result = _stripe_parts(cleaned, options, whole_only=True)
+                reach = _reach(result, division.reference)
+                if result.complete and reach <= options.tolerance:
+                    return result
+                why = (f"sections left a stripe outside tolerance" if not result.complete else
+                       f"sections leave a point of the mesh {reach:.4g} from every piece")
+        except _Uncovered:
+            why = "sections left part of the mesh uncovered"
+        except (BudgetError, OptionsError) as exc:  # too many stripes, or a ruling search too large
+            why = f"sections: {exc}"
+        except Exception as exc:  # noqa: BLE001 - a failure of the special case must not fail the input
+            why = f"sections failed ({type(exc).__name__}: {exc})"
+    return _facet_parts(data, options, division, why)
+
+
+def _reach(result: PartsResult, mesh: Any) -> float:
+    """The largest distance between the pieces and the mesh, both ways (its vertices and centres
+    to the pieces, the pieces' corners and centres to the mesh), exact: a check of the sections'
+    own measurement, which follows the sections and cannot see what they miss (a fin, a flap)."""
+    from .distance import TriangleSearch
+
+    triangles = np.vstack([result.points_3d[p.vertex_ids][p.triangles] for p in result.pieces])
+    v, f = mesh.vertices, mesh.faces
+    covered = TriangleSearch(triangles).distances(np.vstack([v, v[f].mean(axis=1)]))
+    hugged = TriangleSearch(v[f]).distances(np.vstack([triangles.reshape(-1, 3), triangles.mean(axis=1)]))
+    return float(max(covered.max(), hugged.max()))
 
 
 class _Uncovered(Exception):
@@ -330,12 +357,14 @@ class _MeshFrame:
     poles: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=bool))
 
 
-def _facet_parts(data: Any, options: Options, division: Any = None) -> PartsResult:
+def _facet_parts(data: Any, options: Options, division: Any = None, why: str = "") -> PartsResult:
     from .meshes.divide import divide_into_facets, facet_pieces
 
     if division is None:
         division = divide_into_facets(data.vertices, data.faces, options, data.path)
     points, pieces, block = facet_pieces(division, options)
+    if why:
+        block["why"] = why
 
     def patch(report: dict[str, Any]) -> None:
         surface = report["surface"]

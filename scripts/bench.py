@@ -55,18 +55,55 @@ def child_lscm(path: Path) -> dict:
             "p95_edge_strain": float(np.percentile(strain, 95))}
 
 
-def child_flatten(path: Path, tolerance: float) -> dict:
+def child_flatten(path: Path, tolerance: str, check: bool = False) -> dict:
+    """One run in this process; tolerance "0.5" or "0.5%"; with check, `flatten check` on its files."""
     import flatten_cli.writers  # noqa: F401  (imports are paid once per process, as igl's is for LSCM)
     from flatten_cli.options import Options
     from flatten_cli.pipeline import flatten_file
 
+    share = float(tolerance[:-1]) / 100 if tolerance.endswith("%") else None
+    options = Options(tolerance=float(tolerance.rstrip("%")), tolerance_relative=share)
     with tempfile.TemporaryDirectory() as out:
         started = time.perf_counter()
-        result = flatten_file(path, Path(out) / path.stem, Options(tolerance=tolerance))
+        result = flatten_file(path, Path(out) / path.stem, options)
         seconds = time.perf_counter() - started
-    s = result.pattern.report["summary"]
+        failed: list[str] = []
+        if check:
+            from flatten_cli.check import check_run
+
+            failed = [f.line for f in check_run(Path(out) / path.stem, surface=path,
+                                                tolerance=result.pattern.report["tolerance"]) if f.failed]
+    report = result.pattern.report
+    s = report["summary"]
     return {"seconds": seconds, "pieces": s["stripe_count"], "max_deviation": s["max_deviation"],
+            "tolerance": report["tolerance"], "division": report["surface"].get("division", {}).get("method", "grid"),
+            "not_covered": len(s.get("not_covered", [])), "check_failed": failed,
             "max_edge_strain": s["max_edge_strain"], "max_diagonal_strain": s["max_diagonal_strain"]}
+
+
+def corpus_rows(tmp: Path, million: bool) -> list[dict]:
+    """The hard meshes of tests/corpus.py at their default size, at 0.5 % and 1 % of the diagonal,
+    each run checked by `flatten check`; with million, the 1M-triangle branching scan at 0.5 %."""
+    import pyvista as pv
+
+    sys.path.insert(0, str(ROOT))
+    from tests import corpus
+
+    jobs = [(name, {}, share) for name in corpus.CORPUS if name != "branching_scan" for share in ("0.5%", "1%")]
+    if million:
+        jobs.append(("branching_scan", {"resolution": corpus.BRANCHING_SCAN_1M}, "0.5%"))
+    rows = []
+    for name, kwargs, share in jobs:
+        v, f = corpus.CORPUS[name](**kwargs)
+        path = tmp / f"{name}.ply"
+        pv.PolyData(v, np.hstack([np.full((len(f), 1), 3), f]).ravel()).save(path)
+        ours = run_child("flatten", str(path), share, "check")
+        rows.append({"case": name, "triangles": len(f), "share": share, "flatten": ours})
+        print(f"{name} {len(f)} triangles at {share}: {ours['seconds']:.1f} s, {ours['peak_mb']:.0f} MB, "
+              f"{ours['pieces']} pieces ({ours['division']}), max deviation {ours['max_deviation']:.4g} of "
+              f"{ours['tolerance']:.4g}, check {'passed' if not ours['check_failed'] else ours['check_failed']}",
+              flush=True)
+    return rows
 
 
 def pebble_subdivided(path: Path, levels: int = 3) -> None:
@@ -107,7 +144,7 @@ def run_child(*args: str) -> dict:
 def main() -> None:
     if "--child" in sys.argv:
         kind, path = sys.argv[2], Path(sys.argv[3])
-        result = child_lscm(path) if kind == "lscm" else child_flatten(path, float(sys.argv[4]))
+        result = child_lscm(path) if kind == "lscm" else child_flatten(path, sys.argv[4], "check" in sys.argv[5:])
         print(json.dumps(result))
         return
     quick = "--quick" in sys.argv
@@ -139,6 +176,7 @@ def main() -> None:
                 print(f"{name}: {ours['seconds']:.1f} s, {ours['process_seconds']:.1f} s process, "
                       f"{ours['peak_mb']:.0f} MB peak, {ours['pieces']} pieces, "
                       f"max deviation {ours['max_deviation']:.4f}", flush=True)
+        scans += corpus_rows(Path(tmp), million=not quick)
     header = (f"{'case':<26}{'ours s':>9}{'peak MB':>9}{'pieces':>8}{'max dev':>9}{'edge strain':>13}"
               f"{'LSCM s':>9}{'peak MB':>9}{'LSCM strain':>13}{'ours/LSCM':>11}")
     print(header)
@@ -147,6 +185,14 @@ def main() -> None:
         print(f"{r['case']:<26}{f['seconds']:>9.2f}{f['peak_mb']:>9.0f}{f['pieces']:>8d}{f['max_deviation']:>9.4f}"
               f"{f['max_edge_strain']:>13.2e}{p['seconds']:>9.2f}{p['peak_mb']:>9.0f}{p['max_edge_strain']:>13.3f}"
               f"{r['time_ratio']:>11.2f}")
+    print(f"\n{'hard mesh':<16}{'triangles':>10}{'tol':>6}{'s':>7}{'peak MB':>9}{'pieces':>8}{'max dev':>9}"
+          f"{'of':>8}  check")
+    for r in scans:
+        if "share" in r:
+            f = r["flatten"]
+            print(f"{r['case']:<16}{r['triangles']:>10d}{r['share']:>6}{f['seconds']:>7.1f}{f['peak_mb']:>9.0f}"
+                  f"{f['pieces']:>8d}{f['max_deviation']:>9.4g}{f['tolerance']:>8.4g}  "
+                  f"{'passed' if not f['check_failed'] else 'FAILED'}")
     (ROOT / "bench.json").write_text(json.dumps(rows + scans, indent=2))
 
 
