@@ -199,7 +199,7 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
                 reach = _reach(result, division.reference)
                 if result.complete and reach <= options.tolerance:
                     return result
-                why = (f"sections left a stripe outside tolerance" if not result.complete else
+                why = ("sections left a stripe outside tolerance" if not result.complete else
                        f"sections leave a point of the mesh {reach:.4g} from every piece")
         except _Uncovered:
             why = "sections left part of the mesh uncovered"
