@@ -138,3 +138,15 @@ def test_info_prints_the_division_of_a_mesh(tmp_path: Path) -> None:
     result = runner.invoke(app, ["info", str(path), "-t", "0.5%"])
     assert result.exit_code == 0, result.output
     assert "division by facets at tolerance 0.616" in result.output and "6 pieces" in result.output
+
+
+def test_a_tolerance_keeping_too_many_facets_is_refused_naming_one_that_works(tmp_path: Path, monkeypatch) -> None:
+    import flatten_cli.meshes.divide as divide
+
+    path = _torus(tmp_path / "torus.stl")
+    monkeypatch.setattr(divide, "MAX_FACETS", 100)
+    result = runner.invoke(app, ["run", str(path), "-o", str(tmp_path / "out"), "-t", "0.05", "--division", "facets"])
+    assert result.exit_code == 3
+    (line,) = [x for x in result.output.splitlines() if x.startswith("error:")]
+    assert "torus.stl" in line and "facets of the mesh" in line and "try -t" in line
+    assert not (tmp_path / "out" / "torus").exists()

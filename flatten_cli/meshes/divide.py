@@ -23,6 +23,7 @@ from .unfold import GrownPiece, crease_edges, grow_pieces, guide_field
 
 __all__ = ["FacetDivision", "divide_into_facets", "facet_pieces", "sections_may_serve", "BAND_EDGES"]
 
+MAX_FACETS = 150_000  # pieces are grown facet by facet: beyond this a run would take minutes
 CRACK_FRACTION = 0.25  # boundary vertices closer than this share of the tolerance are one (an unwelded seam)
 CREASE_SCALE = 4.0  # creases are judged between the input's mean normals over this many tolerances
 BAND_EDGES = 2.0  # how far along the guide a piece reaches, in spans of a facet along it (90th percentile)
@@ -54,6 +55,12 @@ def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options
         raise InputError(path, "no triangle of the mesh has any area")
     mesh = clean_mesh(reference.vertices, reference.faces, crack=CRACK_FRACTION * options.tolerance)
     facets = simplify_within(mesh, options.tolerance)
+    if len(facets.faces) > MAX_FACETS:
+        from ..errors import BudgetError
+
+        smallest = options.tolerance * len(facets.faces) / MAX_FACETS  # facets grow about as 1 / tolerance
+        raise BudgetError(f"a tolerance of {options.tolerance:g} keeps {len(facets.faces)} facets of the mesh "
+                          f"(at most {MAX_FACETS} are cut into pieces); try -t {smallest:.3g} or more")
     v, f = facets.vertices, facets.faces
     edges, face_edges, neighbours = edge_table(f)
     steep = crease_edges(v, f, neighbours, options.crease_angle)
