@@ -64,6 +64,12 @@ def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options
     v, f = facets.vertices, facets.faces
     edges, face_edges, neighbours = edge_table(f)
     steep = crease_edges(v, f, neighbours, options.crease_angle)
+    # a sliver's normal is no direction of the surface: its edges are judged by its neighbours only
+    p = v[f]
+    height = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1) / np.maximum(
+        np.linalg.norm(np.roll(p, -1, axis=1) - p, axis=2).max(axis=1), 1e-300)
+    solid = height >= 0.25 * options.tolerance
+    steep &= solid[:, None] & solid[np.where(neighbours >= 0, neighbours, 0)]
     judged = _input_creases(mesh, v, f, steep, options.crease_angle, CREASE_SCALE * options.tolerance)
     on_edge = np.zeros(len(edges), dtype=bool)
     on_edge[face_edges[judged]] = True  # both facets of an edge see the same crease

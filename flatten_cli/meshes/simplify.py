@@ -98,6 +98,8 @@ def flip_slivers(v: np.ndarray, f: np.ndarray, min_height: float) -> np.ndarray:
             d = next(int(x) for x in f[g] if x != a and x != b)
             if tuple(sorted((c, d))) in edges:
                 continue
+            if not _convex(v[a], v[d], v[b], v[c]):
+                continue  # flipping a reflex quadrangle would fold it over
             new = np.array([[a, d, c], [d, b, c]])
             q = v[new]
             heights = np.linalg.norm(np.cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]), axis=1) / np.linalg.norm(
@@ -111,6 +113,26 @@ def flip_slivers(v: np.ndarray, f: np.ndarray, min_height: float) -> np.ndarray:
         if flipped == 0:
             break
     return f
+
+
+def _convex(a: np.ndarray, d: np.ndarray, b: np.ndarray, c: np.ndarray) -> bool:
+    """Whether the quadrangle a, d, b, c (in this order around) is convex in its mean plane:
+    its diagonals a-b and d-c cross."""
+    n = np.cross(b - a, d - c)
+    if not np.linalg.norm(n) > 0:
+        return False
+    e1 = (b - a) / np.linalg.norm(b - a)
+    e2 = np.cross(n / np.linalg.norm(n), e1)
+
+    def xy(p: np.ndarray) -> np.ndarray:
+        return np.array([np.dot(p - a, e1), np.dot(p - a, e2)])
+
+    pa, pb, pc, pd = xy(a), xy(b), xy(c), xy(d)
+
+    def side(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> float:
+        return float((q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0]))
+
+    return side(pa, pb, pc) * side(pa, pb, pd) < 0 and side(pc, pd, pa) * side(pc, pd, pb) < 0
 
 
 def _deviation(v: np.ndarray, f: np.ndarray, probe: np.ndarray, search: TriangleSearch) -> tuple[float, float]:
@@ -173,15 +195,16 @@ def simplify_within(mesh: CleanMesh, tolerance: float) -> Simplified:
             v2, f2 = base_v, base_f
             to_surface = float(search.distances(lattice_points(v2, f2)).max())
             from_surface = float(TriangleSearch(v2[f2]).distances(points).max())
-        if max(to_surface, from_surface) > tolerance:  # pragma: no cover - the bisection measured it
+        if max(to_surface, from_surface) > tolerance:  # the bisection's probe missed something: keep the input
             v2, f2, to_surface, from_surface = v, f, 0.0, 0.0
     else:
         to_surface = from_surface = 0.0
     if f2 is not f:  # slivers flipped with their neighbours: measured again
         flipped = flip_slivers(v2, f2, SLIVER_FRACTION * tolerance)
         if not np.array_equal(flipped, f2):
-            f2 = flipped
-            to_surface = float(search.distances(lattice_points(v2, f2)).max())
-            from_surface = float(TriangleSearch(v2[f2]).distances(points).max())
+            after = (float(search.distances(lattice_points(v2, flipped)).max()),
+                     float(TriangleSearch(v2[flipped]).distances(points).max()))
+            if max(after) <= budget:  # else the facets stay as they were measured
+                f2, (to_surface, from_surface) = flipped, after
     used, f2 = np.unique(f2, return_inverse=True)
     return Simplified(v2[used], f2.reshape(-1, 3), max(to_surface, from_surface), to_surface, from_surface)
