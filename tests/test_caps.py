@@ -182,7 +182,10 @@ def test_curved_cap_passes_the_acceptance_checker(tmp_path: Path, name: str) -> 
     top, extra = CURVED_TOPS[name]
     path = write_stl(tmp_path / f"{name}.stl", *capped_cylinder(top))
     out = tmp_path / "out"
-    result = runner.invoke(app, ["run", str(path), "-o", str(out), "-t", str(tolerance), "--quiet", *extra])
+    # the sections' caps themselves (auto divides the tilted tops by facets: the exact measurement of the
+    # sections' pattern finds the rim corner beyond the tolerance)
+    result = runner.invoke(app, ["run", str(path), "-o", str(out), "-t", str(tolerance), "--quiet",
+                                 "--division", "sections", *extra])
     assert result.exit_code == 0, result.output
     report = json.loads((out / name / f"{name}.report.json").read_text())
     assert any(c["as"] == "stripes" for c in report["surface"]["division"]["caps"])
@@ -192,6 +195,12 @@ def test_curved_cap_passes_the_acceptance_checker(tmp_path: Path, name: str) -> 
         (short,) = [f for f in checked.finding("deviation") if f.failed]  # the surface's corner to the stripes
         measured = float(short.message.split("surface -> stripes max ")[1].split()[0])
         assert tolerance < measured <= 1.05 * tolerance, short.line
+        auto = tmp_path / "auto"
+        result = runner.invoke(app, ["run", str(path), "-o", str(auto), "-t", str(tolerance), "--quiet", *extra])
+        assert result.exit_code == 0, result.output
+        assert "sections leave a point" in json.loads((auto / name / f"{name}.report.json").read_text())[
+            "surface"]["division"]["why"]
+        assert_check_passes(auto / name, path, tolerance=tolerance, samples=60000)
 
 
 def test_a_slanted_section_turns_to_meet_the_rim_square() -> None:
