@@ -325,22 +325,14 @@ def _stripe_parts(data: Any, options: Options, whole_only: bool = False) -> Part
     division["parts"] = [{"id": p.name, "kind": p.kind, **p.info} for p in parts]
 
     def patch(report: dict[str, Any]) -> None:
-        block = report["surface"]
-        block.update(data_summary(data))
-        block["division"] = division
-        summary = report["summary"]
-        entries = report["stripes"]
-        summary["max_deviation"] = max(e["max_deviation"] for e in entries)
-        areas = np.array([e["area_3d"] for e in entries]) + 1e-300
-        summary["mean_deviation"] = float(np.average([e["mean_deviation"] for e in entries], weights=areas))
-        summary["within_tolerance"] = all(e["within_tolerance"] for e in entries)
+        summary = _patch_summary(report, data, division)
         uncovered = list(division.get("not_covered", [])) + [
             f"{c['id']}: {note}" for c in division.get("caps", []) for note in c.get("not_covered", [])]
         if uncovered:  # parts of the surface no piece approximates: the pattern is not within tolerance
             summary["within_tolerance"] = False
             summary["not_covered"] = uncovered
-        if block.get("area") is None:
-            block["area"] = float(summary["area_3d"])
+        if report["surface"].get("area") is None:
+            report["surface"]["area"] = float(summary["area_3d"])
 
     uncovered = division.get("not_covered") or any(c.get("not_covered") for c in division.get("caps", []))
     complete = not uncovered and all(p.stats.within_tolerance for p in pieces)
@@ -367,17 +359,24 @@ def _facet_parts(data: Any, options: Options, division: Any = None, why: str = "
         block["why"] = why
 
     def patch(report: dict[str, Any]) -> None:
-        surface = report["surface"]
-        surface.update(data_summary(data))
-        surface["division"] = block
-        summary = report["summary"]
-        entries = report["stripes"]
-        summary["max_deviation"] = max(e["max_deviation"] for e in entries)
-        areas = np.array([e["area_3d"] for e in entries]) + 1e-300
-        summary["mean_deviation"] = float(np.average([e["mean_deviation"] for e in entries], weights=areas))
-        summary["within_tolerance"] = all(e["within_tolerance"] for e in entries)
+        _patch_summary(report, data, block)
 
     return PartsResult(points, pieces, [], _MeshFrame(points[:, None, :]), "facets", 0.0, patch)
+
+
+def _patch_summary(report: dict[str, Any], data: Any, division: dict[str, Any]) -> dict[str, Any]:
+    """The report's surface block and summary figures of a several-part input, from its pieces'
+    entries (weighted by area); returns the summary."""
+    block = report["surface"]
+    block.update(data_summary(data))
+    block["division"] = division
+    summary: dict[str, Any] = report["summary"]
+    entries = report["stripes"]
+    summary["max_deviation"] = max(e["max_deviation"] for e in entries)
+    areas = np.array([e["area_3d"] for e in entries]) + 1e-300
+    summary["mean_deviation"] = float(np.average([e["mean_deviation"] for e in entries], weights=areas))
+    summary["within_tolerance"] = all(e["within_tolerance"] for e in entries)
+    return summary
 
 
 def data_summary(data: Any) -> dict[str, Any]:
