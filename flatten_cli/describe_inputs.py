@@ -56,9 +56,13 @@ def _curvature_lines(K: np.ndarray, size: float) -> tuple[list[str], float]:
 
 def _facet_plan(data: Any, options: Options) -> str:
     """One line: the division into pieces of simplified facets at the tolerance."""
+    from .errors import BudgetError
     from .meshes.divide import divide_into_facets
 
-    division = divide_into_facets(data.vertices, data.faces, options, data.path)
+    try:
+        division = divide_into_facets(data.vertices, data.faces, options, data.path)
+    except BudgetError as exc:
+        return f"division by facets at tolerance {options.tolerance:g}: not made: {exc}"
     return (f"division by facets at tolerance {options.tolerance:g}: {len(division.facets.faces)} facets "
             f"(deviation {division.facets.deviation:.4g}), {division.creases} crease edge(s) as seams, "
             f"{division.parts} part(s), {len(division.pieces)} pieces")
