@@ -21,18 +21,6 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def write_ply(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
-    """Binary little-endian PLY: float64 vertices (n, 3), int32 triangles (m, 3)."""
-    head = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(vertices)}\n"
-            "property double x\nproperty double y\nproperty double z\n"
-            f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n").encode()
-    rec = np.zeros(len(faces), dtype=[("n", "u1"), ("i", "<i4", 3)])
-    rec["n"] = 3
-    rec["i"] = faces
-    with open(path, "wb") as f:
-        f.write(head + np.ascontiguousarray(vertices, dtype="<f8").tobytes() + rec.tobytes())
-
-
 def screenshot(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
     """An off-screen render of the mesh, edges off, from an oblique view."""
     import pyvista as pv
@@ -56,6 +44,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     sys.path.insert(0, str(ROOT))
+    from make_samples import write_ply  # scripts/ is on the path of a script run from it
+
     from tests.corpus import BRANCHING_SCAN_1M, CORPUS, SMALL, mesh_facts
 
     names = args.only or list(CORPUS)
@@ -76,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         v, f = CORPUS[name](**kwargs)
         seconds = time.perf_counter() - started
         facts = mesh_facts(v, f)
-        write_ply(out / f"{name}.ply", v, f)
+        write_ply(out / f"{name}.ply", v, f, double=True)
         if args.png:
             screenshot(args.png / f"{name}.png", v, f)
         manifold = facts["edge_manifold"] and facts["vertex_manifold"]

@@ -277,16 +277,18 @@ def pebble_mesh(seed: int = 5) -> tuple[np.ndarray, np.ndarray]:
     return verts, np.vstack(faces)
 
 
-def write_ply(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
-    """Binary little-endian PLY: float32 vertices (enough for 0.001 mm on a 300 mm part), int32 faces."""
+def write_ply(path: Path, vertices: np.ndarray, faces: np.ndarray, double: bool = False) -> None:
+    """Binary little-endian PLY: float32 vertices (enough for 0.001 mm on a 300 mm part; float64 with
+    double), int32 faces."""
+    kind = "double" if double else "float"
     head = (f"ply\nformat binary_little_endian 1.0\nelement vertex {len(vertices)}\n"
-            "property float x\nproperty float y\nproperty float z\n"
+            f"property {kind} x\nproperty {kind} y\nproperty {kind} z\n"
             f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n").encode()
     rec = np.zeros(len(faces), dtype=[("n", "u1"), ("i", "<i4", 3)])
     rec["n"] = 3
     rec["i"] = faces
     with open(path, "wb") as f:
-        f.write(head + vertices.astype("<f4").tobytes() + rec.tobytes())
+        f.write(head + np.ascontiguousarray(vertices, dtype="<f8" if double else "<f4").tobytes() + rec.tobytes())
 
 
 def write_sections_csv(path: Path, sections: list[np.ndarray]) -> None:
