@@ -9,6 +9,7 @@ neighbouring pieces share the facets' vertices along their seams.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -31,20 +32,29 @@ BAND_EDGES = 2.0  # how far along the guide a piece reaches, in spans of a facet
 
 @dataclass
 class FacetDivision:
-    """The simplified facets and the pieces grown over them."""
+    """The simplified facets, their creases, and (grown when first asked for) the pieces over them.
+    Where sections serve a mesh, no piece is ever grown."""
 
     mesh: CleanMesh  # the input, its cracks stitched: what the facets simplify
     facets: Simplified
-    pieces: list[GrownPiece]
     creases: int  # crease edges of the facets (seams by the crease angle)
     parts: int  # connected parts of the facets
     crease_mask: np.ndarray  # (t, 3) bool: edge k of each facet is a crease
     component: np.ndarray  # (t,) int: the connected part of each facet
     reference: CleanMesh  # the input as read (welded only where vertices coincide): what pieces are measured to
+    neighbours: np.ndarray  # (t, 3) int: the facet across each edge, or -1
+
+    @cached_property
+    def pieces(self) -> list[GrownPiece]:
+        v, f = self.facets.vertices, self.facets.faces
+        guide = guide_field(v, f, self.component)
+        spread = guide.max(axis=1) - guide.min(axis=1)
+        return grow_pieces(v, f, self.neighbours, self.crease_mask, guide,
+                           BAND_EDGES * float(np.quantile(spread, 0.9)))
 
 
 def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options, path: str = "") -> FacetDivision:
-    """Clean, simplify within the tolerance, find creases and grow the pieces.
+    """Clean, simplify within the tolerance and find the creases (the pieces grow on demand).
 
     vertices (n, 3), faces (t, 3): the mesh as read.
     """
@@ -75,10 +85,7 @@ def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options
     on_edge[face_edges[judged]] = True  # both facets of an edge see the same crease
     creases = on_edge[face_edges] & (neighbours >= 0)
     count, _, component = mesh_components(len(v), f)
-    guide = guide_field(v, f, component)
-    spread = guide.max(axis=1) - guide.min(axis=1)
-    pieces = grow_pieces(v, f, neighbours, creases, guide, BAND_EDGES * float(np.quantile(spread, 0.9)))
-    return FacetDivision(mesh, facets, pieces, int(creases.sum()) // 2, count, creases, component, reference)
+    return FacetDivision(mesh, facets, int(creases.sum()) // 2, count, creases, component, reference, neighbours)
 
 
 def sections_may_serve(division: FacetDivision, axis: np.ndarray, seam: np.ndarray) -> bool:
@@ -189,9 +196,8 @@ def facet_pieces(division: FacetDivision, options: Options, offset: int = 0,
     piece_of_probe = piece_of_face[nearest // per]
     width = max(2, len(str(len(division.pieces))))
     pieces = []
-    guide_levels = [float(k) for k in range(len(division.pieces))]
-    for k, piece in enumerate(division.pieces):
-        stats = _stats(piece, v3, to_surface, cover[piece_of_probe == k], options.tolerance, guide_levels[k])
+    for k, piece in enumerate(division.pieces):  # v_range: the piece's place in the order it was grown
+        stats = _stats(piece, v3, to_surface, cover[piece_of_probe == k], options.tolerance, float(k))
         pieces.append(FlatPiece(f"{prefix}P{k + 1:0{width}d}", offset + piece.vertices, piece.flat.copy(),
                                 piece.triangles.copy(), piece.outline.copy(), _interior_edges(piece), stats))
     block = {
