@@ -20,7 +20,16 @@ from .options import Axis, Direction, Division, DxfFlavor, Layout, Method, Metri
 if TYPE_CHECKING:
     from .batch import BatchItem, BatchResult
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
+EXIT_CODES_HELP = ("\b\nExit codes:\n"
+                   "  0  done\n"
+                   "  1  --strict and a piece outside tolerance; flatten check: a check failed\n"
+                   "  2  usage error (also: the Dask scheduler cannot be reached)\n"
+                   "  3  an input could not be read or is not a usable surface (one line, no output for it)\n"
+                   "  4  an internal error while flattening one input (a bug: its traceback is printed)")
+
+# Plain click help: typer's rich help imports rich.markdown and pygments, 0.14 s on every --help.
+app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
+                  pretty_exceptions_enable=False, epilog=EXIT_CODES_HELP,
                   help="Flatten curved 3D surfaces into flat cutting patterns of developable stripes.")
 
 __all__ = ["app", "main", "EXIT_OK", "EXIT_OUT_OF_TOLERANCE", "EXIT_BAD_INPUT", "INPUT_SUFFIXES"]
@@ -105,7 +114,7 @@ SeamOption = Annotated[Seam, typer.Option(help="Closed sections are cut open on 
                                                " model facing -y).")]
 
 
-@app.command()
+@app.command(epilog=EXIT_CODES_HELP)
 def run(
     paths: Annotated[list[Path], typer.Argument(help="Input files or directories (recursed).")],
     out: OutOption = Path("flat"),

@@ -99,6 +99,9 @@ def test_version_and_help():
     assert runner.invoke(app, ["--version"]).exit_code == 0
     result = runner.invoke(app, ["--help"])
     assert result.exit_code == 0 and "run" in result.output
+    for code in range(5):
+        assert f"  {code}  " in result.output, f"exit code {code} missing from --help"
+    assert "internal error" in runner.invoke(app, ["run", "--help"]).output
 
 
 def test_info_describes_the_grid(sphere_file: Path):
