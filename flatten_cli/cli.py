@@ -231,6 +231,8 @@ class _Show:
             self.progress.stop()
 
     def done(self, item: BatchItem, row: dict[str, Any]) -> None:
+        for warning in row.get("warnings") or []:
+            typer.echo(warning, err=True)
         if row["status"] == "error":
             _error_line(row["message"])
             if row.get("traceback"):

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 from pathlib import Path
 
 import numpy as np
 
-from .options import Options
+from .options import Options, Units
 from .readers import GridInput, read_input
 from .surface import GridSurface
 
@@ -54,8 +55,15 @@ def stripe_estimate(grid: np.ndarray, tol: float) -> int:
 
 def describe(path: Path, options: Options | None = None) -> list[str]:
     """What `flatten info` prints; estimates at options.tolerance (-t 0.5% resolved here)."""
+    from .pipeline import units_warning
+
     grid = read_input(path)
     options = options or Options()
+    warning = units_warning(grid, options.units or Units(grid.units or "mm"), path)
+    return _described(path, grid, options) + ([warning] if warning else [])
+
+
+def _described(path: Path, grid: Any, options: Options) -> list[str]:
     if options.tolerance_relative is not None:
         from .pipeline import resolved_tolerance
 

@@ -20,7 +20,9 @@ from .readers import GridInput, read_input
 from .stripes import Stripe, approximate
 from .surface import Directrix, GridSurface
 
-__all__ = ["RunResult", "flatten_file", "flatten_surface", "grid_area", "resolved_tolerance"]
+__all__ = ["RunResult", "flatten_file", "flatten_surface", "grid_area", "resolved_tolerance", "units_warning"]
+
+PLAUSIBLE_DIAGONAL_MM = (5.0, 50_000.0)  # a part smaller than a fingernail or longer than a hull: units, likely
 
 
 @dataclass
@@ -165,6 +167,23 @@ def resolved_tolerance(data: Any, options: Options) -> float:
     return float(options.tolerance_relative * np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
 
 
+def units_warning(data: Any, units: Units, path: Path | str) -> str | None:
+    """One line when the input's size suggests other units than ``units`` (a scan in metres read as mm)."""
+    from .options import UNIT_MM
+
+    pts = np.asarray(data.points, dtype=float).reshape(-1, 3)
+    diagonal = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
+    in_mm = diagonal * UNIT_MM[units]
+    low, high = PLAUSIBLE_DIAGONAL_MM
+    if low <= in_mm <= high:
+        return None
+    guess = min(UNIT_MM, key=lambda u: abs(np.log(max(diagonal * UNIT_MM[u], 1e-300) / 1000.0)))
+    size = f"{diagonal:.4g} {units.value}" + (f" = {in_mm:.4g} mm" if units != Units.mm else "")
+    hint = (f"--units {guess.value} would make it {diagonal * UNIT_MM[guess]:.4g} mm" if guess != units
+            else "give --units")
+    return f"{path}: warning: the bounding-box diagonal is {size}, outside {low:g}-{high:g} mm: are the units right? {hint}"
+
+
 def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResult:
     """Flatten one input file and write its pattern files into out_dir (None: write nothing).
     With options.preview, also its pictures and NAME.report.html."""
@@ -210,6 +229,8 @@ def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResul
         patch(report)
     if details:
         report["method_details"] = details
+    warning = units_warning(grid, units, path)
+    report["warnings"] = [warning] if warning else []
     cutting_report(report, placed, seams, options, sheet)
     pattern = Pattern(name, str(path), points_3d, placed, sheet, report)
     from .writers import write_pattern

@@ -123,3 +123,18 @@ def test_a_tolerance_needing_too_many_stripes_is_a_clear_error(tmp_path: Path):
     with pytest.raises(OptionsError, match="needs more than 3 stripes"):
         flatten_file(ball, tmp_path / "out", options)
     assert not (tmp_path / "out").exists()
+
+
+def test_a_size_that_suggests_other_units_is_warned(tmp_path: Path, sphere_file: Path):
+    pts, lon, lat = sphere(0.1, nu=61, nv=31)  # a 0.35 mm ball: a model in metres read as mm
+    tiny = tmp_path / "tiny.npz"
+    np.savez(tiny, points=pts, u=lon, v=lat)
+    result = runner.invoke(app, ["run", str(tiny), "-o", str(tmp_path / "out"), "-t", "0.5%"])
+    assert result.exit_code == 0, result.output
+    report = json.loads((tmp_path / "out" / "tiny" / "tiny.report.json").read_text())
+    assert len(report["warnings"]) == 1 and "--units m" in report["warnings"][0]
+    assert "--units m would make it 346.4 mm" in result.output
+    assert "--units" in runner.invoke(app, ["info", str(tiny)]).output
+    fine = runner.invoke(app, ["run", str(sphere_file), "-o", str(tmp_path / "out"), "-t", "1"])
+    assert "warning" not in fine.output
+    assert json.loads((tmp_path / "out" / "ball" / "ball.report.json").read_text())["warnings"] == []

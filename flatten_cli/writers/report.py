@@ -193,7 +193,9 @@ def report_markdown(pattern: Pattern, pictures: Sequence[tuple[str, str]] = ()) 
     name = report.get("input") or pattern.input_path or pattern.name
     passed, word, sentence, rows = _verdict_and_summary(pattern)
     lines = [f"# Flattening report: {_cell(PurePath(str(name)).name)}", ""]
-    lines += [f"**{word}**: {_cell(sentence)}", "", "## Summary", "", "| | |", "|---|---|"]
+    lines += [f"**{word}**: {_cell(sentence)}", ""]
+    lines += [f"> **Warning**: {_cell(w)}\n" for w in report.get("warnings") or []]
+    lines += ["## Summary", "", "| | |", "|---|---|"]
     rows = [(key, _cell(value)) for key, value in rows]
     lines += [f"| {key} | {value} |" for key, value in rows]
     if pictures:
