@@ -112,6 +112,11 @@ CreaseOption = Annotated[str, typer.Option(
     help="Meshes: edges whose faces meet at more than this angle (degrees) are seams; off: none.")]
 SeamOption = Annotated[Seam, typer.Option(help="Closed sections are cut open on this side (+y: the back of a"
                                                " model facing -y).")]
+MaxStrainOption = Annotated[float, typer.Option(
+    min=0.0, max=0.5, help="Elastic material: fewer, wider pieces of the surface itself that stretch into shape by"
+                           " at most this (0.03 = 3 %); 0: exact developable stripes.")]
+MaxEaseOption = Annotated[float, typer.Option(
+    min=0.0, help="--max-strain: the two flat sides of a seam differ by at most this share of its length.")]
 
 
 @app.command(epilog=EXIT_CODES_HELP)
@@ -162,6 +167,8 @@ def run(
              " (sha256 recorded in OUT/batch-report.json).")] = False,
     preview: Annotated[bool, typer.Option(
         help="Also write NAME.preview.png (3D, deviation), NAME.pattern.png and NAME.report.html.")] = False,
+    max_strain: MaxStrainOption = 0.0,
+    max_ease: MaxEaseOption = 0.005,
 ) -> None:
     """Flatten each input into OUT/NAME/: DXF, SVG, report and 3D stripes."""
     from .batch import find_inputs, read_batch_report, run_batch, write_batch_report
@@ -179,7 +186,8 @@ def run(
     options = dataclasses.replace(options, notch_spacing=notch_spacing, layout=layout, dxf_flavor=dxf_flavor,
                                   grain=_grain(grain), max_piece_length=max_piece_length, axis=axis, seam=seam,
                                   nest=dataclasses.replace(options.nest, max_evaluations=nest_budget),
-                                  tolerance_relative=relative, division=division, crease_angle=_crease(crease_angle))
+                                  tolerance_relative=relative, division=division, crease_angle=_crease(crease_angle),
+                                  max_strain=max_strain, max_ease=max_ease)
     if scheduler is not None and executor != Executor.dask:
         executor = Executor.dask  # an address (or 'local') only makes sense for Dask
     items, problems = find_inputs(paths, out)

@@ -29,6 +29,8 @@ class PieceStats:
     within_tolerance: bool
     rulings: int
     ruled_fallback: bool = False  # True where no near-developable ruling existed (u' = u)
+    # elastic pieces (--max-strain): max, p95, area_change (and along_grain, across_grain)
+    strain: dict[str, float] | None = None
 
 
 @dataclass(frozen=True)

@@ -214,6 +214,8 @@ class Options:
     grain: tuple[float, float, float] | None = None  # 3D grain direction; None: a ruling
     max_piece_length: float | None = None  # cut longer pieces along rulings (better nesting)
     preview: bool = False  # also NAME.preview.png (3D, deviation), NAME.pattern.png and NAME.report.html
+    max_strain: float = 0.0  # elastic material: pieces stretch into shape by at most this (0: exact stripes)
+    max_ease: float = 0.005  # elastic pieces: a seam's two flat lengths differ by at most this share
     stripes: StripeSettings = field(default_factory=StripeSettings)
     marks: PatternSettings = field(default_factory=PatternSettings)
     nest: NestSettings = field(default_factory=NestSettings)

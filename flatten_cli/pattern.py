@@ -571,12 +571,19 @@ def seam_summary(pieces: list[FlatPiece], edges: list[SharedEdge], options: Opti
     """The report's seam figures: shared edges, notches, the worst length mismatch and the verdict."""
     unit_mm = UNIT_MM[options.length_units]
     worst: SharedEdge | None = max(edges, key=lambda e: e.mismatch, default=None)
-    ok = all(
-        e.mismatch <= max(options.marks.seam_abs_limit_mm / unit_mm, options.marks.seam_rel_limit * max(e.lengths))
-        for e in edges
-    )
+    if options.max_strain > 0:  # stretched pieces: the two sides differ by their ease, within --max-ease
+        ok = all(e.mismatch <= options.max_ease * e.length_3d + 1e-9 * max(e.lengths) for e in edges)
+    else:
+        ok = all(e.mismatch <= max(options.marks.seam_abs_limit_mm / unit_mm,
+                                   options.marks.seam_rel_limit * max(e.lengths)) for e in edges)
     notches = sum(len(p.edges.get("notches", ())) for p in pieces)
     out: dict[str, Any] = {"shared_edges": len(edges), "notches": int(notches), "seams_match": ok}
+    if options.max_strain > 0:
+        seams = [{"pieces": [pieces[e.pieces[0]].id, pieces[e.pieces[1]].id], "length_3d": e.length_3d,
+                  "lengths": list(e.lengths), "ease": (e.lengths[0] - e.lengths[1]) / max(e.length_3d, 1e-300)}
+                 for e in edges]
+        out.update(seams=seams, max_ease=options.max_ease,
+                   worst_ease=max((abs(s["ease"]) for s in seams), default=0.0))
     if worst is None:
         out.update(worst_seam_mismatch=0.0, worst_seam=None)
     else:

@@ -112,6 +112,8 @@ def _stripe_entry(piece: FlatPiece) -> dict[str, Any]:
         "max_edge_strain": s.max_edge_strain, "developability": s.developability,
         "diagonal_strain": s.diagonal_strain, "within_tolerance": s.within_tolerance,
         "rulings": s.rulings, "ruled_fallback": s.ruled_fallback,
+        **({} if s.strain is None else {"max_strain": s.strain["max"], "strain_p95": s.strain["p95"],
+                                        "area_change": s.strain["area_change"], "strain": dict(s.strain)}),
     }
 
 
@@ -152,6 +154,9 @@ def _report(path: Path, options: Options, units: Units, kind: str, surface: Grid
             "developability": max(p.stats.developability for p in pieces),
             "ruled_fallbacks": sum(1 for s in stripes if s.rulings.fallback),
             "within_tolerance": all(p.stats.within_tolerance for p in pieces),
+            **({} if not options.max_strain else {
+                "max_strain": max((p.stats.strain or {}).get("max", 0.0) for p in pieces),
+                "strain_limit": options.max_strain}),
             "sheet": sheet.tolist(),
             "utilisation": area_flat / float(sheet[0] * sheet[1]) if sheet.prod() > 0 else 0.0,
             "seconds": seconds,
@@ -181,7 +186,8 @@ def units_warning(data: Any, units: Units, path: Path | str) -> str | None:
     size = f"{diagonal:.4g} {units.value}" + (f" = {in_mm:.4g} mm" if units != Units.mm else "")
     hint = (f"--units {guess.value} would make it {diagonal * UNIT_MM[guess]:.4g} mm" if guess != units
             else "give --units")
-    return f"{path}: warning: the bounding-box diagonal is {size}, outside {low:g}-{high:g} mm: are the units right? {hint}"
+    return (f"{path}: warning: the bounding-box diagonal is {size}, outside {low:g}-{high:g} mm:"
+            f" are the units right? {hint}")
 
 
 def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResult:
@@ -208,6 +214,17 @@ def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResul
     details: dict[str, Any] = {}
     if patch is not None:
         stripes, direction, points_3d, pieces = parts.stripes, parts.direction, parts.points_3d, parts.pieces
+    elif options.max_strain > 0:  # elastic material: regions of the surface, stretched into shape
+        from .elastic.pieces import elastic_grid
+
+        if options.method != Method.dc:
+            from .errors import OptionsError
+
+            raise OptionsError(f"--max-strain makes its own pieces; it does not combine with --method "
+                               f"{options.method.value}")
+        elastic = elastic_grid(surface, options)
+        stripes, direction, points_3d, pieces = [], elastic.direction, elastic.points_3d, elastic.pieces
+        details = {"elastic": elastic.details}
     elif options.method == Method.dc:
         stripes, direction = flatten_surface(surface, options, margin=gap)
         points_3d, pieces = _assemble(stripes, options)

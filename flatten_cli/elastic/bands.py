@@ -28,7 +28,6 @@ DEVIATION_SHARE = 0.5  # the thinned grid's triangulation stays within this shar
 MIN_ROWS, MIN_COLUMNS = 72, 48  # kept at least (where the grid has them): bands can end at any row
 MAX_VERTICES = 400_000  # a thinned grid larger than this would take minutes per band
 STARTS_CLOSED = 3  # starting rows tried on a grid closed across its rows
-SEAM_SHARE = 0.5  # a seam's flat length: the mean of its two sides' free lengths
 CALIBRATION_ROUNDS = 6  # the free strain targets of caps and bands calibrated this often against the final strain
 CALIBRATED = 0.03  # ... until the final strain of each kind is within this share of E
 
@@ -136,6 +135,8 @@ class _Grid:
         poles = self.pole_rows[first:last + 1]
         local[poles] = local[poles][:, :1]
         local[:, self.pole_columns] = local[:1, self.pole_columns]
+        if self.closed_u and poles.sum() == 1:  # a cap: a disc around its pole, not slit open to it
+            local[:, -1] = local[:, 0]
         a, b, c, d = local[:-1, :-1].ravel(), local[:-1, 1:].ravel(), local[1:, :-1].ravel(), local[1:, 1:].ravel()
         faces = np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)])
         faces = faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])]
@@ -146,10 +147,12 @@ class _Grid:
 
 
 def _row_order(index: np.ndarray, k: int) -> np.ndarray:
-    """A band's vertices along its k-th row, in column order, each once."""
+    """A band's vertices along its k-th row, in column order, each once (a closed row, round a
+    cap, ends where it began)."""
     row = index[k]
     _, keep = np.unique(row, return_index=True)
-    return row[np.sort(keep)]
+    order = row[np.sort(keep)]
+    return np.append(order, order[0]) if len(row) > 2 and row[0] == row[-1] else order
 
 
 def _row_length(flat: np.ndarray, order: np.ndarray) -> float:
@@ -213,9 +216,11 @@ class _Grower:
             return before, band
         ends = (_row_length(before.flat, _row_order(before.index, -1)),
                 _row_length(band.flat, _row_order(band.index, 0)))
-        # a cap (a band around a pole) can only be scaled to change its rim: it keeps its own length
-        share = 0.0 if self._is_cap(before) else 1.0 if self._is_cap(band) else SEAM_SHARE
-        length = (1.0 - share) * ends[0] + share * ends[1]
+        # the side with more area moves less, so that sewing keeps the flat area (to first order): a
+        # band's area follows half the change of each seam's log scale, a cap's (only scaled) all of it
+        w0 = before.area_3d * (2.0 if self._is_cap(before) else 1.0)
+        w1 = band.area_3d * (2.0 if self._is_cap(band) else 1.0)
+        length = float(np.exp((w0 * np.log(ends[0]) + w1 * np.log(ends[1])) / (w0 + w1)))
         return _with_seam(before, "top", length, self.grid), _with_seam(band, "bottom", length, self.grid)
 
     def _is_cap(self, band: Band) -> bool:

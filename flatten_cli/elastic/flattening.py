@@ -12,7 +12,7 @@ import numpy as np
 
 __all__ = ["ARAP_ITERATIONS", "flatten_disc", "set_seam_lengths"]
 
-ARAP_ITERATIONS = 30
+ARAP_ITERATIONS = 60
 
 
 def _igl():
