@@ -19,6 +19,7 @@ from .model import FlatPiece, PieceStats
 from .options import Direction, Options
 from .sections import SectionSurface
 from .stripes import Stripe, widen_remainder
+from .surface import GridSurface
 
 __all__ = ["Part", "PartsResult", "flatten_parts", "planar_cap", "CapPiece"]
 
@@ -179,6 +180,8 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
     from .errors import BudgetError, OptionsError
     from .options import Division
 
+    if options.max_strain > 0:
+        return _elastic_parts(data, options)
     if data.kind != "mesh" or options.division == Division.sections:
         return _stripe_parts(data, options)
     from .bodies import axis_vector, seam_vector
@@ -362,6 +365,58 @@ def _facet_parts(data: Any, options: Options, division: Any = None, why: str = "
         _patch_summary(report, data, block)
 
     return PartsResult(points, pieces, [], _MeshFrame(points[:, None, :]), "facets", 0.0, patch)
+
+
+def _elastic_parts(data: Any, options: Options) -> PartsResult:
+    """Elastic pieces (--max-strain) of every part: bands of each part's grid, its planar caps exact."""
+    from .elastic.pieces import elastic_grid
+    from .errors import OptionsError
+
+    if data.kind == "sections":
+        from .section_parts import _planar_residual, section_parts
+
+        parts, division = section_parts(data, options)
+        axis = np.asarray(division["axis"], dtype=float)
+        raw = (data.sections[0], data.sections[-1])
+        caps_of = {id(p): tuple(-axis if end == "lo" else axis for end, _, _ in p.caps) for p in parts}
+        ends_of = {id(p): [end for end, _, _ in p.caps] for p in parts}
+    elif data.kind == "step":
+        from .step_parts import step_parts
+
+        parts, division = step_parts(data, options)
+        if any(not isinstance(p.surface, GridSurface) for p in parts):
+            raise OptionsError("--max-strain takes the untrimmed faces of a STEP file; this one has trimmed faces")
+        caps_of, ends_of, raw = {}, {}, ()
+    else:
+        raise OptionsError(f"--max-strain takes grids, cross-sections and STEP faces; not yet a {data.kind}")
+    tables, pieces, total = [], [], 0
+    named = len(parts) > 1 or data.kind == "step"
+    for part in parts:
+        ends = ends_of.get(id(part), [])
+        normals = caps_of.get(id(part), ())
+        caps = (normals[ends.index("lo")] if "lo" in ends else None,
+                normals[ends.index("hi")] if "hi" in ends else None)
+        flatness = tuple(_planar_residual(raw[k]) if caps[k] is not None else 0.0 for k in (0, 1))
+        samples = np.vstack(data.sections) if data.kind == "sections" else None
+        done = elastic_grid(part.surface, options, caps, (flatness[0], flatness[1]), samples)
+        for piece in done.pieces:
+            piece.vertex_ids = piece.vertex_ids + total
+            piece.id = f"{part.name}-{piece.id}" if named else piece.id
+        part.info["pieces"] = [p.id for p in done.pieces]
+        part.info["elastic"] = done.details
+        tables.append(done.points_3d)
+        total += len(done.points_3d)
+        pieces += done.pieces
+    division["parts"] = [{"id": p.name, "kind": p.kind, **p.info} for p in parts]
+
+    def patch(report: dict[str, Any]) -> None:
+        summary = _patch_summary(report, data, division)
+        if report["surface"].get("area") is None:
+            report["surface"]["area"] = float(summary["area_3d"])
+
+    surface = parts[0].surface
+    return PartsResult(np.vstack(tables), pieces, [], surface, "v", 0.0, patch,
+                       all(p.stats.within_tolerance for p in pieces))
 
 
 def _patch_summary(report: dict[str, Any], data: Any, division: dict[str, Any]) -> dict[str, Any]:

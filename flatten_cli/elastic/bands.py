@@ -155,13 +155,18 @@ def _row_order(index: np.ndarray, k: int) -> np.ndarray:
     return np.append(order, order[0]) if len(row) > 2 and row[0] == row[-1] else order
 
 
+def _polyline_length(points: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+
+
 def _row_length(flat: np.ndarray, order: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(flat[order], axis=0), axis=1).sum())
 
 
 class _Grower:
-    def __init__(self, grid: _Grid, targets: tuple[float, float]):
+    def __init__(self, grid: _Grid, targets: tuple[float, float], capped: tuple[bool, bool] = (False, False)):
         self.grid = grid
+        self.capped = capped  # the first / last row closed by an exact cap: held at its 3D length
         self.targets = targets  # the free strain allowed to a cap (a band around a pole) and to a band
 
     def _fits(self, band: Band) -> bool:
@@ -206,6 +211,11 @@ class _Grower:
                 return None  # more pieces than another way already needs
         for k in range(1, len(bands)):
             bands[k - 1], bands[k] = self._sewn(bands[k - 1], bands[k])
+        points = self.grid.points
+        if self.capped[0]:
+            bands[0] = _with_seam(bands[0], "bottom", _polyline_length(points[0]), self.grid)
+        if self.capped[1]:
+            bands[-1] = _with_seam(bands[-1], "top", _polyline_length(points[-1]), self.grid)
         if self.grid.closed_v and len(bands) > 1:
             bands[-1], bands[0] = self._sewn(bands[-1], bands[0])
         return bands
@@ -246,8 +256,9 @@ def _with_seam(band: Band, side: str, length: float, grid: _Grid) -> Band:
     return dataclasses.replace(band, flat=flat, strain=strain, seams=tuple(lengths.items()))
 
 
-def _common_scale(bands: list[Band]) -> float:
-    """The one scale for every flat piece that makes the flat area the 3D area (seams stay equal)."""
+def _common_scale(bands: list[Band], exact_area: float = 0.0) -> float:
+    """The one scale for every flat piece that makes the flat area the 3D area (seams stay equal);
+    exact_area: the area of exact pieces (caps) that take the scale too."""
     def area(points: np.ndarray, faces: np.ndarray) -> float:
         p = points[faces]
         if points.shape[1] == 2:
@@ -255,12 +266,13 @@ def _common_scale(bands: list[Band]) -> float:
             return float(np.abs(0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])).sum())
         return float(0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum())
 
-    a2 = sum(area(b.flat, b.faces) for b in bands)
-    return float(np.sqrt(sum(area(b.vertices, b.faces) for b in bands) / max(a2, 1e-300)))
+    a2 = sum(area(b.flat, b.faces) for b in bands) + exact_area
+    return float(np.sqrt((sum(area(b.vertices, b.faces) for b in bands) + exact_area) / max(a2, 1e-300)))
 
 
 def _one_direction(points: np.ndarray, closed_u: bool, closed_v: bool, strain: float,
-                   transposed: bool, rows: np.ndarray, columns: np.ndarray, cap: int | None) -> GridBands | None:
+                   transposed: bool, rows: np.ndarray, columns: np.ndarray, cap: int | None,
+                   capped: tuple[float, float] = (0.0, 0.0)) -> GridBands | None:
     starts = [0]
     if closed_v:
         n = points.shape[0] - 1
@@ -276,11 +288,11 @@ def _one_direction(points: np.ndarray, closed_u: bool, closed_v: bool, strain: f
         chosen: GridBands | None = None
         bands: list[Band] | None = None
         for _ in range(CALIBRATION_ROUNDS):
-            grower = _Grower(grid, (targets[0], targets[1]))
+            grower = _Grower(grid, (targets[0], targets[1]), (capped[0] > 0, capped[1] > 0))
             bands = grower.grow(cap)
             if bands is None:
                 break
-            scale = _common_scale(bands)
+            scale = _common_scale(bands, sum(capped))
             for b in bands:
                 b.flat = b.flat * scale
                 b.strain = b.meter.worst(b.flat)
@@ -315,9 +327,14 @@ def _better(a: GridBands, b: GridBands, strain: float) -> bool:
 
 
 def grid_bands(points: np.ndarray, closed_u: bool, closed_v: bool, strain: float, tolerance: float,
-               directions: tuple[str, ...] = ("v", "u")) -> GridBands:
+               directions: tuple[str, ...] = ("v", "u"), capped: tuple[float, float] = (0.0, 0.0)) -> GridBands:
     """Elastic bands over a (nv, nu, 3) grid: bands of rows ("v") and of columns ("u") are tried,
-    and the one with fewer pieces (then the smaller largest strain) is kept."""
+    and the one with fewer pieces (then the smaller largest strain) is kept.
+
+    capped: the areas of exact planar caps closing the first and the last row (0: none); the bands
+    then keep those rows at their 3D length, and only bands of rows are tried."""
+    if any(capped):
+        directions = ("v",)
     rows, columns, _ = coarse_grid(points, tolerance)
     thin = points[np.ix_(rows, columns)]
     results: list[GridBands | None] = []
@@ -325,7 +342,7 @@ def grid_bands(points: np.ndarray, closed_u: bool, closed_v: bool, strain: float
         done = [r for r in results if r is not None and max(b.strain for b in r.bands) <= strain]
         cap = min((len(r.bands) for r in done), default=None)
         if direction == "v":
-            results.append(_one_direction(thin, closed_u, closed_v, strain, False, rows, columns, cap))
+            results.append(_one_direction(thin, closed_u, closed_v, strain, False, rows, columns, cap, capped))
         else:
             results.append(_one_direction(thin.transpose(1, 0, 2), closed_v, closed_u, strain, True,
                                           columns, rows, cap))

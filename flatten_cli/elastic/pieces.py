@@ -39,44 +39,95 @@ def _deviation(band_tri: np.ndarray, fine: np.ndarray) -> tuple[float, float]:
     return float(max(covered.max(), hugged.max())), float(covered.mean())
 
 
-def elastic_grid(surface: GridSurface, options: Options) -> ElasticResult:
-    """Elastic pieces of a grid (--max-strain): bands of its rows or columns (grid_bands)."""
+def _area(points: np.ndarray, faces: np.ndarray) -> float:
+    p = points[faces]
+    if points.shape[1] == 2:
+        e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+        return float(np.abs(0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])).sum())
+    return float(0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum())
+
+
+def _stats(t3: np.ndarray, t2: np.ndarray, v_range: tuple[float, float], deviation: float, mean: float,
+           options: Options, rulings: int = 0) -> PieceStats:
+    grain = None if options.grain is None else np.asarray(options.grain, dtype=float)
+    figures = strain_figures(t3, t2, grain)
+    l3 = np.linalg.norm(t3 - np.roll(t3, -1, axis=1), axis=2)
+    l2 = np.linalg.norm(t2 - np.roll(t2, -1, axis=1), axis=2)
+    edge = float(np.max(np.abs(l2 - l3) / np.maximum(l3, 1e-300)))
+    within = deviation <= options.tolerance * (1 + 1e-9) and figures.max <= options.max_strain * (1 + 1e-9)
+    faces = np.arange(3 * len(t3)).reshape(-1, 3)
+    return PieceStats(
+        v_range=(float(v_range[0]), float(v_range[1])), max_deviation=deviation, mean_deviation=mean,
+        area_3d=_area(t3.reshape(-1, 3), faces), area_flat=_area(t2.reshape(-1, 2), faces), max_edge_strain=edge,
+        developability=0.0, diagonal_strain=0.0, within_tolerance=bool(within), rulings=rulings,
+        strain=figures.as_dict())
+
+
+def elastic_grid(surface: GridSurface, options: Options,
+                 caps: tuple[np.ndarray | None, np.ndarray | None] = (None, None),
+                 cap_deviation: tuple[float, float] = (0.0, 0.0), samples: np.ndarray | None = None) -> ElasticResult:
+    """Elastic pieces of a grid (--max-strain): bands of its rows or columns (grid_bands).
+
+    caps: the outward normals of exact planar caps closing the first and the last row (None: open);
+    each cap is one more piece (C1, C2), its rim the band's row, cap_deviation its measured flatness.
+    samples: the input's own points where the grid was fitted to them (scanned sections): each is
+    measured to its nearest piece too, so a piece's deviation includes the fit's.
+    """
     from ..methods.common import boundary_loop
+    from ..parts import planar_cap
 
     directions = ("v", "u") if options.direction == Direction.auto else (options.direction.value,)
+    rim_area = [0.0, 0.0]
+    for side, normal in enumerate(caps):
+        if normal is not None:
+            row = surface.points[0 if side == 0 else -1]
+            rim_area[side] = _area(planar_cap(row[:-1], normal).points, planar_cap(row[:-1], normal).triangles)
     result = grid_bands(surface.points, surface.closed_u, surface.closed_v, options.max_strain,
-                        options.tolerance, directions)
+                        options.tolerance, directions, (rim_area[0], rim_area[1]))
     fine = surface.points.transpose(1, 0, 2) if result.transposed else surface.points
     params = surface.u if result.transposed else surface.v
-    grain = None if options.grain is None else np.asarray(options.grain, dtype=float)
     width = max(2, len(str(len(result.bands))))
-    pieces = []
+    shapes = []  # (id, vertex ids, 3D vertices, flat, faces, v_range, deviation, mean)
     for n, band in enumerate(result.bands, start=1):
         faces, flat = band.faces, band.flat
         if result.transposed:  # the columns' parameter plane is the rows' mirrored: keep the s_u x s_v side up
             faces, flat = faces[:, [0, 2, 1]], flat * np.array([-1.0, 1.0])
-        t3, t2 = band.vertices[faces], flat[faces]
         lo, hi = int(result.rows[band.first]), int(result.rows[band.last])
         # the input rows the band covers (a band of a closed grid may run across its seam row)
         covered = (np.arange(lo, hi + 1) if hi >= lo
                    else np.concatenate([np.arange(lo, len(fine)), np.arange(1, hi + 1)]))
-        deviation, mean = _deviation(t3, fine[covered])
-        figures = strain_figures(t3, t2, grain)
-        a3 = float(0.5 * np.linalg.norm(np.cross(t3[:, 1] - t3[:, 0], t3[:, 2] - t3[:, 0]), axis=1).sum())
-        e1, e2 = t2[:, 1] - t2[:, 0], t2[:, 2] - t2[:, 0]
-        a2 = float(np.abs(0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])).sum())
-        l3 = np.linalg.norm(t3 - np.roll(t3, -1, axis=1), axis=2)
-        l2 = np.linalg.norm(t2 - np.roll(t2, -1, axis=1), axis=2)
-        edge = float(np.max(np.abs(l2 - l3) / np.maximum(l3, 1e-300)))
-        within = deviation <= options.tolerance * (1 + 1e-9) and figures.max <= options.max_strain * (1 + 1e-9)
-        stats = PieceStats(
-            v_range=(float(params[lo]), float(params[hi])), max_deviation=deviation, mean_deviation=mean,
-            area_3d=a3, area_flat=a2, max_edge_strain=edge, developability=0.0, diagonal_strain=0.0,
-            within_tolerance=bool(within), rulings=0, strain=figures.as_dict(),
-        )
-        pieces.append(FlatPiece(f"S{n:0{width}d}", band.ids.astype(np.int64), flat, faces,
-                                boundary_loop(faces, len(flat)), np.zeros((0, 2), dtype=np.int64), stats))
+        deviation, mean = _deviation(band.vertices[faces], fine[covered])
+        shapes.append((f"S{n:0{width}d}", band.ids.astype(np.int64), band.vertices, flat, faces,
+                       (params[lo], params[hi]), deviation, mean))
+    nc = len(result.columns)
+    for side, normal in enumerate(caps):
+        if normal is None or result.transposed:
+            continue
+        row = 0 if side == 0 else len(result.rows) - 1
+        ids = row * nc + np.arange(nc - 1)  # the rim: the band's row, its closing column left out
+        cap = planar_cap(result.points[ids], normal)
+        level = params[0 if side == 0 else -1]
+        shapes.append((f"C{side + 1}", ids[np.arange(len(ids))], result.points[ids], cap.flat, cap.triangles,
+                       (level, level), cap_deviation[side], cap_deviation[side] / 3))
+    if samples is not None and len(samples):
+        near = np.column_stack([TriangleSearch(v[f]).distances(samples) for _, _, v, _, f, *_ in shapes])
+        owner = np.argmin(near, axis=1)
+        for k, shape in enumerate(shapes):
+            own = near[owner == k, k]
+            if len(own):
+                shapes[k] = (*shape[:6], max(shape[6], float(own.max())), max(shape[7], float(own.mean())))
+    # the flat area equals the 3D area over all pieces, caps included
+    a3 = sum(_area(v, f) for _, _, v, _, f, *_ in shapes)
+    a2 = sum(_area(flat, f) for _, _, _, flat, f, *_ in shapes)
+    scale = float(np.sqrt(a3 / max(a2, 1e-300)))
+    pieces = []
+    for name, ids, vertices, flat, faces, v_range, deviation, mean in shapes:
+        flat = flat * scale
+        stats = _stats(vertices[faces], flat[faces], v_range, deviation, mean, options)
+        pieces.append(FlatPiece(name, ids, flat, faces, boundary_loop(faces, len(flat)),
+                                np.zeros((0, 2), dtype=np.int64), stats))
     details = _details(result, options)
+    details["common_scale"] = result.scale * scale
     return ElasticResult(result.points, pieces, "u" if result.transposed else "v", details)
 
 
