@@ -30,6 +30,7 @@ MAX_VERTICES = 400_000  # a thinned grid larger than this would take minutes per
 STARTS_CLOSED = 3  # starting rows tried on a grid closed across its rows
 CALIBRATION_ROUNDS = 6  # the free strain targets of caps and bands calibrated this often against the final strain
 CALIBRATED = 0.03  # ... until the final strain of each kind is within this share of E
+LOWERING, LOWERING_ROUNDS = 0.95, 10  # then, should no round be within E, the targets over it lowered so
 
 
 @dataclass
@@ -126,6 +127,7 @@ class _Grid:
         ids[self.pole_rows] = ids[self.pole_rows][:, :1]
         ids[:, self.pole_columns] = ids[:1, self.pole_columns]
         self.ids = ids  # (nr, nc) global vertex id: one id per 3D point, seams shared
+        self.flattened: dict[tuple[int, int], Band] = {}
 
     def band(self, first: int, last: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(vertices, global ids, faces, index) of rows first..last: poles welded, a closed
@@ -173,7 +175,16 @@ class _Grower:
         return band.strain <= self.targets[0 if self._is_cap(band) else 1]
 
     def flatten(self, first: int, last: int) -> Band:
-        """The band of rows first..last flattened freely, judged at the scale of its 3D area."""
+        """The band of rows first..last flattened freely, judged at the scale of its 3D area (the
+        grid keeps every free band it flattened: the calibration rounds ask for many again)."""
+        known = self.grid.flattened.get((first, last))
+        if known is not None:
+            return dataclasses.replace(known, seams=())
+        band = self._flatten(first, last)
+        self.grid.flattened[(first, last)] = band
+        return dataclasses.replace(band)
+
+    def _flatten(self, first: int, last: int) -> Band:
         vertices, ids, faces, index = self.grid.band(first, last)
         meter = StrainMeter(vertices, faces)
         p = vertices[faces]
@@ -193,18 +204,10 @@ class _Grower:
         last_row = self.grid.nr - 1
         bands: list[Band] = []
         first = 0
+        width = None
         while first < last_row:
-            lo, hi = first + 1, last_row
-            best = self.flatten(first, lo)
-            if self._fits(best):
-                lo += 1
-                while lo <= hi:
-                    mid = (lo + hi) // 2
-                    band = self.flatten(first, mid)
-                    if self._fits(band):
-                        best, lo = band, mid + 1
-                    else:
-                        hi = mid - 1
+            best = self._widest(first, last_row, width)
+            width = best.last - best.first
             bands.append(best)
             first = best.last
             if cap is not None and len(bands) > cap and first < last_row:
@@ -219,6 +222,35 @@ class _Grower:
         if self.grid.closed_v and len(bands) > 1:
             bands[-1], bands[0] = self._sewn(bands[-1], bands[0])
         return bands
+
+    def _widest(self, first: int, last_row: int, guess: int | None) -> Band:
+        """The widest band from row first within its target: bisection, bracketed from the width of
+        the band before (neighbouring bands are about as wide), so a band takes a few flattenings."""
+        narrowest = self.flatten(first, first + 1)
+        if not self._fits(narrowest) or first + 1 == last_row:
+            return narrowest
+        best, lo, hi = narrowest, first + 2, last_row  # best fits; the answer's last row is in [lo - 1, hi]
+        if guess is not None and guess > 1:
+            step = max(1, guess // 4)
+            probe = min(first + guess, last_row)
+            while lo <= probe <= hi:
+                band = self.flatten(first, probe)
+                if self._fits(band):
+                    best, lo = band, probe + 1
+                    probe = min(probe + step, hi)
+                    if probe < lo:
+                        break
+                else:
+                    hi = probe - 1
+                    break
+        while lo <= hi:
+            mid = (lo + hi) // 2
+            band = self.flatten(first, mid)
+            if self._fits(band):
+                best, lo = band, mid + 1
+            else:
+                hi = mid - 1
+        return best
 
     def _sewn(self, before: Band, band: Band) -> tuple[Band, Band]:
         """The two bands with the seam between them set to the mean of their flat lengths."""
@@ -287,7 +319,7 @@ def _one_direction(points: np.ndarray, closed_u: bool, closed_v: bool, strain: f
         targets = [strain, strain]
         chosen: GridBands | None = None
         bands: list[Band] | None = None
-        for _ in range(CALIBRATION_ROUNDS):
+        for round_ in range(CALIBRATION_ROUNDS + LOWERING_ROUNDS):
             grower = _Grower(grid, (targets[0], targets[1]), (capped[0] > 0, capped[1] > 0))
             bands = grower.grow(cap)
             if bands is None:
@@ -301,6 +333,14 @@ def _one_direction(points: np.ndarray, closed_u: bool, closed_v: bool, strain: f
                      for is_cap in (True, False)]
             if chosen is None or _better(result, chosen, strain):
                 chosen = result
+            within = max(b.strain for b in bands) <= strain
+            if round_ >= CALIBRATION_ROUNDS - 1:
+                if within:
+                    break
+                # no round within yet: lower the targets of whichever kind is over until one is
+                targets = [t * LOWERING if w is not None and w > strain else t
+                           for t, w in zip(targets, worst, strict=True)]
+                continue
             # sewing and the common scale move the strain a little: the free targets follow
             changed = False
             for k, w in enumerate(worst):
