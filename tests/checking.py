@@ -30,7 +30,7 @@ class Checked:
 
 def assert_check_passes(folder: Path, surface: Path | None = None, tolerance: float | None = None,
                         samples: int | None = None, shared_surface: Path | None = None,
-                        known: frozenset[str] = frozenset()) -> Checked:
+                        known: frozenset[str] = frozenset(), max_strain: float | None = None) -> Checked:
     """Assert that the run in ``folder`` passes `flatten check` and, where present, the shared checker.
 
     surface        : the input, for flatten check (any kind the tool reads)
@@ -39,8 +39,9 @@ def assert_check_passes(folder: Path, surface: Path | None = None, tolerance: fl
     samples        : random points per side for both [default: each checker's own]
     known          : checks of flatten check whose failure is a known defect, asserted by the caller
                      (Checked.finding(name)); every other check must pass
+    max_strain     : elastic pieces: principal stretches within 1 +- this instead of isometry
     """
-    findings = check_run(folder, surface=surface, tolerance=tolerance, samples=samples)
+    findings = check_run(folder, surface=surface, tolerance=tolerance, samples=samples, max_strain=max_strain)
     assert not any(f.failed and f.check not in known for f in findings), "\n".join(f.line for f in findings)
     shared = None
     if SHARED_CHECKER.exists():
@@ -52,6 +53,8 @@ def assert_check_passes(folder: Path, surface: Path | None = None, tolerance: fl
             args += ["--tolerance", str(tolerance)]
         if samples is not None:
             args += ["--samples", str(samples)]
+        if max_strain is not None:
+            args += ["--max-strain", str(max_strain)]
         run = subprocess.run(args, capture_output=True, text=True, timeout=600)
         assert run.returncode == 0, run.stdout + run.stderr
         shared = run.stdout

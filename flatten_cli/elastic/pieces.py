@@ -31,6 +31,16 @@ def _probes(tri: np.ndarray) -> np.ndarray:
     return np.concatenate([tri, mid, tri.mean(axis=1, keepdims=True)], axis=1).reshape(-1, 3)
 
 
+def _covered_rows(kept: np.ndarray, count: int) -> np.ndarray:
+    """The input rows between a band's kept rows, in order; a band of a closed grid may run across
+    its seam row (the last row, which is the first)."""
+    rows = [int(kept[0])]
+    for a, b in zip(kept[:-1], kept[1:], strict=True):
+        step = np.arange(a + 1, b + 1) if b > a else np.concatenate([np.arange(a + 1, count), np.arange(1, b + 1)])
+        rows += step.tolist()
+    return np.asarray(rows, dtype=np.int64)
+
+
 def _deviation(band_tri: np.ndarray, fine: np.ndarray) -> tuple[float, float]:
     """(max both ways, mean of the grid points) between a band's triangles and the rows of the
     input grid it covers (fine (r, c, 3))."""
@@ -93,10 +103,8 @@ def elastic_grid(surface: GridSurface, options: Options,
         if result.transposed:  # the columns' parameter plane is the rows' mirrored: keep the s_u x s_v side up
             faces, flat = faces[:, [0, 2, 1]], flat * np.array([-1.0, 1.0])
         lo, hi = int(result.rows[band.first]), int(result.rows[band.last])
-        # the input rows the band covers (a band of a closed grid may run across its seam row)
-        covered = (np.arange(lo, hi + 1) if hi >= lo
-                   else np.concatenate([np.arange(lo, len(fine)), np.arange(1, hi + 1)]))
-        deviation, mean = _deviation(band.vertices[faces], fine[covered])
+        deviation, mean = _deviation(band.vertices[faces], fine[_covered_rows(result.rows[band.first:band.last + 1],
+                                                                               len(fine))])
         shapes.append((f"S{n:0{width}d}", band.ids.astype(np.int64), band.vertices, flat, faces,
                        (params[lo], params[hi]), deviation, mean))
     nc = len(result.columns)
