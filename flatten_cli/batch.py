@@ -183,6 +183,8 @@ def run_one(path: Path, out_dir: Path, options: Options) -> dict[str, Any]:
         "stripes": summary["stripe_count"], "max_deviation": summary["max_deviation"],
         **({"not_covered": summary["not_covered"]} if summary.get("not_covered") else {}),
         "max_edge_strain": summary.get("max_edge_strain"),
+        **({"max_strain": summary["max_strain"], "strain_limit": summary["strain_limit"]}
+           if summary.get("strain_limit") else {}),
         **({"warnings": result.pattern.report["warnings"]} if result.pattern.report.get("warnings") else {}),
         "tolerance": result.pattern.report["tolerance"], "seconds": summary["seconds"],
         "outputs": [str(o) for o in result.outputs], "output_dir": str(out_dir), "exit_code": EXIT_OK,

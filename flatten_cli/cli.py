@@ -251,6 +251,8 @@ class _Show:
             strain = row.get("max_edge_strain") or 0.0
             # a one-piece method distorts: say so next to the deviation
             stretched = f", max edge strain {strain:.3g} (not isometric)" if strain > 1e-6 else ""
+            if row.get("strain_limit"):  # elastic pieces: the strain is the point, and has its limit
+                stretched = f", max strain {row['max_strain']:.3g} (limit {row['strain_limit']:g})"
             uncovered = f" ({len(row['not_covered'])} part(s) of the surface not covered: see the report)" \
                 if row.get("not_covered") else ""
             typer.echo(f"{item.path}: {row['stripes']} pieces, max deviation {row['max_deviation']:.4g}"

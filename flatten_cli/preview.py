@@ -165,6 +165,21 @@ def deviation_mesh(pattern: Pattern, surface_tri: np.ndarray | None, max_points:
             np.concatenate([np.repeat(owner[~planar], order * order), owner[planar]]))
 
 
+def _strain_limit(pattern: Pattern) -> float:
+    """--max-strain of an elastic pattern, else 0."""
+    report = pattern.report if isinstance(pattern.report, dict) else {}
+    summary = report.get("summary") if isinstance(report.get("summary"), dict) else {}
+    return float(summary.get("strain_limit") or 0.0)
+
+
+def _piece_strain(piece: Any, points_3d: np.ndarray) -> np.ndarray:
+    """(t,) the strain of each triangle of a flat piece, put onto its 3D shape."""
+    from .elastic.strain import triangle_strain
+
+    tri = np.asarray(piece.triangles, int)
+    return triangle_strain(points_3d[np.asarray(piece.vertex_ids)[tri]], np.asarray(piece.flat, float)[tri])
+
+
 def _is_planar_cap(piece: Any) -> bool:
     v0, v1 = piece.stats.v_range
     return v0 == v1 and piece.stats.rulings == 0
@@ -214,11 +229,18 @@ def render_preview(pattern: Pattern, png: Path, surface_tri: np.ndarray | None =
                    tolerance: float | None = None, size: tuple[int, int] = (1400, 1000)) -> Path:
     """Draw the stripes in 3D, coloured by deviation, with a scalar bar and each piece's boundary
     in red; write the picture to ``png``. Returns the path."""
-    points, faces, values, _ = deviation_mesh(pattern, surface_tri)
     report = pattern.report if isinstance(pattern.report, dict) else {}
     tolerance = float(tolerance if tolerance is not None else report.get("tolerance") or 0.0) or None
     units = report.get("units", "")
-    top = float(tolerance) if tolerance else float(values.max(initial=0.0)) or 1.0
+    limit = _strain_limit(pattern)
+    if limit:  # elastic pieces: coloured by the strain of each triangle
+        faces = np.vstack([p.vertex_ids[p.triangles] for p in pattern.pieces])
+        points, faces = pattern.points_3d, faces
+        values = np.concatenate([_piece_strain(p, pattern.points_3d) for p in pattern.pieces])
+        top = limit
+    else:
+        points, faces, values, _ = deviation_mesh(pattern, surface_tri)
+        top = float(tolerance) if tolerance else float(values.max(initial=0.0)) or 1.0
 
     with _RENDER_LOCK:
         _headless()
@@ -226,13 +248,17 @@ def render_preview(pattern: Pattern, png: Path, surface_tri: np.ndarray | None =
 
         cells = np.hstack([np.full((len(faces), 1), 3), faces]).ravel()
         mesh = pv.PolyData(points, cells)
-        mesh.point_data["deviation"] = values
+        scalar = "strain" if limit else "deviation"
+        if limit:
+            mesh.cell_data[scalar] = values
+        else:
+            mesh.point_data[scalar] = values
         plotter: Any = pv.Plotter(off_screen=True, window_size=list(size))
         try:
             plotter.set_background("white")
-            title = f"deviation ({units})" if units else "deviation"
+            title = "strain" if limit else f"deviation ({units})" if units else "deviation"
             plotter.add_mesh(
-                mesh, scalars="deviation", cmap=COLOURMAP, clim=[0.0, top], above_color=OVER_COLOUR,
+                mesh, scalars=scalar, cmap=COLOURMAP, clim=[0.0, top], above_color=OVER_COLOUR,
                 smooth_shading=True, show_scalar_bar=True,
                 scalar_bar_args={"title": title, "color": "black", "vertical": True, "fmt": "%.3g",
                                  "position_x": 0.86, "position_y": 0.15, "height": 0.7, "width": 0.06,
@@ -245,8 +271,10 @@ def render_preview(pattern: Pattern, png: Path, surface_tri: np.ndarray | None =
                 loops.append(np.vstack([ring, ring[:1]]))
             if loops:
                 plotter.add_mesh(_polylines(pv, loops), color=BOUNDARY_COLOUR, line_width=2.0)
-            caption = _headline(pattern, "stripe", units, tolerance, f" {units}")
-            if surface_tri is None:
+            caption = _headline(pattern, "elastic piece" if limit else "stripe", units, tolerance, f" {units}")
+            if limit:
+                caption += f"; max strain {float(report['summary'].get('max_strain', 0.0)):.3g} (limit {limit:g})"
+            elif surface_tri is None:
                 caption += " - colour: each stripe's maximum"
             plotter.add_text(caption, position="upper_left", font_size=12, color="black")
             plotter.view_isometric()
@@ -309,6 +337,8 @@ class FlatDrawing:
     cut: np.ndarray | None = None
     deviation: float | None = None
     label: tuple[float, float, float, float] | None = None
+    triangles: np.ndarray | None = None  # (t, 3, 2) the flat triangles, where coloured by strain
+    strain: np.ndarray | None = None  # (t,) their strain
 
 
 def _loop_segments(loop: np.ndarray) -> np.ndarray:
@@ -332,9 +362,13 @@ def flat_drawings(pattern: Pattern) -> list[FlatDrawing]:
         # text reads left to right: the baseline turned into (-90, 90] degrees
         turn = (float(np.degrees(ids[0].angle)) + 90.0) % 180.0 - 90.0 if ids else 0.0
         label = (float(ids[0].at[0]), float(ids[0].at[1]), turn, float(ids[0].height)) if ids else None
+        strained = {}
+        if _strain_limit(pattern):
+            strained = {"triangles": flat[np.asarray(piece.triangles, int)],
+                        "strain": _piece_strain(piece, pattern.points_3d)}
         drawings.append(FlatDrawing(piece.id, outline, _loop_segments(outline), rulings,
                                     None if cut is None else np.asarray(cut, float), piece.stats.max_deviation,
-                                    label))
+                                    label, **strained))
     return drawings
 
 
@@ -390,9 +424,10 @@ def write_ids(fig: Any, ax: Any, texts: list[tuple[float, float, float, float, s
 
 def draw_flat(drawings: Sequence[FlatDrawing], png: Path, title: str,
               sheet: Sequence[float] | np.ndarray | None = None, tolerance: float | None = None,
-              units: str = "mm", rulings: bool = True, dpi: int = 130) -> Path:
-    """The flat layout as a PNG: pieces filled by their deviation (when known), red outlines, blue
-    rulings, dashed cut lines, ids; the sheet's edge in grey."""
+              units: str = "mm", rulings: bool = True, dpi: int = 130, strain_limit: float = 0.0) -> Path:
+    """The flat layout as a PNG: pieces filled by their deviation (when known; elastic pieces with
+    strain_limit: each triangle by its strain), red outlines, blue rulings, dashed cut lines, ids;
+    the sheet's edge in grey."""
     # Figure without pyplot: no global state, so pictures can be drawn in threads (Dask)
     import matplotlib
     from matplotlib.collections import LineCollection, PolyCollection
@@ -415,7 +450,16 @@ def draw_flat(drawings: Sequence[FlatDrawing], png: Path, title: str,
     norm = Normalize(0.0, top)
     cmap = matplotlib.colormaps[COLOURMAP].with_extremes(over=OVER_COLOUR)
     filled = [d for d in drawings if d.outline is not None and d.deviation is not None]
-    if filled:
+    strained = [d for d in drawings if d.triangles is not None and d.strain is not None]
+    if strained and strain_limit:
+        values = np.concatenate([d.strain for d in strained if d.strain is not None])
+        polys = PolyCollection(np.vstack([d.triangles for d in strained if d.triangles is not None]), array=values,
+                               cmap=cmap, norm=Normalize(0.0, strain_limit), alpha=0.7, linewidths=0)
+        ax.add_collection(polys)
+        shrink = float(np.clip(1.2 * span[1] / span[0], 0.35, 1.0))
+        bar = fig.colorbar(polys, ax=ax, fraction=0.03, pad=0.01, shrink=shrink, extend="max")
+        bar.set_label("strain (the stretch to put the piece on its shape)")
+    elif filled:
         loops = [d.outline for d in filled if d.outline is not None]
         polys = PolyCollection(loops, array=np.array([d.deviation for d in filled]), cmap=cmap, norm=norm,
                                alpha=0.55, linewidths=0)
@@ -472,10 +516,14 @@ def draw_pattern(pattern: Pattern, png: Path, rulings: bool = True) -> Path:
     report = pattern.report if isinstance(pattern.report, dict) else {}
     units = str(report.get("units") or "mm")
     tolerance = report.get("tolerance")
-    title = _headline(pattern, "developable piece", units, tolerance, "")
+    limit = _strain_limit(pattern)
+    title = _headline(pattern, "elastic piece" if limit else "developable piece", units, tolerance, "")
+    if limit:
+        title += f", max strain {float(report['summary'].get('max_strain', 0.0)):.3g} (limit {limit:g})"
     sheet = np.asarray(pattern.sheet, float).reshape(-1)
     return draw_flat(flat_drawings(pattern), png, title, sheet=sheet if sheet.size == 2 else None,
-                     tolerance=float(tolerance) if tolerance else None, units=units, rulings=rulings)
+                     tolerance=float(tolerance) if tolerance else None, units=units, rulings=rulings,
+                     strain_limit=limit)
 
 
 def write_previews(pattern: Pattern, out_dir: Path, surface: Any = None) -> list[Path]:
@@ -487,6 +535,7 @@ def write_previews(pattern: Pattern, out_dir: Path, surface: Any = None) -> list
     from .writers.report import write_report_html
 
     html = out_dir / f"{pattern.name}.report.html"
-    write_report_html(pattern, html, pictures=[("The stripes in 3D, coloured by their deviation", preview),
+    shown = "their strain" if _strain_limit(pattern) else "their deviation"
+    write_report_html(pattern, html, pictures=[(f"The pieces in 3D, coloured by {shown}", preview),
                                                ("The flat pattern on the sheet", flat)])
     return [preview, flat, html]
