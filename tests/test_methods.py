@@ -240,13 +240,19 @@ def test_compare_writes_the_table_the_pictures_and_each_method(tmp_path: Path):
     assert result.exit_code == 0, result.output
     folder = out / "can"
     table = json.loads((folder / "compare.json").read_text())
-    assert [row["method"] for row in table["methods"]] == ["dc", "elber", "hoschek", "gaussian"]
+    assert [row["method"] for row in table["methods"]] == ["dc", "elber", "hoschek", "gaussian", "max-strain 0.01",
+                                                           "max-strain 0.03", "max-strain 0.05", "lscm"]
     for row in table["methods"]:
         assert set(FIELDS) <= set(row)
         assert row["overlap_area"] == 0.0
-        assert (folder / row["method"] / "can.report.json").is_file()
-        assert (folder / row["method"] / "can.dxf").is_file()
+        if row["method"] != "lscm":  # libigl's one-piece map is a figure, not a pattern
+            folder_name = row["method"].replace(" ", "-")
+            assert (folder / folder_name / "can.report.json").is_file()
+            assert (folder / folder_name / "can.dxf").is_file()
     rows = {row["method"]: row for row in table["methods"]}
+    # a cylinder is developable: elastic pieces and the conformal map barely stretch it
+    assert rows["max-strain 0.03"]["pieces"] == 1 and rows["max-strain 0.03"]["max_strain"] < 1e-2
+    assert rows["lscm"]["pieces"] == 1 and rows["lscm"]["max_strain"] < 1e-2
     assert rows["dc"]["pieces"] == 1 and rows["gaussian"]["pieces"] == 1
     # one closing seam on a cylinder, the height long; Hoschek sews k of them
     assert rows["dc"]["seam_length"] == pytest.approx(100.0, rel=1e-6)
