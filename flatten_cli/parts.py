@@ -387,8 +387,10 @@ def _elastic_parts(data: Any, options: Options) -> PartsResult:
         if any(not isinstance(p.surface, GridSurface) for p in parts):
             raise OptionsError("--max-strain takes the untrimmed faces of a STEP file; this one has trimmed faces")
         caps_of, ends_of, raw = {}, {}, ()
-    else:
-        raise OptionsError(f"--max-strain takes grids, cross-sections and STEP faces; not yet a {data.kind}")
+    elif data.kind == "mesh":
+        return _elastic_facets(data, options)
+    else:  # pragma: no cover - the readers make only these kinds
+        raise OptionsError(f"--max-strain does not take a {data.kind}")
     tables, pieces, total = [], [], 0
     named = len(parts) > 1 or data.kind == "step"
     for part in parts:
@@ -416,6 +418,24 @@ def _elastic_parts(data: Any, options: Options) -> PartsResult:
 
     surface = parts[0].surface
     return PartsResult(np.vstack(tables), pieces, [], surface, "v", 0.0, patch,
+                       all(p.stats.within_tolerance for p in pieces))
+
+
+def _elastic_facets(data: Any, options: Options) -> PartsResult:
+    """Elastic pieces of a mesh: bands of a distance over its simplified facets (elastic/mesh_bands.py)."""
+    from .elastic.mesh_bands import mesh_bands
+    from .meshes.divide import divide_into_facets, facet_pieces
+
+    division = divide_into_facets(data.vertices, data.faces, options, data.path)
+    v, f = division.facets.vertices, division.facets.faces
+    grown, _ = mesh_bands(v, f, division.neighbours, division.crease_mask, division.component, options.max_strain)
+    points, pieces, block = facet_pieces(division, options, grown=grown)
+    block["method"] = "elastic bands over the facets"
+
+    def patch(report: dict[str, Any]) -> None:
+        _patch_summary(report, data, block)
+
+    return PartsResult(points, pieces, [], _MeshFrame(points[:, None, :]), "facets", 0.0, patch,
                        all(p.stats.within_tolerance for p in pieces))
 
 

@@ -142,7 +142,7 @@ def _input_creases(mesh: CleanMesh, v: np.ndarray, f: np.ndarray, steep: np.ndar
     return out
 
 
-def _stats(piece: GrownPiece, v3: np.ndarray, to_surface: np.ndarray, cover: np.ndarray, tolerance: float,
+def _stats(piece: GrownPiece, v3: np.ndarray, to_surface: np.ndarray, cover: np.ndarray, options: Options,
            level: float) -> PieceStats:
     tri3 = v3[piece.vertices][piece.triangles]
     tri2 = piece.flat[piece.triangles]
@@ -156,10 +156,18 @@ def _stats(piece: GrownPiece, v3: np.ndarray, to_surface: np.ndarray, cover: np.
     hug = float(to_surface[piece.faces].max())
     covered = float(cover.max()) if len(cover) else 0.0
     deviation = max(hug, covered)
+    within = deviation <= options.tolerance
+    figures = None
+    if options.max_strain > 0:
+        from ..elastic.strain import strain_figures
+
+        grain = None if options.grain is None else np.asarray(options.grain, dtype=float)
+        figures = strain_figures(tri3, tri2, grain).as_dict()
+        within = within and figures["max"] <= options.max_strain * (1 + 1e-9)
     return PieceStats(v_range=(level, level), max_deviation=deviation,
                       mean_deviation=float(cover.mean()) if len(cover) else 0.0, area_3d=area3, area_flat=area2,
                       max_edge_strain=strain, developability=0.0, diagonal_strain=0.0,
-                      within_tolerance=deviation <= tolerance, rulings=len(piece.faces) - 1)
+                      within_tolerance=within, rulings=len(piece.faces) - 1, strain=figures)
 
 
 def _interior_edges(piece: GrownPiece) -> np.ndarray:
@@ -171,9 +179,10 @@ def _interior_edges(piece: GrownPiece) -> np.ndarray:
     return np.column_stack([inner // (len(piece.vertices) + 1), inner % (len(piece.vertices) + 1)])
 
 
-def facet_pieces(division: FacetDivision, options: Options, offset: int = 0,
-                 prefix: str = "") -> tuple[np.ndarray, list[FlatPiece], dict[str, Any]]:
-    """The division's pieces as FlatPieces, each measured both ways against the cleaned mesh.
+def facet_pieces(division: FacetDivision, options: Options, offset: int = 0, prefix: str = "",
+                 grown: list[GrownPiece] | None = None) -> tuple[np.ndarray, list[FlatPiece], dict[str, Any]]:
+    """The division's pieces (or the given ones, over its facets) as FlatPieces, each measured both
+    ways against the cleaned mesh; with --max-strain, their strain too.
 
     returns (the facets' vertices (n, 3), the pieces, the report's division block)
     """
@@ -189,15 +198,16 @@ def facet_pieces(division: FacetDivision, options: Options, offset: int = 0,
     cover = TriangleSearch(v3[f3]).distances(probe)
     from scipy.spatial import cKDTree
 
+    grown = division.pieces if grown is None else grown
     piece_of_face = np.empty(len(f3), dtype=np.int64)
-    for k, piece in enumerate(division.pieces):
+    for k, piece in enumerate(grown):
         piece_of_face[piece.faces] = k
     _, nearest = cKDTree(lattice).query(probe)
     piece_of_probe = piece_of_face[nearest // per]
-    width = max(2, len(str(len(division.pieces))))
+    width = max(2, len(str(len(grown))))
     pieces = []
-    for k, piece in enumerate(division.pieces):  # v_range: the piece's place in the order it was grown
-        stats = _stats(piece, v3, to_surface, cover[piece_of_probe == k], options.tolerance, float(k))
+    for k, piece in enumerate(grown):  # v_range: the piece's place in the order it was grown
+        stats = _stats(piece, v3, to_surface, cover[piece_of_probe == k], options, float(k))
         pieces.append(FlatPiece(f"{prefix}P{k + 1:0{width}d}", offset + piece.vertices, piece.flat.copy(),
                                 piece.triangles.copy(), piece.outline.copy(), _interior_edges(piece), stats))
     block = {
