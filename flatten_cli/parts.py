@@ -428,8 +428,9 @@ def _elastic_facets(data: Any, options: Options) -> PartsResult:
 
     division = divide_into_facets(data.vertices, data.faces, options, data.path)
     v, f = division.facets.vertices, division.facets.faces
-    grown, _ = mesh_bands(v, f, division.neighbours, division.crease_mask, division.component, options.max_strain)
-    points, pieces, block = facet_pieces(division, options, grown=grown)
+    cut_v, cut_f, grown, _ = mesh_bands(v, f, division.neighbours, division.crease_mask, division.component,
+                                        options.max_strain)
+    points, pieces, block = facet_pieces(division, options, grown=grown, over=(cut_v, cut_f))
     block["method"] = "elastic bands over the facets"
 
     def patch(report: dict[str, Any]) -> None:

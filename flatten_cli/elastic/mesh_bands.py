@@ -123,17 +123,21 @@ def _opened(vertices: np.ndarray, tri: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
 
 class _Bands:
+    """Bands of a mesh between levels of a field at its vertices; cuts: the levels bands may end at.
+    A band is every triangle the level lines' strip touches, so that the pieces cut out of it
+    along the lines later lie inside its flattening."""
+
     def __init__(self, vertices: np.ndarray, faces: np.ndarray, neighbours: np.ndarray, crease: np.ndarray,
-                 component: np.ndarray):
+                 field: np.ndarray, cuts: np.ndarray):
         self.vertices, self.faces, self.neighbours, self.crease = vertices, faces, neighbours, crease
-        self.level = guide_field(vertices, faces, component).mean(axis=1)
-        self.cuts = np.unique(np.quantile(self.level, np.linspace(0.0, 1.0, LEVELS + 1)))
+        corner = field[faces]
+        self.low, self.high = corner.min(axis=1), corner.max(axis=1)
+        self.level = corner.mean(axis=1)
+        self.cuts = cuts
         self.known: dict[tuple[int, int], list[_Flat] | None] = {}
 
     def band(self, a: int, b: int) -> np.ndarray:
-        lo, hi = self.cuts[a], self.cuts[b]
-        inside = (self.level >= lo) & ((self.level < hi) if b < len(self.cuts) - 1 else (self.level <= hi))
-        return np.flatnonzero(inside)
+        return np.flatnonzero((self.high > self.cuts[a]) & (self.low < self.cuts[b]))
 
     def flatten(self, faces_in: np.ndarray) -> _Flat | None:
         """One connected piece flattened (None: it is not a disc or a ring)."""
@@ -187,62 +191,218 @@ class _Bands:
                 out += self.split(part)
         return out
 
-    def grow(self, target: float) -> list[_Flat]:
+    def grow(self, target: float) -> list[tuple[int, int]]:
+        """The bands (first and last cut) from the start, each the widest whose pieces fit the target."""
         def fits(found: list[_Flat] | None) -> bool:
             return found is not None and all(p.strain <= target for p in found)
 
-        pieces: list[_Flat] = []
+        bands: list[tuple[int, int]] = []
         a, last = 0, len(self.cuts) - 1
         while a < last:
-            lo, hi, best_b = a + 1, last, None
+            lo, hi, best = a + 1, last, a + 1
+            if not fits(self.pieces(a, a + 1)):
+                # a thin band can pinch (a level line through a saddle of the field) where a wider one is
+                # a disc or a ring: the first wider one that fits, if any, bounds the search from below
+                wider = next((b for b in _doubling(a + 2, last) if fits(self.pieces(a, b))), None)
+                if wider is None:
+                    bands.append((a, a + 1))
+                    a += 1
+                    continue
+                lo, best = wider + 1, wider
             while lo <= hi:
                 mid = (lo + hi) // 2
                 if fits(self.pieces(a, mid)):
-                    best_b, lo = mid, mid + 1
+                    best, lo = mid, mid + 1
                 else:
                     hi = mid - 1
-            if best_b is None:  # one level does not fit: its pieces as they come, split where not discs
-                best_b = a + 1
-                found = self.pieces(a, best_b)
-                if found is None:
-                    found = [q for part in _components(self.band(a, best_b), self.neighbours, self.crease)
-                             for q in self.split(part)]
-                pieces += found
-            else:
-                pieces += self.pieces(a, best_b) or []
-            a = best_b
-        return pieces
+            bands.append((a, best))
+            a = best
+        return bands
+
+    def band_pieces(self, a: int, b: int) -> list[_Flat]:
+        """The pieces of one band, split where they are neither discs nor rings."""
+        found = self.pieces(a, b)
+        if found is not None:
+            return found
+        return [q for part in _components(self.band(a, b), self.neighbours, self.crease) for q in self.split(part)]
+
+
+def _doubling(start: int, last: int) -> list[int]:
+    """start, start + 1, start + 3, start + 7, ... and last."""
+    out, step = [], 1
+    while start < last:
+        out.append(start)
+        start += step
+        step *= 2
+    return out + [last]
+
+
+def _vertex_field(vertices: np.ndarray, faces: np.ndarray, component: np.ndarray) -> np.ndarray:
+    """The distance over the surface from one end of each part (the lowest point along its longest
+    principal axis) at each vertex, by libigl's heat method: its level lines, which become the
+    pieces' outlines, are smooth, where shortest paths along edges zig-zag them by up to an edge."""
+    import igl
+
+    vertex_part = np.full(len(vertices), -1, dtype=np.int64)
+    vertex_part[faces.reshape(-1)] = np.repeat(component, 3)
+    sources = []
+    for part in range(int(component.max()) + 1):
+        ids = np.flatnonzero(vertex_part == part)
+        centred = vertices[ids] - vertices[ids].mean(axis=0)
+        axis = np.linalg.svd(centred, full_matrices=False)[2][0]
+        sources.append(int(ids[np.argmin(centred @ axis)]))
+    try:
+        data = igl.HeatGeodesicsData()
+        igl.heat_geodesics_precompute(np.ascontiguousarray(vertices, dtype=float),
+                                      np.ascontiguousarray(faces, dtype=np.int64), data)
+        field = np.asarray(igl.heat_geodesics_solve(data, np.array(sources, dtype=np.int64)), dtype=float)
+        if np.all(np.isfinite(field)):
+            return field
+    except (RuntimeError, ValueError):
+        pass
+    field = np.zeros(len(vertices))  # where the heat method fails, shortest paths along edges
+    field[faces.reshape(-1)] = guide_field(vertices, faces, component).reshape(-1)
+    return field
+
+
+def _between(levels: np.ndarray, field: np.ndarray) -> np.ndarray:
+    """Each level moved to the middle of the gap between the two vertex values around it, so no
+    level line passes through a vertex (that would leave triangles of no area)."""
+    values = np.unique(field)
+    out = []
+    for level in levels:
+        k = int(np.clip(np.searchsorted(values, level), 1, len(values) - 1))
+        out.append(0.5 * (values[k - 1] + values[k]))
+    return np.unique(out)
+
+
+def _inherited(cut_v: np.ndarray, cut_f: np.ndarray, parent: np.ndarray, faces: np.ndarray, vertices: np.ndarray,
+               flats: list[_Flat]) -> list[_Flat]:
+    """The cut triangles (cut_v, cut_f; parent: their facet) of one band as pieces of the band's
+    flattened facets: each takes its facet's affine map, so it strains exactly as its facet does,
+    and its outline is the level lines."""
+    out = []
+    for piece in flats:
+        row = np.full(len(faces), -1, dtype=np.int64)
+        row[piece.faces] = np.arange(len(piece.faces))
+        mine = np.flatnonzero(row[parent] >= 0)
+        if len(mine) == 0:
+            continue
+        facet = row[parent[mine]]
+        corners3 = vertices[faces[piece.faces[facet]]]  # (m, 3, 3) the facet in 3D
+        corners2 = piece.flat[piece.triangles[facet]]  # (m, 3, 2) and flat
+        x = cut_v[cut_f[mine]]  # (m, 3, 3) the cut triangle's corners on it
+        e1, e2 = corners3[:, 1] - corners3[:, 0], corners3[:, 2] - corners3[:, 0]
+        gram = np.stack([np.stack([np.einsum("ij,ij->i", e1, e1), np.einsum("ij,ij->i", e1, e2)], -1),
+                         np.stack([np.einsum("ij,ij->i", e1, e2), np.einsum("ij,ij->i", e2, e2)], -1)], -2)
+        rel = x - corners3[:, :1]
+        rhs = np.stack([np.einsum("ikj,ij->ik", rel, e1), np.einsum("ikj,ij->ik", rel, e2)], -1)  # (m, 3, 2)
+        w = np.linalg.solve(gram[:, None], rhs[..., None])[..., 0]  # (m, 3, 2) barycentric w1, w2
+        f1, f2 = corners2[:, 1] - corners2[:, 0], corners2[:, 2] - corners2[:, 0]
+        flat = corners2[:, :1] + w[..., :1] * f1[:, None] + w[..., 1:] * f2[:, None]  # (m, 3, 2)
+        # one vertex per cut vertex and place (a cut of the band's ring gives a vertex two places)
+        size = float(np.ptp(flat.reshape(-1, 2), axis=0).max()) or 1.0
+        key = np.column_stack([cut_f[mine].reshape(-1), np.round(flat.reshape(-1, 2) / (1e-7 * size)).astype(np.int64)])
+        uniq, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        tri = inverse.reshape(-1, 3)
+        ids = uniq[:, 0]
+        points = flat.reshape(-1, 2)[first]
+        for part in _triangle_parts(tri):
+            used, local = np.unique(tri[part], return_inverse=True)
+            local = local.reshape(-1, 3)
+            meter = StrainMeter(cut_v[ids[used]], local)
+            out.append(_Flat(mine[part], ids[used], local, points[used], meter.worst(points[used]), meter))
+    return out
+
+
+def _triangle_parts(tri: np.ndarray) -> list[np.ndarray]:
+    """The edge-connected groups of triangles (t, 3)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    directed = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+    n = int(tri.max()) + 1
+    key = np.minimum(directed[:, 0], directed[:, 1]) * n + np.maximum(directed[:, 0], directed[:, 1])
+    owner = np.tile(np.arange(len(tri)), 3)
+    order = np.argsort(key, kind="stable")
+    same = key[order][1:] == key[order][:-1]
+    a, b = owner[order][:-1][same], owner[order][1:][same]
+    graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(len(tri), len(tri)))
+    count, label = connected_components(graph, directed=False)
+    return [np.flatnonzero(label == k) for k in range(count)]
+
+
+def _subdivided(vertices: np.ndarray, faces: np.ndarray, crease: np.ndarray, component: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Each facet split in four at its edges' midpoints (the same surface): a band then takes in
+    only a quarter facet beyond its level lines."""
+    from ..meshes.clean import edge_table
+
+    a, b, c = faces[:, 0], faces[:, 1], faces[:, 2]
+    edges = np.concatenate([np.stack([a, b], 1), np.stack([b, c], 1), np.stack([c, a], 1)])
+    unique, inverse = np.unique(np.sort(edges, axis=1), axis=0, return_inverse=True)
+    mid = len(vertices) + inverse.reshape(3, -1)
+    m_ab, m_bc, m_ca = mid[0], mid[1], mid[2]
+    points = np.vstack([vertices, 0.5 * (vertices[unique[:, 0]] + vertices[unique[:, 1]])])
+    children = np.concatenate([np.stack([a, m_ab, m_ca], 1), np.stack([m_ab, b, m_bc], 1),
+                               np.stack([m_ca, m_bc, c], 1), np.stack([m_ab, m_bc, m_ca], 1)])
+    t = len(faces)
+    fold = np.zeros((4 * t, 3), dtype=bool)  # a child's edge on a crease of its facet
+    fold[:t, 0], fold[:t, 2] = crease[:, 0], crease[:, 2]
+    fold[t:2 * t, 0], fold[t:2 * t, 1] = crease[:, 0], crease[:, 1]
+    fold[2 * t:3 * t, 1], fold[2 * t:3 * t, 2] = crease[:, 1], crease[:, 2]
+    _, _, neighbours = edge_table(children)
+    return points, children, neighbours, fold, np.tile(component, 4)
 
 
 def mesh_bands(vertices: np.ndarray, faces: np.ndarray, neighbours: np.ndarray, crease: np.ndarray,
-               component: np.ndarray, strain: float) -> tuple[list[GrownPiece], list[float]]:
-    """Elastic pieces over the facets (vertices (n, 3), faces (t, 3)) and each one's strain, after
-    one common scale made the flat area the 3D area."""
-    bands = _Bands(vertices, faces, neighbours, crease, component)
+               component: np.ndarray, strain: float) -> tuple[np.ndarray, np.ndarray, list[GrownPiece], list[float]]:
+    """Elastic pieces over the facets (vertices (n, 3), faces (t, 3)): bands chosen and flattened on
+    the facets, then cut out of them along the bands' level lines.
+
+    returns the cut mesh (vertices, faces) the pieces index, the pieces, and each one's strain
+    after one common scale made the flat area the 3D area."""
+    from .level_cut import cut_along_levels
+
+    vertices, faces, neighbours, crease, component = _subdivided(vertices, faces, crease, component)
+    field = _vertex_field(vertices, faces, component)
+    inner = _between(np.quantile(field, np.linspace(0.0, 1.0, LEVELS + 1))[1:-1], field)
+    cuts = np.concatenate([[field.min() - 1.0], inner, [field.max() + 1.0]])
+    coarse = _Bands(vertices, faces, neighbours, crease, field, cuts)
     target = strain
-    chosen: tuple[list[_Flat], float, float] | None = None
+    chosen: tuple[tuple[np.ndarray, np.ndarray], list[_Flat], float, float] | None = None
     for _ in range(ROUNDS):
-        found = bands.grow(target)
-        a3 = sum(_area(vertices[p.vertices][p.triangles]) for p in found)
+        bands = coarse.grow(target)
+        ends = np.array([cuts[b] for _, b in bands[:-1]])
+        cut_v, cut_f, parent, cut_field = cut_along_levels(vertices, faces, field, ends)
+        which = np.searchsorted(ends, cut_field[cut_f].mean(axis=1))
+        found = []
+        for k, (a, b) in enumerate(bands):
+            mine = np.flatnonzero(which == k)
+            pieces = _inherited(cut_v, cut_f[mine], parent[mine], faces, vertices, coarse.band_pieces(a, b))
+            for p in pieces:
+                p.faces = mine[p.faces]
+            found += pieces
+        a3 = sum(_area(cut_v[p.vertices][p.triangles]) for p in found)
         a2 = sum(_area(p.flat[p.triangles]) for p in found)
         scale = float(np.sqrt(a3 / max(a2, 1e-300)))
         worst = max((p.meter.worst(p.flat * scale) for p in found), default=0.0)
-        if chosen is None or (worst <= strain) > (chosen[2] <= strain) or (
-                (worst <= strain) == (chosen[2] <= strain) and len(found) < len(chosen[0])):
-            chosen = (found, scale, worst)
+        if chosen is None or (worst <= strain) > (chosen[3] <= strain) or (
+                (worst <= strain) == (chosen[3] <= strain) and len(found) < len(chosen[1])):
+            chosen = ((cut_v, cut_f), found, scale, worst)
         if worst <= strain:
             break
         target -= (worst - strain) + 1e-3 * strain
         if target <= 0.2 * strain:
             break
     assert chosen is not None
-    found, scale, _ = chosen
+    (cut_v, cut_f), found, scale, _ = chosen
     out, strains = [], []
     for p in found:
         flat = p.flat * scale
         out.append(GrownPiece(p.faces, p.vertices, flat, p.triangles, _outline(p.triangles, len(p.vertices))))
         strains.append(p.meter.worst(flat))
-    return out, strains
+    return cut_v, cut_f, out, strains
 
 
 def _outline(tri: np.ndarray, n: int) -> np.ndarray:
