@@ -422,16 +422,17 @@ def _elastic_parts(data: Any, options: Options) -> PartsResult:
 
 
 def _elastic_facets(data: Any, options: Options) -> PartsResult:
-    """Elastic pieces of a mesh: bands of a distance over its simplified facets (elastic/mesh_bands.py)."""
-    from .elastic.mesh_bands import mesh_bands
+    """Elastic pieces of a mesh: its exact facet pieces merged while within the strain
+    (elastic/mesh_merge.py)."""
+    from .elastic.mesh_merge import merge_pieces
     from .meshes.divide import divide_into_facets, facet_pieces
 
     division = divide_into_facets(data.vertices, data.faces, options, data.path)
     v, f = division.facets.vertices, division.facets.faces
-    cut_v, cut_f, grown, _ = mesh_bands(v, f, division.neighbours, division.crease_mask, division.component,
-                                        options.max_strain)
-    points, pieces, block = facet_pieces(division, options, grown=grown, over=(cut_v, cut_f))
-    block["method"] = "elastic bands over the facets"
+    grown = merge_pieces(v, f, division.neighbours, division.crease_mask, division.pieces, options.max_strain)
+    points, pieces, block = facet_pieces(division, options, grown=grown)
+    block["method"] = "facets, exact pieces merged within the strain"
+    block["exact_pieces"] = len(division.pieces)
 
     def patch(report: dict[str, Any]) -> None:
         _patch_summary(report, data, block)

@@ -180,16 +180,14 @@ def _interior_edges(piece: GrownPiece) -> np.ndarray:
 
 
 def facet_pieces(division: FacetDivision, options: Options, offset: int = 0, prefix: str = "",
-                 grown: list[GrownPiece] | None = None,
-                 over: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, list[FlatPiece], dict[str, Any]]:
-    """The division's pieces (or the given ones, over its facets or over the triangles ``over``:
-    vertices, faces) as FlatPieces, each measured both ways against the cleaned mesh; with
-    --max-strain, their strain too.
+                 grown: list[GrownPiece] | None = None) -> tuple[np.ndarray, list[FlatPiece], dict[str, Any]]:
+    """The division's pieces (or the given ones, over its facets) as FlatPieces, each measured both
+    ways against the cleaned mesh; with --max-strain, their strain too.
 
-    returns (the pieces' vertex table (n, 3), the pieces, the report's division block)
+    returns (the facets' vertices (n, 3), the pieces, the report's division block)
     """
     mesh, facets = division.reference, division.facets
-    v3, f3 = (facets.vertices, facets.faces) if over is None else over
+    v3, f3 = facets.vertices, facets.faces
     order = 3
     per = (order + 1) * (order + 2) // 2
     lattice = lattice_points(v3, f3, order)
