@@ -429,7 +429,8 @@ def _elastic_facets(data: Any, options: Options) -> PartsResult:
 
     division = divide_into_facets(data.vertices, data.faces, options, data.path)
     v, f = division.facets.vertices, division.facets.faces
-    grown = merge_pieces(v, f, division.neighbours, division.crease_mask, division.pieces, options.max_strain)
+    grown = merge_pieces(v, f, division.neighbours, division.crease_mask, division.pieces, options.max_strain,
+                         options.max_ease)
     points, pieces, block = facet_pieces(division, options, grown=grown)
     block["method"] = "facets, exact pieces merged within the strain"
     block["exact_pieces"] = len(division.pieces)

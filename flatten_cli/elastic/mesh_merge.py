@@ -4,8 +4,9 @@ while the merged piece, flattened by libigl, stays within the strain.
 The exact division serves every mesh a user brings (creases, limbs, handles, holes), so the
 merged pieces do too: two neighbours are merged only across a crease-free common edge, only where
 the union is a disc, and only while its flattening (LSCM, then ARAP, at the scale of its 3D area)
-keeps every triangle within the target and its outline simple. The longest common edges are
-tried first (the seams saved). Pieces no neighbour could join stay exact.
+keeps every triangle within the target, its outline simple, and each of its seams the same flat
+length on both sides within --max-ease. The longest common edges are tried first (the seams
+saved). Pieces no neighbour could join stay exact.
 """
 
 from __future__ import annotations
@@ -78,8 +79,9 @@ def _area(tri: np.ndarray) -> float:
 
 class _Merger:
     def __init__(self, points: np.ndarray, facets: np.ndarray, neighbours: np.ndarray, crease: np.ndarray,
-                 exact: list[GrownPiece]):
+                 exact: list[GrownPiece], ease: float):
         self.points, self.facets, self.neighbours, self.crease = points, facets, neighbours, crease
+        self.ease = ease
         self.exact = exact
         self.tried: dict[frozenset[int], _Piece | None] = {}  # a union of facets -> its flattening
 
@@ -100,6 +102,43 @@ class _Merger:
             self.tried[key] = found
         return self.tried[key]
 
+    def _edge_lengths(self, piece: _Piece, facets: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """The flat length, in the piece, of the edge from facet vertex p to q of each of ``facets``
+        (found by vertex: a piece's triangles need not list a facet's corners in its order)."""
+        row = np.full(len(self.facets), -1, dtype=np.int64)
+        row[piece.faces] = np.arange(len(piece.faces))
+        tri = piece.triangles[row[facets]]  # (m, 3) local corners
+        ids = piece.vertices[tri]  # (m, 3) their facet vertices
+        at_p = tri[np.arange(len(tri)), np.argmax(ids == p[:, None], axis=1)]
+        at_q = tri[np.arange(len(tri)), np.argmax(ids == q[:, None], axis=1)]
+        return np.linalg.norm(piece.flat[at_p] - piece.flat[at_q], axis=1)
+
+    def _eases_within(self, piece: _Piece, owner: np.ndarray, pieces: dict[int, _Piece], me: int,
+                      ease: float) -> bool:
+        """Whether every seam of the piece with its neighbours has the same flat length on both
+        sides within ``ease`` of its 3D length (the ease a sewer can take up)."""
+        nb = self.neighbours[piece.faces]
+        rows, cols = np.nonzero((nb >= 0) & ~self.crease[piece.faces])
+        across = nb[rows, cols]
+        others = owner[across]
+        keep = others != me
+        rows, cols, across, others = rows[keep], cols[keep], across[keep], others[keep]
+        if not len(rows):
+            return True
+        facets = piece.faces[rows]
+        p, q = self.facets[facets, cols], self.facets[facets, (cols + 1) % 3]
+        mine = self._edge_lengths(piece, facets, p, q)
+        length3 = np.linalg.norm(self.points[p] - self.points[q], axis=1)
+        theirs = np.empty(len(rows))
+        for other in np.unique(others):
+            sel = others == other
+            theirs[sel] = self._edge_lengths(pieces[int(other)], across[sel], p[sel], q[sel])
+        for other in np.unique(others):
+            sel = others == other
+            if abs(mine[sel].sum() - theirs[sel].sum()) > ease * length3[sel].sum():
+                return False
+        return True
+
     def merge(self, target: float) -> list[_Piece]:
         owner = np.empty(len(self.facets), dtype=np.int64)
         pieces: dict[int, _Piece] = {}
@@ -116,7 +155,8 @@ class _Merger:
             for _, a, b in candidates:
                 union = np.concatenate([pieces[a].faces, pieces[b].faces])
                 found = self.flatten(np.sort(union))
-                if found is not None and found.strain <= target:
+                if found is not None and found.strain <= target and self._eases_within(
+                        found, np.where(np.isin(owner, (a, b)), a, owner), pieces, a, self.ease):
                     pieces[a] = found
                     del pieces[b]
                     owner[found.faces] = a
@@ -146,12 +186,12 @@ class _Merger:
 
 
 def merge_pieces(points: np.ndarray, facets: np.ndarray, neighbours: np.ndarray, crease: np.ndarray,
-                 exact: list[GrownPiece], strain: float) -> list[GrownPiece]:
+                 exact: list[GrownPiece], strain: float, ease: float) -> list[GrownPiece]:
     """The exact pieces over the facets merged within the strain, after one common scale made the
     flat area the 3D area (the target lowered where that scale pushed a piece over E)."""
     from ..methods.common import boundary_loop
 
-    merger = _Merger(points, facets, neighbours, crease, exact)
+    merger = _Merger(points, facets, neighbours, crease, exact, ease)
     target = strain
     chosen: tuple[list[_Piece], float, float] | None = None
     for _ in range(ROUNDS):
