@@ -400,7 +400,7 @@ def _elastic_parts(data: Any, options: Options) -> PartsResult:
                 normals[ends.index("hi")] if "hi" in ends else None)
         flatness = tuple(_planar_residual(raw[k]) if caps[k] is not None else 0.0 for k in (0, 1))
         samples = np.vstack(data.sections) if data.kind == "sections" else None
-        done = elastic_grid(part.surface, options, caps, (flatness[0], flatness[1]), samples)
+        done = elastic_grid(part.surface, options, caps, (flatness[0], flatness[1]), samples, part.margin)
         for piece in done.pieces:
             piece.vertex_ids = piece.vertex_ids + total
             piece.id = f"{part.name}-{piece.id}" if named else piece.id

@@ -153,12 +153,12 @@ def _egg(z: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def _body_sections(path: Path, truth: Path, noise: float = 0.05) -> None:
-    """The egg as 24 noisy planar sections (its end sections planar: caps), and its true surface
+    """The egg as 16 noisy planar sections (its end sections planar: caps), and its true surface
     (the side and both ends) as a mesh for the shared checker, which reads no sections."""
     import pyvista as pv
 
     rng = np.random.default_rng(3)
-    pts = _egg(np.linspace(-80.0, 80.0, 24), np.linspace(0, 2 * np.pi, 160, endpoint=False))
+    pts = _egg(np.linspace(-80.0, 80.0, 16), np.linspace(0, 2 * np.pi, 96, endpoint=False))
     pts[..., :2] += rng.normal(0.0, noise, pts[..., :2].shape)
     rows = [f"{k},{x:.4f},{y:.4f},{z:.4f}" for k, ring in enumerate(pts) for x, y, z in ring]
     path.write_text("section,x,y,z\n" + "\n".join(rows) + "\n")
@@ -205,3 +205,18 @@ def test_max_strain_does_not_mix_with_another_method(tmp_path: Path):
                                  "--method", "gaussian"])
     assert result.exit_code == 3 and "--max-strain" in result.output
     assert not (tmp_path / "out" / "ball").exists()
+
+
+def test_a_mesh_takes_fewer_elastic_pieces_with_seams_within_the_ease(tmp_path: Path):
+    """The sample pebble scan: its exact facet pieces merged within 3 %, every seam's two flat
+    lengths within --max-ease, and both checkers in strain mode."""
+    sample = Path(__file__).resolve().parents[1] / "sample_surfaces" / "pebble.ply"
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["run", str(sample), "-o", str(out), "-t", "0.5", "--max-strain", "0.03"])
+    assert result.exit_code == 0, result.output
+    report = json.loads((out / "pebble" / "pebble.report.json").read_text())
+    summary, division = report["summary"], report["surface"]["division"]
+    assert summary["stripe_count"] < division["exact_pieces"]
+    assert summary["max_strain"] <= 0.03 and summary["seams_match"]
+    assert all(abs(s["ease"]) <= 0.005 for s in summary["seams"])
+    assert_check_passes(out / "pebble", surface=sample, tolerance=0.5, max_strain=0.03)

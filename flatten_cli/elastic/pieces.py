@@ -75,13 +75,16 @@ def _stats(t3: np.ndarray, t2: np.ndarray, v_range: tuple[float, float], deviati
 
 def elastic_grid(surface: GridSurface, options: Options,
                  caps: tuple[np.ndarray | None, np.ndarray | None] = (None, None),
-                 cap_deviation: tuple[float, float] = (0.0, 0.0), samples: np.ndarray | None = None) -> ElasticResult:
+                 cap_deviation: tuple[float, float] = (0.0, 0.0), samples: np.ndarray | None = None,
+                 margin: float = 0.0) -> ElasticResult:
     """Elastic pieces of a grid (--max-strain): bands of its rows or columns (grid_bands).
 
     caps: the outward normals of exact planar caps closing the first and the last row (None: open);
     each cap is one more piece (C1, C2), its rim the band's row, cap_deviation its measured flatness.
     samples: the input's own points where the grid was fitted to them (scanned sections): each is
     measured to its nearest piece too, so a piece's deviation includes the fit's.
+    margin: how far the grid's triangulation may lie from the smooth surface it samples (a fitted
+    or sampled grid's chord error), added to each band's measured deviation from the grid.
     """
     from ..methods.common import boundary_loop
     from ..parts import planar_cap
@@ -105,6 +108,7 @@ def elastic_grid(surface: GridSurface, options: Options,
         lo, hi = int(result.rows[band.first]), int(result.rows[band.last])
         deviation, mean = _deviation(band.vertices[faces], fine[_covered_rows(result.rows[band.first:band.last + 1],
                                                                                len(fine))])
+        deviation += margin
         shapes.append((f"S{n:0{width}d}", band.ids.astype(np.int64), band.vertices, flat, faces,
                        (params[lo], params[hi]), deviation, mean))
     nc = len(result.columns)
