@@ -55,14 +55,15 @@ def child_lscm(path: Path) -> dict:
             "p95_edge_strain": float(np.percentile(strain, 95))}
 
 
-def child_flatten(path: Path, tolerance: str, check: bool = False) -> dict:
-    """One run in this process; tolerance "0.5" or "0.5%"; with check, `flatten check` on its files."""
+def child_flatten(path: Path, tolerance: str, check: bool = False, max_strain: float = 0.0) -> dict:
+    """One run in this process; tolerance "0.5" or "0.5%"; with check, `flatten check` on its files;
+    max_strain > 0: elastic pieces."""
     import flatten_cli.writers  # noqa: F401  (imports are paid once per process, as igl's is for LSCM)
     from flatten_cli.options import Options
     from flatten_cli.pipeline import flatten_file
 
     share = float(tolerance[:-1]) / 100 if tolerance.endswith("%") else None
-    options = Options(tolerance=float(tolerance.rstrip("%")), tolerance_relative=share)
+    options = Options(tolerance=float(tolerance.rstrip("%")), tolerance_relative=share, max_strain=max_strain)
     with tempfile.TemporaryDirectory() as out:
         started = time.perf_counter()
         result = flatten_file(path, Path(out) / path.stem, options)
@@ -71,14 +72,15 @@ def child_flatten(path: Path, tolerance: str, check: bool = False) -> dict:
         if check:
             from flatten_cli.check import check_run
 
-            failed = [f.line for f in check_run(Path(out) / path.stem, surface=path,
+            failed = [f.line for f in check_run(Path(out) / path.stem, surface=path, max_strain=max_strain or None,
                                                 tolerance=result.pattern.report["tolerance"]) if f.failed]
     report = result.pattern.report
     s = report["summary"]
     return {"seconds": seconds, "pieces": s["stripe_count"], "max_deviation": s["max_deviation"],
             "tolerance": report["tolerance"], "division": report["surface"].get("division", {}).get("method", "grid"),
             "not_covered": len(s.get("not_covered", [])), "check_failed": failed,
-            "max_edge_strain": s["max_edge_strain"], "max_diagonal_strain": s["max_diagonal_strain"]}
+            "max_edge_strain": s["max_edge_strain"], "max_diagonal_strain": s["max_diagonal_strain"],
+            "max_strain": s.get("max_strain", 0.0)}
 
 
 def corpus_rows(tmp: Path, million: bool) -> list[dict]:
@@ -144,7 +146,9 @@ def run_child(*args: str) -> dict:
 def main() -> None:
     if "--child" in sys.argv:
         kind, path = sys.argv[2], Path(sys.argv[3])
-        result = child_lscm(path) if kind == "lscm" else child_flatten(path, sys.argv[4], "check" in sys.argv[5:])
+        strain = next((float(a.split("=")[1]) for a in sys.argv[5:] if a.startswith("strain=")), 0.0)
+        result = child_lscm(path) if kind == "lscm" else child_flatten(path, sys.argv[4], "check" in sys.argv[5:],
+                                                                       strain)
         print(json.dumps(result))
         return
     quick = "--quick" in sys.argv
@@ -177,6 +181,12 @@ def main() -> None:
                       f"{ours['peak_mb']:.0f} MB peak, {ours['pieces']} pieces, "
                       f"max deviation {ours['max_deviation']:.4f}", flush=True)
         scans += corpus_rows(Path(tmp), million=not quick)
+        elastic = []  # --max-strain 0.03: the sample sphere and the pebble scan
+        for name, path, tolerance in (("sphere.npz", ROOT / "sample_surfaces" / "sphere.npz", "1"),
+                                      ("pebble.ply", ROOT / "sample_surfaces" / "pebble.ply", "0.5")):
+            ours = run_child("flatten", str(path), tolerance, "check", "strain=0.03")
+            elastic.append({"case": f"{name} --max-strain 0.03", "tolerance": float(tolerance), "flatten": ours})
+            print(f"{name} --max-strain 0.03: done", file=sys.stderr, flush=True)
     header = (f"{'case':<26}{'ours s':>9}{'peak MB':>9}{'pieces':>8}{'max dev':>9}{'edge strain':>13}"
               f"{'LSCM s':>9}{'peak MB':>9}{'LSCM strain':>13}{'ours/LSCM':>11}")
     print(header)
@@ -193,7 +203,12 @@ def main() -> None:
             print(f"{r['case']:<16}{r['triangles']:>10d}{r['share']:>6}{f['seconds']:>7.1f}{f['peak_mb']:>9.0f}"
                   f"{f['pieces']:>8d}{f['max_deviation']:>9.4g}{f['tolerance']:>8.4g}  "
                   f"{'passed' if not f['check_failed'] else 'FAILED'}")
-    (ROOT / "bench.json").write_text(json.dumps(rows + scans, indent=2))
+    print(f"\n{'elastic':<30}{'tol':>6}{'s':>7}{'peak MB':>9}{'pieces':>8}{'max strain':>12}{'max dev':>9}  check")
+    for r in elastic:
+        f = r["flatten"]
+        print(f"{r['case']:<30}{r['tolerance']:>6g}{f['seconds']:>7.1f}{f['peak_mb']:>9.0f}{f['pieces']:>8d}"
+              f"{f['max_strain']:>12.4f}{f['max_deviation']:>9.4g}  {'passed' if not f['check_failed'] else 'FAILED'}")
+    (ROOT / "bench.json").write_text(json.dumps(rows + scans + elastic, indent=2))
 
 
 if __name__ == "__main__":
