@@ -194,8 +194,9 @@ def run(
     for row in problems:
         _error_line(row["message"])
     show = _Show(quiet, len(items))
+    stages = _Stages(len(items) == 1 and jobs == 1 and executor == Executor.local and _progress_wanted(quiet))
     try:
-        with show:
+        with show, stages:
             result = run_batch(items, options, jobs=jobs, executor=executor, scheduler=scheduler,
                                skip_existing=skip_existing, previous=read_batch_report(out) if skip_existing else None,
                                done=lambda i, row: show.done(items[i], row))
@@ -212,6 +213,53 @@ def run(
 def _progress_wanted(quiet: bool) -> bool:
     """A progress bar only for a person at a terminal: not with --quiet, in CI, or into a file."""
     return not quiet and not os.environ.get("CI") and sys.stderr.isatty()
+
+
+class _Stages:
+    """One input at a terminal: its stages (flatten_cli/progress.py) on a rich status line, shown
+    once it has run for STAGES_AFTER seconds (a quick input prints nothing more than its line)."""
+
+    def __init__(self, wanted: bool) -> None:
+        self.wanted = wanted
+        self.text = "starting"
+        self.status: Any = None
+        self.timer: Any = None
+        self.listening: Any = None
+
+    def __enter__(self) -> _Stages:
+        if self.wanted:
+            import threading
+
+            from .progress import listening
+
+            self.listening = listening(self.update)
+            self.listening.__enter__()
+            self.timer = threading.Timer(STAGES_AFTER, self._start)
+            self.timer.daemon = True
+            self.timer.start()
+        return self
+
+    def _start(self) -> None:
+        from rich.console import Console
+
+        self.status = Console(stderr=True).status(self.text)
+        self.status.start()
+
+    def update(self, stage: str, detail: str) -> None:
+        self.text = f"[bold]flatten[/] {stage}" + (f": {detail}" if detail else "")
+        if self.status is not None:
+            self.status.update(self.text)
+
+    def __exit__(self, *exc: object) -> None:
+        if self.timer is not None:
+            self.timer.cancel()
+        if self.status is not None:
+            self.status.stop()
+        if self.listening is not None:
+            self.listening.__exit__(None, None, None)
+
+
+STAGES_AFTER = 2.0  # seconds
 
 
 class _Show:

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from . import progress
 from .layout import layout_pieces
 from .model import FlatPiece, Pattern
 from .options import Direction, Method, Metric, Options, Units
@@ -194,6 +195,7 @@ def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResul
     """Flatten one input file and write its pattern files into out_dir (None: write nothing).
     With options.preview, also its pictures and NAME.report.html."""
     started = time.perf_counter()
+    progress.report("reading", str(path))
     grid = read_input(path)
     units = options.units or Units(grid.units or "mm")
     options = dataclasses.replace(options, units=units, tolerance=resolved_tolerance(grid, options))
@@ -206,6 +208,7 @@ def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResul
                                f"this input is a {grid.kind}: use --method dc")
         from .parts import flatten_parts
 
+        progress.report("dividing", f"a {grid.kind}")
         parts = flatten_parts(grid, options)
         surface, gap, patch = parts.surface, parts.gap, parts.patch
     else:
@@ -222,6 +225,7 @@ def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResul
 
             raise OptionsError(f"--max-strain makes its own pieces; it does not combine with --method "
                                f"{options.method.value}")
+        progress.report("elastic pieces", f"within a strain of {options.max_strain:g}")
         elastic = elastic_grid(surface, options)
         stripes, direction, points_3d, pieces = [], elastic.direction, elastic.points_3d, elastic.pieces
         details = {"elastic": elastic.details}
@@ -235,8 +239,10 @@ def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResul
         stripes, direction, points_3d, pieces, details = (done.stripes, done.direction, done.points_3d,
                                                           done.pieces, done.details)
     # pieces for cutting: some cut along rulings; cut lines, notches, labels, grain lines
+    progress.report("cutting lines", f"{len(pieces)} pieces: seams, notches, labels")
     pieces = cutting_pieces(pieces, points_3d, options)
     pieces, seams = prepare_pieces(pieces, points_3d, options, Path(path).stem)
+    progress.report("nesting" if options.layout.value == "nest" else "laying out", f"{len(pieces)} pieces")
     placed, sheet = layout_pieces(pieces, options)
     name = Path(path).stem
     # The surface reported is the input grid in its own orientation.
@@ -252,6 +258,7 @@ def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResul
     pattern = Pattern(name, str(path), points_3d, placed, sheet, report)
     from .writers import write_pattern
 
+    progress.report("writing", str(out_dir) if out_dir is not None else "")
     outputs = write_pattern(pattern, out_dir, options) if out_dir is not None else []
     if options.preview and out_dir is not None:
         from .preview import write_previews

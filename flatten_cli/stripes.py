@@ -12,6 +12,7 @@ import numpy as np
 from .distance import points_to_triangles
 from .errors import OptionsError
 from .options import Metric, Split, StripeSettings
+from .progress import report
 from .rulings import Correspondence, optimal_correspondence, parameter_correspondence, parameter_path
 from .surface import Directrix, GridSurface
 from .unroll import strip_triangles
@@ -181,6 +182,7 @@ def _adaptive(builder: StripeBuilder, metric: Metric, cap: int | None) -> list[S
             ok.max_deviation, ok.mean_deviation = builder.deviation(ok)  # both ways, for the report
             ok_w = ok.v_range[1] - v
         stripes.append(ok)
+        report("stripes", f"{len(stripes)} so far, {100.0 * (v + ok_w - v0) / span:.0f} % of the surface")
         if len(stripes) > s.max_stripes:
             raise OptionsError(f"a tolerance of {builder.tolerance:g} needs more than {s.max_stripes} stripes "
                                "on this surface; choose a larger tolerance")

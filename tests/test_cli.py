@@ -138,3 +138,21 @@ def test_a_size_that_suggests_other_units_is_warned(tmp_path: Path, sphere_file:
     fine = runner.invoke(app, ["run", str(sphere_file), "-o", str(tmp_path / "out"), "-t", "1"])
     assert "warning" not in fine.output
     assert json.loads((tmp_path / "out" / "ball" / "ball.report.json").read_text())["warnings"] == []
+
+
+def test_a_run_reports_its_stages(sphere_file: Path, tmp_path: Path):
+    """The stages a terminal shows for a long input, in order (nothing listens otherwise)."""
+    from flatten_cli import progress
+    from flatten_cli.options import Options
+    from flatten_cli.pipeline import flatten_file
+
+    heard: list[tuple[str, str]] = []
+    with progress.listening(lambda stage, detail: heard.append((stage, detail))):
+        flatten_file(sphere_file, tmp_path / "out", Options(tolerance=1.0))
+    stages = [stage for stage, _ in heard]
+    assert stages[0] == "reading" and stages[-1] == "writing"
+    assert stages.count("stripes") >= 12 and "laying out" in stages and "cutting lines" in stages
+    assert heard[stages.index("stripes")][1].endswith("% of the surface")
+    heard.clear()
+    flatten_file(sphere_file, tmp_path / "again", Options(tolerance=1.0))
+    assert heard == []
