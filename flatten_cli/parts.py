@@ -386,7 +386,8 @@ def _elastic_parts(data: Any, options: Options) -> PartsResult:
         parts, division = step_parts(data, options)
         if any(not isinstance(p.surface, GridSurface) for p in parts):
             raise OptionsError("--max-strain takes the untrimmed faces of a STEP file; this one has trimmed faces")
-        caps_of, ends_of, raw = {}, {}, ()
+        caps_of, ends_of = {}, {}
+        raw = (np.zeros((0, 3)), np.zeros((0, 3)))
     elif data.kind == "mesh":
         return _elastic_facets(data, options)
     else:  # pragma: no cover - the readers make only these kinds

@@ -579,11 +579,10 @@ def seam_summary(pieces: list[FlatPiece], edges: list[SharedEdge], options: Opti
     notches = sum(len(p.edges.get("notches", ())) for p in pieces)
     out: dict[str, Any] = {"shared_edges": len(edges), "notches": int(notches), "seams_match": ok}
     if options.max_strain > 0:
+        eases = [(e.lengths[0] - e.lengths[1]) / max(e.length_3d, 1e-300) for e in edges]
         seams = [{"pieces": [pieces[e.pieces[0]].id, pieces[e.pieces[1]].id], "length_3d": e.length_3d,
-                  "lengths": list(e.lengths), "ease": (e.lengths[0] - e.lengths[1]) / max(e.length_3d, 1e-300)}
-                 for e in edges]
-        out.update(seams=seams, max_ease=options.max_ease,
-                   worst_ease=max((abs(s["ease"]) for s in seams), default=0.0))
+                  "lengths": list(e.lengths), "ease": ease} for e, ease in zip(edges, eases, strict=True)]
+        out.update(seams=seams, max_ease=options.max_ease, worst_ease=max((abs(x) for x in eases), default=0.0))
     if worst is None:
         out.update(worst_seam_mismatch=0.0, worst_seam=None)
     else:

@@ -168,8 +168,8 @@ def deviation_mesh(pattern: Pattern, surface_tri: np.ndarray | None, max_points:
 def _strain_limit(pattern: Pattern) -> float:
     """--max-strain of an elastic pattern, else 0."""
     report = pattern.report if isinstance(pattern.report, dict) else {}
-    summary = report.get("summary") if isinstance(report.get("summary"), dict) else {}
-    return float(summary.get("strain_limit") or 0.0)
+    summary = report.get("summary")
+    return float(summary.get("strain_limit") or 0.0) if isinstance(summary, dict) else 0.0
 
 
 def _piece_strain(piece: Any, points_3d: np.ndarray) -> np.ndarray:
@@ -453,8 +453,9 @@ def draw_flat(drawings: Sequence[FlatDrawing], png: Path, title: str,
     strained = [d for d in drawings if d.triangles is not None and d.strain is not None]
     if strained and strain_limit:
         values = np.concatenate([d.strain for d in strained if d.strain is not None])
-        polys = PolyCollection(np.vstack([d.triangles for d in strained if d.triangles is not None]), array=values,
-                               cmap=cmap, norm=Normalize(0.0, strain_limit), alpha=0.7, linewidths=0)
+        triangles = list(np.vstack([d.triangles for d in strained if d.triangles is not None]))
+        polys = PolyCollection(triangles, array=values, cmap=cmap, norm=Normalize(0.0, strain_limit), alpha=0.7,
+                               linewidths=0)
         ax.add_collection(polys)
         shrink = float(np.clip(1.2 * span[1] / span[0], 0.35, 1.0))
         bar = fig.colorbar(polys, ax=ax, fraction=0.03, pad=0.01, shrink=shrink, extend="max")
