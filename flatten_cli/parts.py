@@ -16,7 +16,7 @@ import numpy as np
 from .caps import SEAM_REACH
 from .errors import InputError
 from .model import FlatPiece, PieceStats
-from .options import Direction, Options
+from .options import Direction, Division, Options
 from .sections import SectionSurface
 from .stripes import Stripe, widen_remainder
 from .surface import GridSurface
@@ -422,25 +422,96 @@ def _elastic_parts(data: Any, options: Options) -> PartsResult:
                        all(p.stats.within_tolerance for p in pieces))
 
 
+ELASTIC_SECTION_ROWS = 121  # sections sampled across a run of a mesh for its elastic bands
+SMOOTH_END = 2.0  # an end whose last sections shrink this many times faster than they advance closes in a point
+
+
 def _elastic_facets(data: Any, options: Options) -> PartsResult:
-    """Elastic pieces of a mesh: its exact facet pieces merged while within the strain
-    (elastic/mesh_merge.py)."""
+    """Elastic pieces of a mesh: bands of its sections where they serve it (one smooth body, one
+    run, planar ends at most, as the exact division decides), else its exact facet pieces merged
+    while within the strain (elastic/mesh_merge.py)."""
     from .elastic.mesh_merge import merge_pieces
     from .meshes.divide import divide_into_facets, facet_pieces
 
     division = divide_into_facets(data.vertices, data.faces, options, data.path)
+    why = "--division facets"
+    if options.division != Division.facets:
+        try:
+            bands = _elastic_sections(data, division, options)
+            if bands is not None:
+                return bands
+            why = "sections do not serve this mesh as one run"
+        except Exception as exc:  # noqa: BLE001 - the sections are the better pattern where they serve
+            why = f"sections failed ({type(exc).__name__}: {exc})"
     v, f = division.facets.vertices, division.facets.faces
     grown = merge_pieces(v, f, division.neighbours, division.crease_mask, division.pieces, options.max_strain,
                          options.max_ease)
     points, pieces, block = facet_pieces(division, options, grown=grown)
     block["method"] = "facets, exact pieces merged within the strain"
     block["exact_pieces"] = len(division.pieces)
+    block["why"] = why
 
     def patch(report: dict[str, Any]) -> None:
         _patch_summary(report, data, block)
 
     return PartsResult(points, pieces, [], _MeshFrame(points[:, None, :]), "facets", 0.0, patch,
                        all(p.stats.within_tolerance for p in pieces))
+
+
+def _elastic_sections(data: Any, division: Any, options: Options) -> PartsResult | None:
+    """Elastic bands of a mesh that is one run of sections (None where it is not): the run sampled
+    as a grid of sections, its planar ends exact caps, every piece measured against the mesh."""
+    from .bodies import axis_vector, seam_vector
+    from .elastic.pieces import elastic_grid
+    from .mesh_parts import mesh_parts
+    from .meshes.divide import sections_may_serve
+
+    axis = axis_vector(data.vertices, options.axis.value, data.faces)
+    if not sections_may_serve(division, axis, seam_vector(options.seam.value)):
+        return None
+    mesh = division.reference
+    cleaned = dataclasses.replace(data, vertices=mesh.vertices, faces=mesh.faces)
+    parts, info = mesh_parts(cleaned, options)
+    if len(parts) != 1 or info.get("not_covered") or parts[0].surface is None or parts[0].rim_of is not None:
+        return None
+    part = parts[0]
+    surface = part.surface
+    v0, v1 = surface.v_range
+    levels = np.linspace(v0, v1, ELASTIC_SECTION_ROWS)
+    count = int(np.clip(surface.required_count(levels[:: 10], options.tolerance / 8), 32, 720))
+    grid = np.stack([surface.directrix(float(level), count).points for level in levels])
+    run_axis = np.asarray(surface.axis, dtype=float)
+    ends = [end for end, _, _ in part.caps]
+    caps: list[np.ndarray | None] = [-run_axis if "lo" in ends else None, run_axis if "hi" in ends else None]
+    # an end that closes smoothly (the surface there turns to face along the axis, as at a ball's pole)
+    # ends in a point instead of a planar cap: the end band then covers it, where a cap would be a
+    # tiny piece of its own; a sharp end (a can's lid) stays an exact cap
+    for side, (k, inner) in enumerate(((0, 1), (-1, -2))):
+        if caps[side] is None:
+            continue
+        edge, near = grid[k], grid[inner]
+        centre = edge[:-1].mean(axis=0)
+        radial = np.linalg.norm(near - centre, axis=1).mean() - np.linalg.norm(edge - centre, axis=1).mean()
+        along = abs(float((near.mean(axis=0) - edge.mean(axis=0)) @ run_axis))
+        if radial > SMOOTH_END * along:
+            pole = np.repeat(centre[None], len(edge), axis=0)
+            grid = np.concatenate([pole[None], grid]) if side == 0 else np.concatenate([grid, pole[None]])
+            step = levels[1] - levels[0]
+            levels = np.concatenate([[levels[0] - step], levels]) if side == 0 else np.append(levels, levels[-1] + step)
+            caps[side] = None
+    triangles = mesh.vertices[mesh.faces]
+    samples = np.vstack([mesh.vertices, triangles.mean(axis=1)])
+    done = elastic_grid(GridSurface(grid, v=levels), options, (caps[0], caps[1]), (0.0, 0.0), samples,
+                        reference=triangles)
+    if not all(p.stats.within_tolerance for p in done.pieces):
+        return None
+    block = {"method": "sections, elastic bands", "axis": [float(x) for x in axis], "sections": len(levels),
+             "pieces": [p.id for p in done.pieces], "elastic": done.details}
+
+    def patch(report: dict[str, Any]) -> None:
+        _patch_summary(report, data, block)
+
+    return PartsResult(done.points_3d, done.pieces, [], GridSurface(grid, v=levels), done.direction, 0.0, patch)
 
 
 def _patch_summary(report: dict[str, Any], data: Any, division: dict[str, Any]) -> dict[str, Any]:

@@ -212,11 +212,28 @@ def test_a_mesh_takes_fewer_elastic_pieces_with_seams_within_the_ease(tmp_path: 
     lengths within --max-ease, and both checkers in strain mode."""
     sample = Path(__file__).resolve().parents[1] / "sample_surfaces" / "pebble.ply"
     out = tmp_path / "out"
-    result = runner.invoke(app, ["run", str(sample), "-o", str(out), "-t", "0.5", "--max-strain", "0.03"])
+    result = runner.invoke(app, ["run", str(sample), "-o", str(out), "-t", "0.5", "--max-strain", "0.03",
+                                 "--division", "facets"])
     assert result.exit_code == 0, result.output
     report = json.loads((out / "pebble" / "pebble.report.json").read_text())
     summary, division = report["summary"], report["surface"]["division"]
-    assert summary["stripe_count"] < division["exact_pieces"]
+    assert division["method"].startswith("facets") and summary["stripe_count"] < division["exact_pieces"]
     assert summary["max_strain"] <= 0.03 and summary["seams_match"]
     assert all(abs(s["ease"]) <= 0.005 for s in summary["seams"])
     assert_check_passes(out / "pebble", surface=sample, tolerance=0.5, max_strain=0.03)
+
+
+def test_a_ball_mesh_takes_bands_of_its_sections(tmp_path: Path):
+    """A sphere given as a mesh: one smooth run of sections, so elastic bands of them (its poles
+    closed by the end bands), as few as on the grid."""
+    import pyvista as pv
+
+    path = tmp_path / "ball.ply"
+    pv.Sphere(radius=100, theta_resolution=120, phi_resolution=60).triangulate().save(path)
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["run", str(path), "-o", str(out), "-t", "1", "--max-strain", "0.03"])
+    assert result.exit_code == 0, result.output
+    report = json.loads((out / "ball" / "ball.report.json").read_text())
+    assert report["surface"]["division"]["method"] == "sections, elastic bands"
+    assert report["summary"]["stripe_count"] <= 7 and report["summary"]["seams_match"]
+    assert_check_passes(out / "ball", surface=path, tolerance=1.0, max_strain=0.03)

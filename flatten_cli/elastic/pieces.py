@@ -76,7 +76,7 @@ def _stats(t3: np.ndarray, t2: np.ndarray, v_range: tuple[float, float], deviati
 def elastic_grid(surface: GridSurface, options: Options,
                  caps: tuple[np.ndarray | None, np.ndarray | None] = (None, None),
                  cap_deviation: tuple[float, float] = (0.0, 0.0), samples: np.ndarray | None = None,
-                 margin: float = 0.0) -> ElasticResult:
+                 margin: float = 0.0, reference: np.ndarray | None = None) -> ElasticResult:
     """Elastic pieces of a grid (--max-strain): bands of its rows or columns (grid_bands).
 
     caps: the outward normals of exact planar caps closing the first and the last row (None: open);
@@ -85,6 +85,8 @@ def elastic_grid(surface: GridSurface, options: Options,
     measured to its nearest piece too, so a piece's deviation includes the fit's.
     margin: how far the grid's triangulation may lie from the smooth surface it samples (a fitted
     or sampled grid's chord error), added to each band's measured deviation from the grid.
+    reference: (q, 3, 3) the triangles the grid was sampled from (a mesh): every piece is measured
+    to them too.
     """
     from ..methods.common import boundary_loop
     from ..parts import planar_cap
@@ -121,6 +123,11 @@ def elastic_grid(surface: GridSurface, options: Options,
         level = params[0 if side == 0 else -1]
         shapes.append((f"C{side + 1}", ids[np.arange(len(ids))], result.points[ids], cap.flat, cap.triangles,
                        (level, level), cap_deviation[side], cap_deviation[side] / 3))
+    if reference is not None:
+        search = TriangleSearch(reference)
+        for k, shape in enumerate(shapes):
+            hugged = float(search.distances(_probes(shape[2][shape[4]])).max())
+            shapes[k] = (*shape[:6], max(shape[6], hugged), shape[7])
     if samples is not None and len(samples):
         near = np.column_stack([TriangleSearch(v[f]).distances(samples) for _, _, v, _, f, *_ in shapes])
         owner = np.argmin(near, axis=1)
