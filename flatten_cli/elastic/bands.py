@@ -19,8 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import BudgetError
+from ..methods.common import grid_triangles
 from .flattening import flatten_disc, set_seam_lengths
-from .strain import StrainMeter
+from .strain import StrainMeter, area
 
 __all__ = ["Band", "GridBands", "coarse_grid", "grid_bands"]
 
@@ -64,7 +65,6 @@ class GridBands:
     columns: np.ndarray  # (c,) the same across
     transposed: bool  # True: the bands are bands of the input grid's columns
     scale: float  # the common flat scale applied at the end
-    target: float  # the strain the bands were grown to
 
 
 def _kept(n: int, stride: int) -> np.ndarray:
@@ -72,18 +72,12 @@ def _kept(n: int, stride: int) -> np.ndarray:
     return idx if idx[-1] == n - 1 else np.append(idx, n - 1)
 
 
-def _grid_triangles(points: np.ndarray) -> np.ndarray:
-    a, b, c, d = points[:-1, :-1], points[:-1, 1:], points[1:, :-1], points[1:, 1:]
-    return np.concatenate([np.stack([a, b, d], axis=-2).reshape(-1, 3, 3),
-                           np.stack([a, d, c], axis=-2).reshape(-1, 3, 3)])
-
-
 def _grid_deviation(points: np.ndarray, rows: np.ndarray, columns: np.ndarray) -> float:
     """The largest distance between the thinned grid's triangulation and the input grid's, both ways."""
     from ..distance import TriangleSearch
 
-    coarse = _grid_triangles(points[np.ix_(rows, columns)])
-    fine = _grid_triangles(points)
+    coarse = grid_triangles(points[np.ix_(rows, columns)])
+    fine = grid_triangles(points)
     covered = TriangleSearch(coarse).distances(points.reshape(-1, 3))
     probes = np.concatenate([coarse, 0.5 * (coarse + np.roll(coarse, -1, axis=1)),
                              coarse.mean(axis=1, keepdims=True)], axis=1).reshape(-1, 3)
@@ -187,14 +181,13 @@ class _Grower:
     def _flatten(self, first: int, last: int) -> Band:
         vertices, ids, faces, index = self.grid.band(first, last)
         meter = StrainMeter(vertices, faces)
-        p = vertices[faces]
-        area_3d = float(0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum())
+        area_3d = area(vertices, faces)
         try:
             flat = flatten_disc(vertices, faces)
         except (RuntimeError, ValueError, np.linalg.LinAlgError):
             flat = np.full((len(vertices), 2), np.nan)
         band = Band(first, last, vertices, ids, faces, flat, 0.0, index, flat, meter, area_3d)
-        band.strain = meter.worst(flat * np.sqrt(area_3d / max(_flat_area(band), 1e-300)))
+        band.strain = meter.worst(flat * np.sqrt(area_3d / max(area(flat, faces), 1e-300)))
         return band
 
     def grow(self, cap: int | None = None) -> list[Band] | None:
@@ -269,12 +262,6 @@ class _Grower:
         return bool(self.grid.pole_rows[band.first] or self.grid.pole_rows[band.last])
 
 
-def _flat_area(band: Band) -> float:
-    p = band.flat[band.faces]
-    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
-    return float(np.abs(0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])).sum())
-
-
 def _with_seam(band: Band, side: str, length: float, grid: _Grid) -> Band:
     """A copy of the band with one seam at the given flat length (the other seam, where it has
     been set, kept at its length)."""
@@ -291,15 +278,8 @@ def _with_seam(band: Band, side: str, length: float, grid: _Grid) -> Band:
 def _common_scale(bands: list[Band], exact_area: float = 0.0) -> float:
     """The one scale for every flat piece that makes the flat area the 3D area (seams stay equal);
     exact_area: the area of exact pieces (caps) that take the scale too."""
-    def area(points: np.ndarray, faces: np.ndarray) -> float:
-        p = points[faces]
-        if points.shape[1] == 2:
-            e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
-            return float(np.abs(0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])).sum())
-        return float(0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum())
-
     a2 = sum(area(b.flat, b.faces) for b in bands) + exact_area
-    return float(np.sqrt((sum(area(b.vertices, b.faces) for b in bands) + exact_area) / max(a2, 1e-300)))
+    return float(np.sqrt((sum(b.area_3d for b in bands) + exact_area) / max(a2, 1e-300)))
 
 
 def _one_direction(points: np.ndarray, closed_u: bool, closed_v: bool, strain: float,
@@ -328,7 +308,7 @@ def _one_direction(points: np.ndarray, closed_u: bool, closed_v: bool, strain: f
             for b in bands:
                 b.flat = b.flat * scale
                 b.strain = b.meter.worst(b.flat)
-            result = GridBands(bands, grid_points.reshape(-1, 3), kept, columns, transposed, scale, targets[1])
+            result = GridBands(bands, grid_points.reshape(-1, 3), kept, columns, transposed, scale)
             worst = [max((b.strain for b in bands if grower._is_cap(b) == is_cap), default=None)
                      for is_cap in (True, False)]
             if chosen is None or _better(result, chosen, strain):

@@ -21,14 +21,6 @@ def _igl():
     return igl
 
 
-def _areas(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    p = points[faces]
-    if points.shape[1] == 2:
-        e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
-        return 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
-    return 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
-
-
 def _arap(vertices: np.ndarray, faces: np.ndarray, start: np.ndarray, held: np.ndarray,
           held_at: np.ndarray, iterations: int) -> np.ndarray:
     igl = _igl()
@@ -50,8 +42,10 @@ def flatten_disc(vertices: np.ndarray, faces: np.ndarray, iterations: int = ARAP
     far = loop[int(np.argmax(np.linalg.norm(vertices[loop] - vertices[loop[0]], axis=1)))]
     start, _ = igl.lscm(vertices, faces, np.array([loop[0], far]), np.array([[0.0, 0.0], [1.0, 0.0]]))
     start = np.asarray(start, dtype=float)
-    area3 = _areas(vertices, faces).sum()
-    signed = _areas(start, faces).sum()
+    from ..methods.common import areas_3d, signed_areas
+
+    area3 = areas_3d(vertices, faces).sum()
+    signed = signed_areas(start, faces).sum()
     if signed < 0:
         start[:, 0] *= -1.0
     start *= np.sqrt(area3 / max(abs(signed), 1e-300))

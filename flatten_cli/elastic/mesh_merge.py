@@ -17,7 +17,7 @@ import numpy as np
 
 from ..meshes.unfold import GrownPiece
 from .flattening import flatten_disc
-from .strain import StrainMeter
+from .strain import StrainMeter, area
 
 __all__ = ["merge_pieces"]
 
@@ -70,13 +70,6 @@ def _simple(flat: np.ndarray, tri: np.ndarray) -> bool:
     return bool(shapely.Polygon(flat[loop]).exterior.is_simple)
 
 
-def _area(tri: np.ndarray) -> float:
-    if tri.shape[-1] == 2:
-        e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-        return float(np.abs(0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])).sum())
-    return float(0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum())
-
-
 class _Merger:
     def __init__(self, points: np.ndarray, facets: np.ndarray, neighbours: np.ndarray, crease: np.ndarray,
                  exact: list[GrownPiece], ease: float):
@@ -94,7 +87,7 @@ class _Merger:
                 try:
                     flat = flatten_disc(self.points[used], tri)
                     if _simple(flat, tri):
-                        a3, a2 = _area(self.points[used][tri]), _area(flat[tri])
+                        a3, a2 = area(self.points[used], tri), area(flat, tri)
                         strain = StrainMeter(self.points[used], tri).worst(flat * np.sqrt(a3 / max(a2, 1e-300)))
                         found = _Piece(faces_of, used, tri, flat, strain)
                 except (RuntimeError, ValueError, np.linalg.LinAlgError):
@@ -196,8 +189,8 @@ def merge_pieces(points: np.ndarray, facets: np.ndarray, neighbours: np.ndarray,
     chosen: tuple[list[_Piece], float, float] | None = None
     for _ in range(ROUNDS):
         found = merger.merge(target)
-        a3 = sum(_area(points[p.vertices][p.triangles]) for p in found)
-        a2 = sum(_area(p.flat[p.triangles]) for p in found)
+        a3 = sum(area(points[p.vertices], p.triangles) for p in found)
+        a2 = sum(area(p.flat, p.triangles) for p in found)
         scale = float(np.sqrt(a3 / max(a2, 1e-300)))
         worst = max(StrainMeter(points[p.vertices], p.triangles).worst(p.flat * scale) for p in found)
         if chosen is None or (worst <= strain, -len(found)) > (chosen[2] <= strain, -len(chosen[0])):

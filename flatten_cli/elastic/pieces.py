@@ -3,17 +3,19 @@ each band's triangulation from the input grid (both ways, exact), and its strain
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ..distance import TriangleSearch
+from ..methods.common import grid_triangles
 from ..model import FlatPiece, PieceStats
 from ..options import Direction, Options
 from ..surface import GridSurface
-from .bands import GridBands, _grid_triangles, grid_bands
-from .strain import strain_figures
+from .bands import GridBands, grid_bands
+from .strain import area, strain_figures
 
 __all__ = ["ElasticResult", "elastic_grid"]
 
@@ -45,32 +47,21 @@ def _deviation(band_tri: np.ndarray, fine: np.ndarray) -> tuple[float, float]:
     """(max both ways, mean of the grid points) between a band's triangles and the rows of the
     input grid it covers (fine (r, c, 3))."""
     covered = TriangleSearch(band_tri).distances(fine.reshape(-1, 3))
-    hugged = TriangleSearch(_grid_triangles(fine)).distances(_probes(band_tri))
+    hugged = TriangleSearch(grid_triangles(fine)).distances(_probes(band_tri))
     return float(max(covered.max(), hugged.max())), float(covered.mean())
 
 
-def _area(points: np.ndarray, faces: np.ndarray) -> float:
-    p = points[faces]
-    if points.shape[1] == 2:
-        e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
-        return float(np.abs(0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])).sum())
-    return float(0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum())
+def _stats(vertices: np.ndarray, flat: np.ndarray, faces: np.ndarray, v_range: tuple[float, float],
+           deviation: float, mean: float, options: Options) -> PieceStats:
+    """The report figures of a piece (methods.common.piece_stats) with its strain; within when both
+    its deviation and its strain are."""
+    from ..methods.common import piece_stats
 
-
-def _stats(t3: np.ndarray, t2: np.ndarray, v_range: tuple[float, float], deviation: float, mean: float,
-           options: Options, rulings: int = 0) -> PieceStats:
     grain = None if options.grain is None else np.asarray(options.grain, dtype=float)
-    figures = strain_figures(t3, t2, grain)
-    l3 = np.linalg.norm(t3 - np.roll(t3, -1, axis=1), axis=2)
-    l2 = np.linalg.norm(t2 - np.roll(t2, -1, axis=1), axis=2)
-    edge = float(np.max(np.abs(l2 - l3) / np.maximum(l3, 1e-300)))
+    figures = strain_figures(vertices[faces], flat[faces], grain)
     within = deviation <= options.tolerance * (1 + 1e-9) and figures.max <= options.max_strain * (1 + 1e-9)
-    faces = np.arange(3 * len(t3)).reshape(-1, 3)
-    return PieceStats(
-        v_range=(float(v_range[0]), float(v_range[1])), max_deviation=deviation, mean_deviation=mean,
-        area_3d=_area(t3.reshape(-1, 3), faces), area_flat=_area(t2.reshape(-1, 2), faces), max_edge_strain=edge,
-        developability=0.0, diagonal_strain=0.0, within_tolerance=bool(within), rulings=rulings,
-        strain=figures.as_dict())
+    stats = piece_stats(vertices, flat, faces, v_range, deviation, mean, within)
+    return dataclasses.replace(stats, strain=figures.as_dict())
 
 
 def elastic_grid(surface: GridSurface, options: Options,
@@ -96,7 +87,8 @@ def elastic_grid(surface: GridSurface, options: Options,
     for side, normal in enumerate(caps):
         if normal is not None:
             row = surface.points[0 if side == 0 else -1]
-            rim_area[side] = _area(planar_cap(row[:-1], normal).points, planar_cap(row[:-1], normal).triangles)
+            rim = planar_cap(row[:-1], normal)
+            rim_area[side] = area(rim.points, rim.triangles)
     result = grid_bands(surface.points, surface.closed_u, surface.closed_v, options.max_strain,
                         options.tolerance, directions, (rim_area[0], rim_area[1]))
     fine = surface.points.transpose(1, 0, 2) if result.transposed else surface.points
@@ -136,13 +128,13 @@ def elastic_grid(surface: GridSurface, options: Options,
             if len(own):
                 shapes[k] = (*shape[:6], max(shape[6], float(own.max())), max(shape[7], float(own.mean())))
     # the flat area equals the 3D area over all pieces, caps included
-    a3 = sum(_area(v, f) for _, _, v, _, f, *_ in shapes)
-    a2 = sum(_area(flat, f) for _, _, _, flat, f, *_ in shapes)
+    a3 = sum(area(v, f) for _, _, v, _, f, *_ in shapes)
+    a2 = sum(area(flat, f) for _, _, _, flat, f, *_ in shapes)
     scale = float(np.sqrt(a3 / max(a2, 1e-300)))
     pieces = []
     for name, ids, vertices, flat, faces, v_range, deviation, mean in shapes:
         flat = flat * scale
-        stats = _stats(vertices[faces], flat[faces], v_range, deviation, mean, options)
+        stats = _stats(vertices, flat, faces, v_range, deviation, mean, options)
         pieces.append(FlatPiece(name, ids, flat, faces, boundary_loop(faces, len(flat)),
                                 np.zeros((0, 2), dtype=np.int64), stats))
     details = _details(result, options)

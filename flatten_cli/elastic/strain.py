@@ -7,7 +7,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["StrainFigures", "StrainMeter", "principal_stretches", "triangle_strain", "strain_figures", "grain_strain"]
+__all__ = ["StrainFigures", "StrainMeter", "area", "principal_stretches", "triangle_strain", "strain_figures",
+           "grain_strain"]
+
+
+def area(points: np.ndarray, faces: np.ndarray) -> float:
+    """The total area of triangles faces (t, 3) over points (n, 3) in 3D, or (n, 2) flat (unsigned)."""
+    from ..methods.common import areas_3d, signed_areas
+
+    return float(areas_3d(points, faces).sum() if points.shape[1] == 3 else np.abs(signed_areas(points, faces)).sum())
 
 
 def _local_frames(t3: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
