@@ -278,8 +278,9 @@ def _with_seam(band: Band, side: str, length: float, grid: _Grid) -> Band:
 def _common_scale(bands: list[Band], exact_area: float = 0.0) -> float:
     """The one scale for every flat piece that makes the flat area the 3D area (seams stay equal);
     exact_area: the area of exact pieces (caps) that take the scale too."""
-    a2 = sum(area(b.flat, b.faces) for b in bands) + exact_area
-    return float(np.sqrt((sum(b.area_3d for b in bands) + exact_area) / max(a2, 1e-300)))
+    flat = [b for b in bands if np.all(np.isfinite(b.flat))]  # a band whose flattening failed takes no part
+    a2 = sum(area(b.flat, b.faces) for b in flat) + exact_area
+    return float(np.sqrt((sum(b.area_3d for b in flat) + exact_area) / max(a2, 1e-300)))
 
 
 def _one_direction(points: np.ndarray, closed_u: bool, closed_v: bool, strain: float,

@@ -105,6 +105,11 @@ def elastic_grid(surface: GridSurface, options: Options,
         deviation += margin
         shapes.append((f"S{n:0{width}d}", band.ids.astype(np.int64), band.vertices, flat, faces,
                        (params[lo], params[hi]), deviation, mean))
+    if any(not np.all(np.isfinite(b.flat)) for b in result.bands):
+        from ..errors import OptionsError
+
+        raise OptionsError(f"--max-strain {options.max_strain:g}: libigl could not flatten a band of this surface "
+                           "(rows too close, or folded); try a larger -t, or exact stripes")
     nc = len(result.columns)
     for side, normal in enumerate(caps):
         if normal is None or result.transposed:

@@ -48,6 +48,7 @@ def principal_stretches(t3: np.ndarray, t2: np.ndarray) -> np.ndarray:
     out = np.column_stack([sv[:, 1], sv[:, 0]])
     flipped = np.linalg.det(maps) <= 0
     out[flipped & ok] = (0.0, np.inf)
+    out[~np.isfinite(t2).all(axis=(1, 2))] = (0.0, np.inf)  # a flattening that failed is no flat piece
     return out
 
 
