@@ -111,7 +111,7 @@ class _Merger:
         """Whether every seam of the piece with its neighbours has the same flat length on both
         sides within ``ease`` of its 3D length (the ease a sewer can take up)."""
         nb = self.neighbours[piece.faces]
-        rows, cols = np.nonzero((nb >= 0) & ~self.crease[piece.faces])
+        rows, cols = np.nonzero(nb >= 0)  # across creases too: a crease is a seam to sew as well
         across = nb[rows, cols]
         others = owner[across]
         keep = others != me
