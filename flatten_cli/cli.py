@@ -117,6 +117,11 @@ MaxStrainOption = Annotated[float, typer.Option(
                            " at most this (0.03 = 3 %); 0: exact developable stripes.")]
 MaxEaseOption = Annotated[float, typer.Option(
     min=0.0, help="--max-strain: the two flat sides of a seam differ by at most this share of its length.")]
+CutsOption = Annotated[list[Path] | None, typer.Option(
+    "--cuts", help="Style lines: curves on the surface that must be seams (CSV curve,x,y,z; OBJ l polylines;"
+                   " DXF 3D polylines, lines, splines). May be given several times.")]
+CutDistanceOption = Annotated[float, typer.Option(
+    min=0.0, help="--cuts: a curve farther than this many tolerances from the surface is an error.")]
 
 
 @app.command(epilog=EXIT_CODES_HELP)
@@ -169,6 +174,8 @@ def run(
         help="Also write NAME.preview.png (3D, deviation), NAME.pattern.png and NAME.report.html.")] = False,
     max_strain: MaxStrainOption = 0.0,
     max_ease: MaxEaseOption = 0.005,
+    cuts: CutsOption = None,
+    cut_distance: CutDistanceOption = 5.0,
 ) -> None:
     """Flatten each input into OUT/NAME/: DXF, SVG, report and 3D stripes."""
     from .batch import find_inputs, read_batch_report, run_batch, write_batch_report
@@ -187,7 +194,8 @@ def run(
                                   grain=_grain(grain), max_piece_length=max_piece_length, axis=axis, seam=seam,
                                   nest=dataclasses.replace(options.nest, max_evaluations=nest_budget),
                                   tolerance_relative=relative, division=division, crease_angle=_crease(crease_angle),
-                                  max_strain=max_strain, max_ease=max_ease)
+                                  max_strain=max_strain, max_ease=max_ease,
+                                  cuts=tuple(str(p.resolve()) for p in cuts or ()), cut_distance=cut_distance)
     if scheduler is not None and executor != Executor.dask:
         executor = Executor.dask  # an address (or 'local') only makes sense for Dask
     items, problems = find_inputs(paths, out)

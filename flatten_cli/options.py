@@ -216,6 +216,8 @@ class Options:
     preview: bool = False  # also NAME.preview.png (3D, deviation), NAME.pattern.png and NAME.report.html
     max_strain: float = 0.0  # elastic material: pieces stretch into shape by at most this (0: exact stripes)
     max_ease: float = 0.005  # elastic pieces: a seam's two flat lengths differ by at most this share
+    cuts: tuple[str, ...] = ()  # style lines: files of curves on the surface that must be seams
+    cut_distance: float = 5.0  # tolerances: a cut curve farther than this from the surface is an error
     stripes: StripeSettings = field(default_factory=StripeSettings)
     marks: PatternSettings = field(default_factory=PatternSettings)
     nest: NestSettings = field(default_factory=NestSettings)

@@ -200,6 +200,10 @@ def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResul
     units = options.units or Units(grid.units or "mm")
     options = dataclasses.replace(options, units=units, tolerance=resolved_tolerance(grid, options))
     patch = None
+    if options.cuts and options.method != Method.dc:
+        from .errors import OptionsError
+
+        raise OptionsError(f"--cuts makes its own regions; it does not combine with --method {options.method.value}")
     if not isinstance(grid, GridInput):  # meshes, cross-sections, STEP: several parts (parts.py)
         if options.method != Method.dc:
             from .errors import OptionsError
@@ -238,6 +242,12 @@ def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResul
         done = method_function(options.method)(surface, options, gap)
         stripes, direction, points_3d, pieces, details = (done.stripes, done.direction, done.points_3d,
                                                           done.pieces, done.details)
+    cut_block = getattr(parts, "cuts", None) if patch is not None else None
+    if options.cuts and cut_block is None:  # style lines: the pieces cut along them (cuts/)
+        from .cuts import cut_along
+
+        progress.report("style lines", "cutting the pieces along them")
+        points_3d, pieces, cut_block = cut_along(grid, surface, points_3d, pieces, options)
     # pieces for cutting: some cut along rulings; cut lines, notches, labels, grain lines
     progress.report("cutting lines", f"{len(pieces)} pieces: seams, notches, labels")
     pieces = cutting_pieces(pieces, points_3d, options)
@@ -252,6 +262,8 @@ def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResul
         patch(report)
     if details:
         report["method_details"] = details
+    if cut_block is not None:
+        report["cuts"] = cut_block
     warning = units_warning(grid, units, path)
     report["warnings"] = [warning] if warning else []
     cutting_report(report, placed, seams, options, sheet)

@@ -43,13 +43,20 @@ class FacetDivision:
     component: np.ndarray  # (t,) int: the connected part of each facet
     reference: CleanMesh  # the input as read (welded only where vertices coincide): what pieces are measured to
     neighbours: np.ndarray  # (t, 3) int: the facet across each edge, or -1
+    cut_mask: np.ndarray | None = None  # (t, 3) bool: edge k lies on a style line (--cuts), or no cuts
+    region: np.ndarray | None = None  # (t,) the region between the cuts of each facet
+
+    @property
+    def blocked(self) -> np.ndarray:
+        """(t, 3) bool: the edges no piece crosses: creases and cuts."""
+        return self.crease_mask if self.cut_mask is None else self.crease_mask | self.cut_mask
 
     @cached_property
     def pieces(self) -> list[GrownPiece]:
         v, f = self.facets.vertices, self.facets.faces
         guide = guide_field(v, f, self.component)
         spread = guide.max(axis=1) - guide.min(axis=1)
-        return grow_pieces(v, f, self.neighbours, self.crease_mask, guide,
+        return grow_pieces(v, f, self.neighbours, self.blocked, guide,
                            BAND_EDGES * float(np.quantile(spread, 0.9)))
 
 
@@ -180,7 +187,8 @@ def _interior_edges(piece: GrownPiece) -> np.ndarray:
 
 
 def facet_pieces(division: FacetDivision, options: Options, offset: int = 0, prefix: str = "",
-                 grown: list[GrownPiece] | None = None) -> tuple[np.ndarray, list[FlatPiece], dict[str, Any]]:
+                 grown: list[GrownPiece] | None = None, names: list[str] | None = None
+                 ) -> tuple[np.ndarray, list[FlatPiece], dict[str, Any]]:
     """The division's pieces (or the given ones, over its facets) as FlatPieces, each measured both
     ways against the cleaned mesh; with --max-strain, their strain too.
 
@@ -208,7 +216,8 @@ def facet_pieces(division: FacetDivision, options: Options, offset: int = 0, pre
     pieces = []
     for k, piece in enumerate(grown):  # v_range: the piece's place in the order it was grown
         stats = _stats(piece, v3, to_surface, cover[piece_of_probe == k], options, float(k))
-        pieces.append(FlatPiece(f"{prefix}P{k + 1:0{width}d}", offset + piece.vertices, piece.flat.copy(),
+        name = names[k] if names is not None else f"P{k + 1:0{width}d}"
+        pieces.append(FlatPiece(f"{prefix}{name}", offset + piece.vertices, piece.flat.copy(),
                                 piece.triangles.copy(), piece.outline.copy(), _interior_edges(piece), stats))
     block = {
         "method": "facets",

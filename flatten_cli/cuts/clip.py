@@ -1,0 +1,491 @@
+"""Exact pieces (stripes, caps, facet pieces, elastic bands) cut along the style lines.
+
+The pieces' 3D triangles make one mesh (they share their vertices along common directrices); the
+curves are laid into it as edges (insert.py), every split made in a triangle's own plane, so each
+new corner's place on the sheet is its barycentric image in its piece's flat triangle and every
+edge keeps its length (or its strain). Each piece then falls apart into the parts between the
+cuts. A ring that only had to be opened somewhere (a tube's stripe, cut across by the style line)
+is joined again across its old seam, so it opens along the cut instead. A part that a cut does
+not cut through (the tip of a dart inside it, a small loop inside it) is split across its width
+there, so every piece stays a simple polygon and no piece runs across a cut.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..model import FlatPiece
+from .curves import CutCurve
+from .insert import CutMesh, lay_curves
+
+__all__ = ["clip_pieces", "ClippedPattern"]
+
+MAX_SPLITS = 40  # parts split across their width (dart tips, inner loops) before giving up
+RUN_ON = 2.0  # tolerances: an open curve's end this close to the boundary or a cut runs on to it
+MIN_SAMPLES = 24  # along the shortest curve
+
+
+@dataclass
+class ClippedPattern:
+    points_3d: np.ndarray
+    pieces: list[FlatPiece]
+    block: dict[str, Any]  # the report's "cuts": regions, curves
+
+
+@dataclass
+class _Part:
+    """One piece-to-be: the faces (into the cut mesh) of one source piece between the cuts."""
+
+    source: int
+    faces: np.ndarray  # (f,) into the cut mesh
+    vertex_ids: np.ndarray  # (n,) into the cut mesh's vertices
+    flat: np.ndarray  # (n, 2)
+    triangles: np.ndarray  # (f, 3) into the part's vertices
+
+
+def _weld(points: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Coincident 3D points made one vertex (parts of a STEP file, caps on rims): (table, new ids)."""
+    diag = float(np.linalg.norm(np.ptp(points, axis=0))) or 1.0
+    grid = np.round((points - points.min(axis=0)) / (1e-9 * diag)).astype(np.int64)
+    _, first, inverse = np.unique(grid, axis=0, return_index=True, return_inverse=True)
+    return points[first], inverse.ravel()[ids]
+
+
+def _flat_corners(mesh: CutMesh, source_faces: np.ndarray, source_flat: np.ndarray,
+                  source_ids: np.ndarray) -> np.ndarray:
+    """(t, 3, 2): each cut face's corners on the sheet, through its parent triangle: a corner that
+    is one of the parent's keeps its place, a new one is the barycentric image of its 3D point."""
+    parent = mesh.parent
+    p3 = mesh.vertices[source_ids[parent]]  # (t, 3, 3) the parent's corners in 3D
+    q = mesh.vertices[mesh.faces]  # (t, 3, 3)
+    e1, e2 = p3[:, 1] - p3[:, 0], p3[:, 2] - p3[:, 0]
+    g11, g12, g22 = (np.einsum("ij,ij->i", e1, e1), np.einsum("ij,ij->i", e1, e2), np.einsum("ij,ij->i", e2, e2))
+    det = np.maximum(g11 * g22 - g12 * g12, 1e-300)
+    out = np.empty(mesh.faces.shape + (2,))
+    f0, f1, f2 = source_flat[:, 0], source_flat[:, 1], source_flat[:, 2]
+    for k in range(3):
+        r = q[:, k] - p3[:, 0]
+        b1, b2 = np.einsum("ij,ij->i", r, e1), np.einsum("ij,ij->i", r, e2)
+        s = (g22 * b1 - g12 * b2) / det
+        t = (g11 * b2 - g12 * b1) / det
+        image = f0[parent] + s[:, None] * (f1[parent] - f0[parent]) + t[:, None] * (f2[parent] - f0[parent])
+        same = source_ids[parent] == mesh.faces[:, k][:, None]  # a corner of the parent itself
+        exact = np.where(same[:, :, None], source_flat[parent], 0.0).sum(axis=1)
+        out[:, k] = np.where(same.any(axis=1)[:, None], exact, image)
+    del source_faces
+    return out
+
+
+def _parts_of(piece_faces: np.ndarray, mesh: CutMesh, corners_flat: np.ndarray, source: int,
+              cut_edges: set[tuple[int, int]]) -> list[_Part]:
+    """The faces of one source piece split into the parts the cuts leave (faces joined through an
+    edge with the same two corners on the sheet that is not a cut)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    f3 = mesh.faces[piece_faces]
+    flat = corners_flat[piece_faces].reshape(-1, 2)
+    ids = f3.reshape(-1)
+    scale = float(np.ptp(flat, axis=0).max()) or 1.0
+    key = np.column_stack([ids, np.round(flat / (1e-7 * scale)).astype(np.int64)])
+    _, first, local = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    local = local.ravel().reshape(-1, 3)
+    t = len(piece_faces)
+    a, b = local.reshape(-1), np.roll(local, -1, axis=1).reshape(-1)
+    ga, gb = ids, np.roll(f3, -1, axis=1).reshape(-1)
+    n = int(local.max()) + 1
+    ekey = np.minimum(a, b) * n + np.maximum(a, b)
+    is_cut = np.array([(min(x, y), max(x, y)) in cut_edges for x, y in zip(ga, gb, strict=True)], dtype=bool)
+    order = np.argsort(ekey, kind="stable")
+    same = ekey[order][1:] == ekey[order][:-1]
+    i, j = order[:-1][same], order[1:][same]
+    keep = ~(is_cut[i] | is_cut[j])
+    face_of = np.repeat(np.arange(t), 3)
+    graph = coo_matrix((np.ones(int(keep.sum())), (face_of[i[keep]], face_of[j[keep]])), shape=(t, t))
+    count, label = connected_components(graph, directed=False)
+    parts = []
+    for c in range(count):
+        sel = np.flatnonzero(label == c)
+        tri = local[sel]
+        used, inverse = np.unique(tri, return_inverse=True)
+        parts.append(_Part(source, piece_faces[sel], ids[first[used]], flat[first[used]], inverse.reshape(-1, 3)))
+    return parts
+
+
+def _loops(triangles: np.ndarray, vertex_ids: np.ndarray, cut_edges: set[tuple[int, int]]
+           ) -> tuple[list[list[int]], bool]:
+    """The part's boundary loops (edges of one of its triangles only, or cut edges inside it), and
+    whether the part is a disc whose outline visits each vertex once."""
+    directed = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    n = int(triangles.max()) + 1
+    key = np.minimum(directed[:, 0], directed[:, 1]) * n + np.maximum(directed[:, 0], directed[:, 1])
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    once = counts[inverse.ravel()] == 1
+    g = vertex_ids[directed]
+    inner_cut = np.array([(not o) and (min(x, y), max(x, y)) in cut_edges for o, (x, y) in zip(once, g, strict=True)],
+                         dtype=bool)
+    boundary = directed[once | inner_cut]
+    nxt: dict[int, list[int]] = {}
+    for x, y in boundary:
+        nxt.setdefault(int(x), []).append(int(y))
+    simple = all(len(v) == 1 for v in nxt.values()) and not inner_cut.any()
+    loops: list[list[int]] = []
+    seen: set[tuple[int, int]] = set()
+    for x, y in boundary:
+        if (int(x), int(y)) in seen:
+            continue
+        loop, cur, step = [int(x)], int(y), (int(x), int(y))
+        seen.add(step)
+        while cur != loop[0] and len(loop) <= len(boundary):
+            options = [w for w in nxt.get(cur, []) if (cur, w) not in seen]
+            if not options:
+                break
+            seen.add((cur, options[0]))
+            loop.append(cur)
+            cur = options[0]
+        loops.append(loop)
+    edges_count = len(np.unique(key))
+    euler = n - edges_count + len(triangles)
+    return loops, simple and len(loops) == 1 and euler == 1
+
+
+def _problem_point(part: _Part, loops: list[list[int]], cut_edges: set[tuple[int, int]]) -> np.ndarray:
+    """Where a part that is not a simple disc must be split, on the sheet: the tip of a cut that
+    ends inside it, else a point of its smallest boundary loop."""
+    tri = part.triangles
+    directed = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+    g = part.vertex_ids[directed]
+    n = len(part.vertex_ids)
+    key = np.minimum(directed[:, 0], directed[:, 1]) * n + np.maximum(directed[:, 0], directed[:, 1])
+    _, inv, counts = np.unique(key, return_inverse=True, return_counts=True)
+    counts = counts[inv.ravel()]
+    outline = set(directed[counts == 1].ravel().tolist())
+    degree: dict[int, int] = {}
+    for (x, y), (gx, gy), c in zip(directed, g, counts, strict=True):
+        if c == 2 and x < y and (min(gx, gy), max(gx, gy)) in cut_edges:
+            for w in (int(x), int(y)):
+                degree[w] = degree.get(w, 0) + 1
+    tips = [w for w, d in degree.items() if d == 1 and w not in outline]
+    if tips:
+        return part.flat[tips[0]]
+    if degree:  # a cut through the part that ends on its outline at both ends, yet leaves it whole
+        inner = [w for w in degree if w not in outline]
+        return part.flat[inner[len(inner) // 2] if inner else next(iter(degree))]
+    if len(loops) > 1:
+        smallest = min(loops, key=len)
+        return part.flat[smallest].mean(axis=0)
+    seen: dict[int, int] = {}
+    for w in loops[0]:
+        seen[w] = seen.get(w, 0) + 1
+    twice = [w for w, c in seen.items() if c > 1]
+    return part.flat[twice[0] if twice else loops[0][0]]
+
+
+def _across(part: _Part, point: np.ndarray, mesh_points: np.ndarray) -> list[np.ndarray]:
+    """3D polylines of the straight line across the part's narrow width through point (on the
+    sheet), inside the part: where it runs over the part's triangles, mapped to 3D."""
+    flat = part.flat
+    centred = flat - flat.mean(axis=0)
+    minor = np.linalg.svd(centred, full_matrices=False)[2][-1]
+    reach = float(np.ptp(flat, axis=0).max()) * 2 + 1.0
+    tri2 = flat[part.triangles]
+    tri3 = mesh_points[part.vertex_ids[part.triangles]]
+    edge = np.linalg.norm(tri2[:, 1] - tri2[:, 0], axis=1)
+    step = max(float(np.median(edge)) / 3, 1e-9 * reach)
+    t = np.arange(-reach, reach + step, step)
+    samples = point[None, :] + t[:, None] * minor[None, :]
+    inside, mapped = _locate(samples, tri2, tri3)
+    runs, current = [], []
+    centre = int(np.argmin(np.abs(t)))
+    for k in range(len(t)):
+        if inside[k]:
+            current.append(k)
+        elif current:
+            runs.append(current)
+            current = []
+    if current:
+        runs.append(current)
+    holding = [r for r in runs if r[0] <= centre <= r[-1]]
+    if not holding:  # the point is in a hole of the part: the nearest run on either side
+        before = [r for r in runs if r[-1] < centre]
+        after = [r for r in runs if r[0] > centre]
+        holding = ([before[-1]] if before else []) + ([after[0]] if after else [])
+    return [mapped[r] for r in holding if len(r) >= 2]
+
+
+def _locate(samples: np.ndarray, tri2: np.ndarray, tri3: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Which sheet points lie on the flat triangles, and their 3D images (barycentric)."""
+    a, b, c = tri2[:, 0], tri2[:, 1], tri2[:, 2]
+    inside = np.zeros(len(samples), dtype=bool)
+    mapped = np.zeros((len(samples), 3))
+    den = (b[:, 1] - c[:, 1]) * (a[:, 0] - c[:, 0]) + (c[:, 0] - b[:, 0]) * (a[:, 1] - c[:, 1])
+    den = np.where(np.abs(den) > 1e-300, den, 1e-300)
+    for k, p in enumerate(samples):
+        l1 = ((b[:, 1] - c[:, 1]) * (p[0] - c[:, 0]) + (c[:, 0] - b[:, 0]) * (p[1] - c[:, 1])) / den
+        l2 = ((c[:, 1] - a[:, 1]) * (p[0] - c[:, 0]) + (a[:, 0] - c[:, 0]) * (p[1] - c[:, 1])) / den
+        l3 = 1 - l1 - l2
+        hit = np.flatnonzero((l1 >= -1e-9) & (l2 >= -1e-9) & (l3 >= -1e-9))
+        if len(hit):
+            h = hit[0]
+            inside[k] = True
+            mapped[k] = l1[h] * tri3[h, 0] + l2[h] * tri3[h, 1] + l3[h] * tri3[h, 2]
+    return inside, mapped
+
+
+def _rejoin(parts: list[_Part], cut_edges: set[tuple[int, int]]) -> list[_Part]:
+    """Parts of one source piece that meet across its own old seam (the same 3D edge on two places
+    of its outline, not a cut) joined again, one moved rigidly onto the other, where the union is
+    still a simple polygon that does not overlap itself."""
+    from shapely.geometry import Polygon
+
+    changed = True
+    while changed and len(parts) > 1:
+        changed = False
+        for i in range(len(parts)):
+            for j in range(len(parts)):
+                if i == j:
+                    continue
+                joined = _join(parts[i], parts[j], cut_edges, Polygon)
+                if joined is not None:
+                    parts = [p for k, p in enumerate(parts) if k not in (i, j)] + [joined]
+                    changed = True
+                    break
+            if changed:
+                break
+    return parts
+
+
+def _boundary_edges(part: _Part) -> dict[tuple[int, int], tuple[int, int]]:
+    """Directed boundary edges of a part as {(global a, global b): (local a, local b)}."""
+    tri = part.triangles
+    directed = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+    n = len(part.vertex_ids)
+    key = np.minimum(directed[:, 0], directed[:, 1]) * n + np.maximum(directed[:, 0], directed[:, 1])
+    _, inv, counts = np.unique(key, return_inverse=True, return_counts=True)
+    out = {}
+    for (x, y), c in zip(directed, counts[inv.ravel()], strict=True):
+        if c == 1:
+            out[(int(part.vertex_ids[x]), int(part.vertex_ids[y]))] = (int(x), int(y))
+    return out
+
+
+def _join(a: _Part, b: _Part, cut_edges: set[tuple[int, int]], polygon: Any) -> _Part | None:
+    ea, eb = _boundary_edges(a), _boundary_edges(b)
+    shared = [(x, y) for (x, y) in ea if (y, x) in eb and (min(x, y), max(x, y)) not in cut_edges]
+    if not shared:
+        return None
+    # the rigid motion that lays b's side of the first shared edge onto a's
+    x, y = shared[0]
+    pa, qa = a.flat[ea[(x, y)][0]], a.flat[ea[(x, y)][1]]
+    pb, qb = b.flat[eb[(y, x)][1]], b.flat[eb[(y, x)][0]]  # b runs y -> x
+    da, db = qa - pa, qb - pb
+    angle = np.arctan2(da[1], da[0]) - np.arctan2(db[1], db[0])
+    rot = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    moved = (b.flat - pb) @ rot.T + pa
+    # every shared edge must land on its partner, else the two are not one piece of the plane
+    scale = float(np.ptp(np.vstack([a.flat, moved]), axis=0).max()) or 1.0
+    for x, y in shared:
+        la, lb = ea[(x, y)], eb[(y, x)]
+        if (np.linalg.norm(a.flat[la[0]] - moved[lb[1]]) > 1e-7 * scale
+                or np.linalg.norm(a.flat[la[1]] - moved[lb[0]]) > 1e-7 * scale):
+            return None
+    ids = np.concatenate([a.vertex_ids, b.vertex_ids])
+    flat = np.vstack([a.flat, moved])
+    tri = np.vstack([a.triangles, b.triangles + len(a.vertex_ids)])
+    key = np.column_stack([ids, np.round(flat / (1e-7 * scale)).astype(np.int64)])
+    _, first, local = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    joined = _Part(a.source, np.concatenate([a.faces, b.faces]), ids[first], flat[first], local.ravel()[tri])
+    loops, simple = _loops(joined.triangles, joined.vertex_ids, cut_edges)
+    if not simple:
+        return None
+    outline = polygon(joined.flat[loops[0]])
+    pa_ = polygon(a.flat[_loops(a.triangles, a.vertex_ids, cut_edges)[0][0]])
+    pb_ = polygon(moved[_loops(b.triangles, b.vertex_ids, cut_edges)[0][0]])
+    if not outline.is_valid or abs(outline.area - pa_.area - pb_.area) > 1e-6 * max(outline.area, 1e-300):
+        return None
+    return joined
+
+
+def _region_names(mesh: CutMesh, curve_of_edge: dict[tuple[int, int], str]) -> tuple[np.ndarray, list[str],
+                                                                                    list[str | None], list[list[str]]]:
+    """Regions of the cut mesh (faces joined through edges that are not cuts), largest first."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    f = mesh.faces
+    t = len(f)
+    a, b = f.reshape(-1), np.roll(f, -1, axis=1).reshape(-1)
+    n = int(f.max()) + 1
+    key = np.minimum(a, b) * n + np.maximum(a, b)
+    cut = mesh.cut.reshape(-1)
+    order = np.argsort(key, kind="stable")
+    same = key[order][1:] == key[order][:-1]
+    i, j = order[:-1][same], order[1:][same]
+    keep = ~(cut[i] | cut[j])
+    face_of = np.repeat(np.arange(t), 3)
+    graph = coo_matrix((np.ones(int(keep.sum())), (face_of[i[keep]], face_of[j[keep]])), shape=(t, t))
+    count, label = connected_components(graph, directed=False)
+    p = mesh.vertices[f]
+    area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    order_r = np.argsort(-np.bincount(label, weights=area, minlength=count), kind="stable")
+    rank = np.empty(count, dtype=np.int64)
+    rank[order_r] = np.arange(count)
+    region = rank[label]
+    bounding: list[set[str]] = [set() for _ in range(count)]
+    for face, corner in zip(*np.nonzero(mesh.cut), strict=True):
+        x, y = int(f[face, corner]), int(f[face, (corner + 1) % 3])
+        name = curve_of_edge.get((min(x, y), max(x, y)))
+        if name is not None:
+            bounding[int(region[face])].add(name)
+    sets = [frozenset(s) for s in bounding]
+    titles = [("+".join(sorted(s)) if s and sets.count(s) == 1 and not all(n_[1:].isdigit() for n_ in s) else None)
+              for s in sets]
+    return region, [f"R{k + 1}" for k in range(count)], titles, [sorted(s) for s in bounding]
+
+
+def _lay(points: np.ndarray, faces: np.ndarray, marks: dict[str, np.ndarray], curves: list[CutCurve],
+         tolerance: float, where: str) -> CutMesh:
+    edge = np.linalg.norm(points[np.roll(faces, -1, axis=1)] - points[faces], axis=2)
+    shortest = min(c.length for c in curves)
+    spacing = min(0.5 * float(np.median(edge)), shortest / MIN_SAMPLES)
+    spacing = max(spacing, max(c.length for c in curves) / 20_000, 0.2 * tolerance)
+    return lay_curves(points, faces, marks, curves, tolerance, spacing, RUN_ON * tolerance, where)
+
+
+def clip_pieces(points_3d: np.ndarray, pieces: list[FlatPiece], curves: list[CutCurve], tolerance: float
+                ) -> ClippedPattern:
+    """The pieces cut along the curves (already checked to lie on the surface)."""
+    from .insert import _key
+
+    where = curves[0].source
+    sizes = [len(p.triangles) for p in pieces]
+    owner = np.repeat(np.arange(len(pieces)), sizes)
+    local_tri = np.concatenate([np.arange(s) for s in sizes])
+    table, welded = _weld(np.asarray(points_3d, dtype=float), np.concatenate([p.vertex_ids for p in pieces]))
+    starts = np.concatenate([[0], np.cumsum([len(p.vertex_ids) for p in pieces])])
+    ids_of = [welded[starts[k]:starts[k + 1]] for k in range(len(pieces))]
+    faces = np.vstack([ids_of[k][p.triangles] for k, p in enumerate(pieces)])
+    flat_of_face = np.concatenate([p.flat[p.triangles] for p in pieces])  # (t, 3, 2)
+    ruling = np.zeros(faces.shape, dtype=bool)
+    for k, p in enumerate(pieces):
+        if len(p.rulings):
+            rk = {_key(int(x), int(y)) for x, y in ids_of[k][p.rulings]}
+            lo = np.concatenate([[0], np.cumsum(sizes)])[k]
+            f = faces[lo:lo + sizes[k]]
+            for c in range(3):
+                ruling[lo:lo + sizes[k], c] = [_key(int(x), int(y)) in rk for x, y in zip(f[:, c], f[:, (c + 1) % 3],
+                                                                                          strict=True)]
+    mesh = _lay(table, faces, {"ruling": ruling}, curves, tolerance, where)
+    curve_of_edge: dict[tuple[int, int], str] = {}
+    for laid in mesh.curves:
+        for x, y in zip(laid.path[:-1], laid.path[1:], strict=True):
+            curve_of_edge[_key(int(x), int(y))] = laid.name
+    splits_made = 0
+    for _ in range(MAX_SPLITS + 1):
+        cut_edges = {_key(int(mesh.faces[f, c]), int(mesh.faces[f, (c + 1) % 3])) for f, c in zip(*np.nonzero(mesh.cut),
+                                                                                                  strict=True)}
+        corners = _flat_corners(mesh, faces, flat_of_face, faces)
+        parts: list[_Part] = []
+        source_of_face = owner[mesh.parent]
+        order = np.argsort(source_of_face, kind="stable")
+        bounds = np.searchsorted(source_of_face[order], np.arange(len(pieces) + 1))
+        for k in range(len(pieces)):
+            mine = order[bounds[k]:bounds[k + 1]]
+            if len(mine):
+                parts += _rejoin(_parts_of(mine, mesh, corners, k, cut_edges), cut_edges)
+        bad = []
+        for part in parts:
+            loops, simple = _loops(part.triangles, part.vertex_ids, cut_edges)
+            if not simple:
+                bad.append((part, loops))
+        if not bad or splits_made >= MAX_SPLITS:
+            break
+        extra, stops = [], np.zeros((0, 2), dtype=np.int64)
+        for part, loops in bad[:1]:
+            point = _problem_point(part, loops, cut_edges)
+            for k, line in enumerate(_across(part, point, mesh.vertices)):
+                extra.append(CutCurve(f"split{splits_made + 1}.{k + 1}", line, False, where))
+            stops = part.vertex_ids[np.array([(w, loop[(k + 1) % len(loop)]) for loop in loops
+                                              for k, w in enumerate(loop)], dtype=np.int64).reshape(-1, 2)]
+        splits_made += 1
+        if not extra:
+            break
+        mesh = _extend(mesh, extra, tolerance, where, stops)
+    pieces_out, regions_block = _assemble(mesh, parts, pieces, curve_of_edge, local_tri)
+    regions_block["splits_across"] = splits_made
+    return ClippedPattern(mesh.vertices, pieces_out, regions_block)
+
+
+def _extend(mesh: CutMesh, extra: list[CutCurve], tolerance: float, where: str, stops: np.ndarray) -> CutMesh:
+    """More cuts laid into an already cut mesh, its marks and its faces' parents kept; their ends
+    run on to the stops (the edges of the part they split) or a cut."""
+    marks = dict(mesh.marks)
+    marks["cut"] = mesh.cut
+    step = max(float(np.linalg.norm(np.diff(c.points, axis=0), axis=1).max()) for c in extra)
+    again = lay_curves(mesh.vertices, mesh.faces, marks, extra, tolerance,
+                       max(0.2 * tolerance, min(c.length for c in extra) / MIN_SAMPLES), 2.0 * step + tolerance,
+                       where, stops)
+    cut = again.cut | again.marks.pop("cut")
+    return CutMesh(again.vertices, again.faces, cut, again.marks, mesh.curves + again.curves,
+                   mesh.parent[again.parent])
+
+
+def _assemble(mesh: CutMesh, parts: list[_Part], pieces: list[FlatPiece], curve_of_edge: dict[tuple[int, int], str],
+              local_tri: np.ndarray) -> tuple[list[FlatPiece], dict[str, Any]]:
+    from .insert import _key
+
+    region, names, titles, bounding = _region_names(mesh, curve_of_edge)
+    ruling_edges = {_key(int(mesh.faces[f, c]), int(mesh.faces[f, (c + 1) % 3]))
+                    for f, c in zip(*np.nonzero(mesh.marks["ruling"]), strict=True)}
+    cut_edges = {_key(int(mesh.faces[f, c]), int(mesh.faces[f, (c + 1) % 3])) for f, c in zip(*np.nonzero(mesh.cut),
+                                                                                              strict=True)}
+    by_name: dict[str, int] = {}
+    out: list[FlatPiece] = []
+    pieces_of: list[list[str]] = [[] for _ in names]
+    areas = np.zeros(len(names))
+    ordered = sorted(parts, key=lambda p: (p.source, int(region[p.faces[0]]), int(p.faces.min())))
+    for part in ordered:
+        source = pieces[part.source]
+        r = int(region[part.faces[0]])
+        base = f"{names[r]}-{source.id}"
+        by_name[base] = by_name.get(base, 0) + 1
+        loops, _ = _loops(part.triangles, part.vertex_ids, cut_edges)
+        outline = np.array(loops[0], dtype=np.int64)
+        tri2 = part.flat[part.triangles]
+        tri3 = mesh.vertices[part.vertex_ids[part.triangles]]
+        area3 = float(0.5 * np.linalg.norm(np.cross(tri3[:, 1] - tri3[:, 0], tri3[:, 2] - tri3[:, 0]), axis=1).sum())
+        e1, e2 = tri2[:, 1] - tri2[:, 0], tri2[:, 2] - tri2[:, 0]
+        area2 = float(np.abs(0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])).sum())
+        directed = np.concatenate([part.triangles[:, [0, 1]], part.triangles[:, [1, 2]], part.triangles[:, [2, 0]]])
+        g = part.vertex_ids[directed]
+        bends = np.array([_key(int(x), int(y)) in ruling_edges for x, y in g], dtype=bool)
+        rulings = np.unique(np.sort(directed[bends], axis=1), axis=0) if bends.any() else np.zeros((0, 2), np.int64)
+        stats = dataclasses.replace(source.stats, area_3d=area3, area_flat=area2)
+        out.append(FlatPiece(base, part.vertex_ids.copy(), part.flat.copy(), part.triangles.copy(), outline,
+                             rulings, stats))
+        pieces_of[r].append(base)
+        areas[r] += area3
+    # a piece split into several in one region: a, b, c ...
+    seen: dict[str, int] = {}
+    for piece in out:
+        if by_name[piece.id] > 1:
+            k = seen.get(piece.id, 0)
+            seen[piece.id] = k + 1
+            new = f"{piece.id}{chr(ord('a') + k) if k < 26 else k}"
+            r = names.index(piece.id.split("-", 1)[0])
+            pieces_of[r][pieces_of[r].index(piece.id)] = new
+            piece.id = new
+    del local_tri
+    curves = []
+    for laid in mesh.curves:
+        length = float(np.linalg.norm(np.diff(mesh.vertices[laid.path], axis=0), axis=1).sum())
+        curves.append({"name": laid.name, "closed": laid.closed, "length_3d": length,
+                       "ends": [] if laid.closed else list(laid.ends), "points": int(len(laid.path))})
+    block = {"regions": [{"id": n, "name": t, "cuts": b, "area": float(a), "pieces": p}
+                         for n, t, b, a, p in zip(names, titles, bounding, areas, pieces_of, strict=True)],
+             "curves": curves}
+    return out, block
