@@ -20,13 +20,14 @@ import numpy as np
 
 from ..model import FlatPiece
 from .curves import CutCurve
-from .insert import CutMesh, lay_curves
+from .insert import CURVE_MARK, CutMesh, lay_curves
 
 __all__ = ["clip_pieces", "ClippedPattern"]
 
 MAX_SPLITS = 40  # parts split across their width (dart tips, inner loops) before giving up
 RUN_ON = 2.0  # tolerances: an open curve's end this close to the boundary or a cut runs on to it
 MIN_SAMPLES = 24  # along the shortest curve
+SPLIT_NAME = "across"  # the name of the seams that split a part across its width
 
 
 @dataclass
@@ -380,10 +381,6 @@ def clip_pieces(points_3d: np.ndarray, pieces: list[FlatPiece], curves: list[Cut
                 ruling[lo:lo + sizes[k], c] = [_key(int(x), int(y)) in rk for x, y in zip(f[:, c], f[:, (c + 1) % 3],
                                                                                           strict=True)]
     mesh = _lay(table, faces, {"ruling": ruling}, curves, tolerance, where)
-    curve_of_edge: dict[tuple[int, int], str] = {}
-    for laid in mesh.curves:
-        for x, y in zip(laid.path[:-1], laid.path[1:], strict=True):
-            curve_of_edge[_key(int(x), int(y))] = laid.name
     splits_made = 0
     for _ in range(MAX_SPLITS + 1):
         cut_edges = {_key(int(mesh.faces[f, c]), int(mesh.faces[f, (c + 1) % 3])) for f, c in zip(*np.nonzero(mesh.cut),
@@ -408,13 +405,18 @@ def clip_pieces(points_3d: np.ndarray, pieces: list[FlatPiece], curves: list[Cut
         for part, loops in bad[:1]:
             point = _problem_point(part, loops, cut_edges)
             for k, line in enumerate(_across(part, point, mesh.vertices)):
-                extra.append(CutCurve(f"split{splits_made + 1}.{k + 1}", line, False, where))
+                extra.append(CutCurve(f"{SPLIT_NAME}{splits_made + 1}.{k + 1}", line, False, where))
             stops = part.vertex_ids[np.array([(w, loop[(k + 1) % len(loop)]) for loop in loops
                                               for k, w in enumerate(loop)], dtype=np.int64).reshape(-1, 2)]
         splits_made += 1
         if not extra:
             break
         mesh = _extend(mesh, extra, tolerance, where, stops)
+    curve_of_edge: dict[tuple[int, int], str] = {}
+    for name, mask in mesh.marks.items():
+        if name.startswith(CURVE_MARK) and not name.startswith(CURVE_MARK + SPLIT_NAME):
+            for f, c in zip(*np.nonzero(mask), strict=True):
+                curve_of_edge[_key(int(mesh.faces[f, c]), int(mesh.faces[f, (c + 1) % 3]))] = name[len(CURVE_MARK):]
     pieces_out, regions_block = _assemble(mesh, parts, pieces, curve_of_edge, local_tri)
     regions_block["splits_across"] = splits_made
     return ClippedPattern(mesh.vertices, pieces_out, regions_block)
@@ -484,7 +486,8 @@ def _assemble(mesh: CutMesh, parts: list[_Part], pieces: list[FlatPiece], curve_
     for laid in mesh.curves:
         length = float(np.linalg.norm(np.diff(mesh.vertices[laid.path], axis=0), axis=1).sum())
         curves.append({"name": laid.name, "closed": laid.closed, "length_3d": length,
-                       "ends": [] if laid.closed else list(laid.ends), "points": int(len(laid.path))})
+                       "ends": [] if laid.closed else list(laid.ends), "points": int(len(laid.path)),
+                       "kind": "seam across a part" if laid.name.startswith(SPLIT_NAME) else "style line"})
     block = {"regions": [{"id": n, "name": t, "cuts": b, "area": float(a), "pieces": p}
                          for n, t, b, a, p in zip(names, titles, bounding, areas, pieces_of, strict=True)],
              "curves": curves}

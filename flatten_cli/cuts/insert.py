@@ -17,8 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CutMesh", "LaidCurve", "lay_curves", "SNAP"]
+__all__ = ["CutMesh", "LaidCurve", "lay_curves", "SNAP", "CURVE_MARK"]
 
+CURVE_MARK = "curve:"  # marks named so hold the edges of each laid curve
 SNAP = 0.15  # of the tolerance: a cut point this close to a vertex or an edge is put on it
 MAX_WALK = 20_000  # edges crossed between two samples before the walk counts as lost
 MAX_HALVING = 8  # a lost walk is retried through the projected middle this many levels deep
@@ -174,22 +175,18 @@ class _Editable:
             total += np.cross(p[1] - p[0], p[2] - p[0])
         return total / max(float(np.linalg.norm(total)), 1e-300)
 
-    def holding(self, w: int, target: np.ndarray, flat: float) -> int | None:
-        """A face of w's fan that holds the target point (within flat of its plane, inside it)."""
-        for face in sorted(self.fan(w)):
-            p = self.v[list(self.corners(face))]
-            n = np.cross(p[1] - p[0], p[2] - p[0])
-            area2 = float(np.linalg.norm(n))
-            if area2 <= 0:
-                continue
-            n = n / area2
-            if abs(float(np.dot(target - p[0], n))) > flat:
-                continue
-            lam = [float(np.dot(np.cross(p[(k + 2) % 3] - p[(k + 1) % 3], target - p[(k + 1) % 3]), n)) / area2
-                   for k in range(3)]
-            if min(lam) >= -1e-9:
-                return face
-        return None
+    def holding(self, w: int, target: np.ndarray, reach: float) -> int | None:
+        """The face of w's fan nearest the target point, if within reach of it."""
+        from ..distance import closest_points_on_triangles
+
+        faces = sorted(self.fan(w))
+        if not faces:
+            return None
+        p = self.v[self.f[faces]]
+        foot = closest_points_on_triangles(np.repeat(target[None, :], len(faces), axis=0), p[:, 0], p[:, 1], p[:, 2])
+        gap = np.linalg.norm(foot - target, axis=1)
+        k = int(np.argmin(gap))
+        return faces[k] if gap[k] <= reach else None
 
     def boundary_edges(self) -> np.ndarray:
         f = self.f[:self.nf]
@@ -203,13 +200,27 @@ class _Editable:
 
 
 def _walk(mesh: _Editable, w: int, target: np.ndarray, normal: np.ndarray, snap: float, flat: float,
-          cut: set[tuple[int, int]]) -> int:
-    """Cut edges from vertex w to the target point along the surface; the vertex reached."""
+          cut: set[tuple[int, int]]) -> list[int]:
+    """Cut edges from vertex w to the target point along the surface: the vertices passed, the
+    one reached last. A walk that gets lost takes its cut edges back (Lost)."""
+    trail = [w]
+    try:
+        _walk_on(mesh, trail, target, normal, snap, flat, cut)
+    except Lost:
+        for x, y in zip(trail[:-1], trail[1:], strict=True):
+            cut.discard(_key(x, y))
+        raise
+    return trail[1:]
+
+
+def _walk_on(mesh: _Editable, trail: list[int], target: np.ndarray, normal: np.ndarray, snap: float, flat: float,
+             cut: set[tuple[int, int]]) -> None:
+    w = trail[-1]
     start = mesh.point(w).copy()
     d = target - start
     reach = float(np.linalg.norm(d))
     if reach <= snap:
-        return w
+        return
     d /= reach
     m = np.cross(d, normal)
     if float(np.linalg.norm(m)) < 1e-9:
@@ -218,13 +229,14 @@ def _walk(mesh: _Editable, w: int, target: np.ndarray, normal: np.ndarray, snap:
     for _ in range(MAX_WALK):
         here = mesh.point(w)
         if float(np.linalg.norm(target - here)) <= snap:
-            return w
-        face = mesh.holding(w, target, flat)
+            return
+        face = mesh.holding(w, target, max(flat, 0.5 * snap))
         if face is not None:
             x = mesh.insert_on(face, target, snap)
             if x != w:
                 cut.add(_key(w, x))
-            return x
+                trail.append(x)
+            return
         best, step = -np.inf, None
         advance_here = float(np.dot(here - start, d))
         for face in sorted(mesh.fan(w)):
@@ -255,6 +267,7 @@ def _walk(mesh: _Editable, w: int, target: np.ndarray, normal: np.ndarray, snap:
             raise Lost(here.copy())
         x = vertex if vertex is not None else mesh.split_edge(edge[0], edge[1], point)  # type: ignore[index]
         cut.add(_key(w, x))
+        trail.append(x)
         w = x
     raise Lost(mesh.point(w).copy())
 
@@ -329,21 +342,23 @@ def lay_curves(vertices: np.ndarray, faces: np.ndarray, marks: dict[str, np.ndar
         for k in targets:
             goal = mesh.point(path[0]) if (curve.closed and k == 0) else on[k]
             try:
-                x = _walk_halving(mesh, path[-1], goal, normals[k], snap, flat, cut, MAX_HALVING)
+                passed = _walk_halving(mesh, path[-1], goal, normals[k], snap, flat, cut, MAX_HALVING)
             except Lost as lost:
                 at = ", ".join(f"{c:.4g}" for c in lost.point)
                 raise InputError(where, f"curve {curve.name}: could not be laid along the surface near "
                                         f"({at}) (does it leave the surface or cross a hole?)") from None
-            if x != path[-1]:
-                path.append(x)
+            path += passed
         laid.append(LaidCurve(curve.name, np.array(path, dtype=np.int64), curve.closed, ends))
+        # the curve's own edges, kept through later splits (a crossing curve): which cut is which
+        mesh.labelled[CURVE_MARK + curve.name] = {_key(x, y) for x, y in zip(path[:-1], path[1:], strict=True)}
+        marked[CURVE_MARK + curve.name] = mesh.labelled[CURVE_MARK + curve.name]
     v, f = mesh.arrays()
     return CutMesh(v, f, _edge_mask(f, cut), {name: _edge_mask(f, e) for name, e in marked.items()}, laid,
                    mesh.parent[:mesh.nf].copy())
 
 
 def _walk_halving(mesh: _Editable, w: int, goal: np.ndarray, normal: np.ndarray, snap: float, flat: float,
-                  cut: set[tuple[int, int]], depth: int) -> int:
+                  cut: set[tuple[int, int]], depth: int) -> list[int]:
     try:
         return _walk(mesh, w, goal, normal, snap, flat, cut)
     except Lost:
@@ -351,8 +366,8 @@ def _walk_halving(mesh: _Editable, w: int, goal: np.ndarray, normal: np.ndarray,
             raise
     _, face, middle = _project(mesh, 0.5 * (mesh.point(w) + goal)[None, :])
     mid_normal = _face_normals(mesh, face)[0]
-    x = _walk_halving(mesh, w, middle[0], mid_normal, snap, flat, cut, depth - 1)
-    return _walk_halving(mesh, x, goal, normal, snap, flat, cut, depth - 1)
+    first = _walk_halving(mesh, w, middle[0], mid_normal, snap, flat, cut, depth - 1)
+    return first + _walk_halving(mesh, first[-1] if first else w, goal, normal, snap, flat, cut, depth - 1)
 
 
 def _run_on(mesh: _Editable, on: np.ndarray, cut: set[tuple[int, int]], reach: float,
