@@ -64,6 +64,7 @@ class PartsResult:
     gap: float
     patch: Callable[[dict[str, Any]], None]
     complete: bool = True  # every piece within tolerance and nothing left uncovered
+    cuts: dict[str, Any] | None = None  # the report's "cuts" block where the pieces grew between style lines
 
 
 def _triangulate_polygon(xy: np.ndarray) -> np.ndarray:
@@ -357,6 +358,10 @@ def _facet_parts(data: Any, options: Options, division: Any = None, why: str = "
 
     if division is None:
         division = divide_into_facets(data.vertices, data.faces, options, data.path)
+    if options.cuts:  # style lines: the pieces grow between them
+        from .cuts.pieces import cut_facet_parts
+
+        return cut_facet_parts(data, division, options, why)
     points, pieces, block = facet_pieces(division, options)
     if why:
         block["why"] = why
@@ -443,6 +448,10 @@ def _elastic_facets(data: Any, options: Options) -> PartsResult:
             why = "sections do not serve this mesh as one run"
         except Exception as exc:  # noqa: BLE001 - the sections are the better pattern where they serve
             why = f"sections failed ({type(exc).__name__}: {exc})"
+    if options.cuts:  # style lines: the exact pieces grow between them, then merge
+        from .cuts.pieces import cut_facet_parts
+
+        return cut_facet_parts(data, division, options, why)
     v, f = division.facets.vertices, division.facets.faces
     grown = merge_pieces(v, f, division.neighbours, division.crease_mask, division.pieces, options.max_strain,
                          options.max_ease)

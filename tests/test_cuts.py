@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 
 from flatten_cli.cli import app
 from flatten_cli.cuts.curves import read_cuts
-from flatten_cli.options import Options
+from flatten_cli.options import Division, Options
 from flatten_cli.pipeline import flatten_file
 
 from .checking import assert_check_passes
@@ -233,3 +233,28 @@ def test_bad_curve_files_give_one_line(grids: Path, text: str, expected: str):
     result = runner.invoke(app, ["run", str(grids / "tube.npz"), "--cuts", str(cuts), "-o", str(grids / "bad-out")])
     assert result.exit_code == 3
     assert expected in result.output and "bad.csv" in result.output and "Traceback" not in result.output
+
+
+def test_a_mesh_divided_into_facets_grows_its_pieces_between_the_cuts(tmp_path: Path):
+    """A scan (the sample pebble) cut by a closed belt: two regions of facet pieces, none across it."""
+    import pyvista as pv
+
+    from flatten_cli.readers import read_input
+
+    source = Path(__file__).resolve().parents[1] / "sample_surfaces" / "pebble.ply"
+    mesh = read_input(source)
+    poly = pv.PolyData(mesh.vertices, np.hstack([np.full((len(mesh.faces), 1), 3), mesh.faces]).ravel())
+    normal = np.array([0.3, 0.2, 1.0]) / np.linalg.norm([0.3, 0.2, 1.0])
+    centre = mesh.vertices.mean(axis=0)
+    section = poly.slice(normal=tuple(normal), origin=tuple(centre)).strip(join=True)
+    loop = max((section.get_cell(k).point_ids for k in range(section.n_cells)), key=len)
+    cuts = _write_curves(tmp_path / "belt.csv", {"belt": np.asarray(section.points)[loop][::3]})
+    pattern, out = _run(source, cuts, tmp_path / "out", 0.5, division=Division.facets)
+    report = json.loads((out / "pebble" / "pebble.report.json").read_text())
+    assert report["surface"]["division"]["method"] == "facets, grown between the style lines"
+    assert [r["cuts"] for r in report["cuts"]["regions"]] == [["belt"], ["belt"]]
+    assert all(p.id.startswith(("R1-P", "R2-P")) for p in pattern.pieces)
+    tri = _triangles(pattern)
+    assert _straddling(tri, (tri - centre) @ normal, 0.5) == 0
+    assert report["summary"]["within_tolerance"]
+    assert_check_passes(out / "pebble", surface=source, tolerance=0.5)

@@ -20,14 +20,12 @@ import numpy as np
 
 from ..model import FlatPiece
 from .curves import CutCurve
-from .insert import CURVE_MARK, CutMesh, lay_curves
+from .insert import MIN_SAMPLES, CutMesh, lay_along, lay_curves
+from .regions import SPLIT_NAME, find_regions
 
 __all__ = ["clip_pieces", "ClippedPattern"]
 
 MAX_SPLITS = 40  # parts split across their width (dart tips, inner loops) before giving up
-RUN_ON = 2.0  # tolerances: an open curve's end this close to the boundary or a cut runs on to it
-MIN_SAMPLES = 24  # along the shortest curve
-SPLIT_NAME = "across"  # the name of the seams that split a part across its width
 
 
 @dataclass
@@ -311,52 +309,6 @@ def _join(a: _Part, b: _Part, cut_edges: set[tuple[int, int]], polygon: Any) -> 
     return joined
 
 
-def _region_names(mesh: CutMesh, curve_of_edge: dict[tuple[int, int], str]) -> tuple[np.ndarray, list[str],
-                                                                                    list[str | None], list[list[str]]]:
-    """Regions of the cut mesh (faces joined through edges that are not cuts), largest first."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    f = mesh.faces
-    t = len(f)
-    a, b = f.reshape(-1), np.roll(f, -1, axis=1).reshape(-1)
-    n = int(f.max()) + 1
-    key = np.minimum(a, b) * n + np.maximum(a, b)
-    cut = mesh.cut.reshape(-1)
-    order = np.argsort(key, kind="stable")
-    same = key[order][1:] == key[order][:-1]
-    i, j = order[:-1][same], order[1:][same]
-    keep = ~(cut[i] | cut[j])
-    face_of = np.repeat(np.arange(t), 3)
-    graph = coo_matrix((np.ones(int(keep.sum())), (face_of[i[keep]], face_of[j[keep]])), shape=(t, t))
-    count, label = connected_components(graph, directed=False)
-    p = mesh.vertices[f]
-    area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
-    order_r = np.argsort(-np.bincount(label, weights=area, minlength=count), kind="stable")
-    rank = np.empty(count, dtype=np.int64)
-    rank[order_r] = np.arange(count)
-    region = rank[label]
-    bounding: list[set[str]] = [set() for _ in range(count)]
-    for face, corner in zip(*np.nonzero(mesh.cut), strict=True):
-        x, y = int(f[face, corner]), int(f[face, (corner + 1) % 3])
-        name = curve_of_edge.get((min(x, y), max(x, y)))
-        if name is not None:
-            bounding[int(region[face])].add(name)
-    sets = [frozenset(s) for s in bounding]
-    titles = [("+".join(sorted(s)) if s and sets.count(s) == 1 and not all(n_[1:].isdigit() for n_ in s) else None)
-              for s in sets]
-    return region, [f"R{k + 1}" for k in range(count)], titles, [sorted(s) for s in bounding]
-
-
-def _lay(points: np.ndarray, faces: np.ndarray, marks: dict[str, np.ndarray], curves: list[CutCurve],
-         tolerance: float, where: str) -> CutMesh:
-    edge = np.linalg.norm(points[np.roll(faces, -1, axis=1)] - points[faces], axis=2)
-    shortest = min(c.length for c in curves)
-    spacing = min(0.5 * float(np.median(edge)), shortest / MIN_SAMPLES)
-    spacing = max(spacing, max(c.length for c in curves) / 20_000, 0.2 * tolerance)
-    return lay_curves(points, faces, marks, curves, tolerance, spacing, RUN_ON * tolerance, where)
-
-
 def clip_pieces(points_3d: np.ndarray, pieces: list[FlatPiece], curves: list[CutCurve], tolerance: float
                 ) -> ClippedPattern:
     """The pieces cut along the curves (already checked to lie on the surface)."""
@@ -365,7 +317,6 @@ def clip_pieces(points_3d: np.ndarray, pieces: list[FlatPiece], curves: list[Cut
     where = curves[0].source
     sizes = [len(p.triangles) for p in pieces]
     owner = np.repeat(np.arange(len(pieces)), sizes)
-    local_tri = np.concatenate([np.arange(s) for s in sizes])
     table, welded = _weld(np.asarray(points_3d, dtype=float), np.concatenate([p.vertex_ids for p in pieces]))
     starts = np.concatenate([[0], np.cumsum([len(p.vertex_ids) for p in pieces])])
     ids_of = [welded[starts[k]:starts[k + 1]] for k in range(len(pieces))]
@@ -380,7 +331,7 @@ def clip_pieces(points_3d: np.ndarray, pieces: list[FlatPiece], curves: list[Cut
             for c in range(3):
                 ruling[lo:lo + sizes[k], c] = [_key(int(x), int(y)) in rk for x, y in zip(f[:, c], f[:, (c + 1) % 3],
                                                                                           strict=True)]
-    mesh = _lay(table, faces, {"ruling": ruling}, curves, tolerance, where)
+    mesh = lay_along(table, faces, {"ruling": ruling}, curves, tolerance)
     splits_made = 0
     for _ in range(MAX_SPLITS + 1):
         cut_edges = {_key(int(mesh.faces[f, c]), int(mesh.faces[f, (c + 1) % 3])) for f, c in zip(*np.nonzero(mesh.cut),
@@ -412,12 +363,7 @@ def clip_pieces(points_3d: np.ndarray, pieces: list[FlatPiece], curves: list[Cut
         if not extra:
             break
         mesh = _extend(mesh, extra, tolerance, where, stops)
-    curve_of_edge: dict[tuple[int, int], str] = {}
-    for name, mask in mesh.marks.items():
-        if name.startswith(CURVE_MARK) and not name.startswith(CURVE_MARK + SPLIT_NAME):
-            for f, c in zip(*np.nonzero(mask), strict=True):
-                curve_of_edge[_key(int(mesh.faces[f, c]), int(mesh.faces[f, (c + 1) % 3]))] = name[len(CURVE_MARK):]
-    pieces_out, regions_block = _assemble(mesh, parts, pieces, curve_of_edge, local_tri)
+    pieces_out, regions_block = _assemble(mesh, parts, pieces)
     regions_block["splits_across"] = splits_made
     return ClippedPattern(mesh.vertices, pieces_out, regions_block)
 
@@ -436,11 +382,11 @@ def _extend(mesh: CutMesh, extra: list[CutCurve], tolerance: float, where: str, 
                    mesh.parent[again.parent])
 
 
-def _assemble(mesh: CutMesh, parts: list[_Part], pieces: list[FlatPiece], curve_of_edge: dict[tuple[int, int], str],
-              local_tri: np.ndarray) -> tuple[list[FlatPiece], dict[str, Any]]:
+def _assemble(mesh: CutMesh, parts: list[_Part], pieces: list[FlatPiece]) -> tuple[list[FlatPiece], dict[str, Any]]:
     from .insert import _key
 
-    region, names, titles, bounding = _region_names(mesh, curve_of_edge)
+    regions = find_regions(mesh)
+    region, names = regions.of_face, regions.names
     ruling_edges = {_key(int(mesh.faces[f, c]), int(mesh.faces[f, (c + 1) % 3]))
                     for f, c in zip(*np.nonzero(mesh.marks["ruling"]), strict=True)}
     cut_edges = {_key(int(mesh.faces[f, c]), int(mesh.faces[f, (c + 1) % 3])) for f, c in zip(*np.nonzero(mesh.cut),
@@ -481,14 +427,5 @@ def _assemble(mesh: CutMesh, parts: list[_Part], pieces: list[FlatPiece], curve_
             r = names.index(piece.id.split("-", 1)[0])
             pieces_of[r][pieces_of[r].index(piece.id)] = new
             piece.id = new
-    del local_tri
-    curves = []
-    for laid in mesh.curves:
-        length = float(np.linalg.norm(np.diff(mesh.vertices[laid.path], axis=0), axis=1).sum())
-        curves.append({"name": laid.name, "closed": laid.closed, "length_3d": length,
-                       "ends": [] if laid.closed else list(laid.ends), "points": int(len(laid.path)),
-                       "kind": "seam across a part" if laid.name.startswith(SPLIT_NAME) else "style line"})
-    block = {"regions": [{"id": n, "name": t, "cuts": b, "area": float(a), "pieces": p}
-                         for n, t, b, a, p in zip(names, titles, bounding, areas, pieces_of, strict=True)],
-             "curves": curves}
+    block = regions.block(areas, pieces_of)
     return out, block

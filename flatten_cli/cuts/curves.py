@@ -123,14 +123,16 @@ def _read_obj(path: str, data: bytes) -> list[CutCurve]:
             try:
                 vertices.append((float(parts[1]), float(parts[2]), float(parts[3])))
             except (IndexError, ValueError):
-                raise InputError(path, f"line {k + 1}: a vertex needs three numbers, got {raw.strip()[:60]!r}") from None
+                raise InputError(path, f"line {k + 1}: a vertex needs three numbers, "
+                                       f"got {raw.strip()[:60]!r}") from None
         elif parts[0] in ("o", "g"):
             group = "_".join(parts[1:])
         elif parts[0] == "l":
             try:
                 ids = [int(p.split("/")[0]) for p in parts[1:]]
             except ValueError:
-                raise InputError(path, f"line {k + 1}: a polyline takes vertex numbers, got {raw.strip()[:60]!r}") from None
+                raise InputError(path, f"line {k + 1}: a polyline takes vertex numbers, "
+                                       f"got {raw.strip()[:60]!r}") from None
             lines_of.append((group, ids, k + 1))
     if not lines_of:
         raise InputError(path, "no polyline (`l` element) in the OBJ file; cuts are polylines")

@@ -17,12 +17,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CutMesh", "LaidCurve", "lay_curves", "SNAP", "CURVE_MARK"]
+__all__ = ["CutMesh", "LaidCurve", "lay_curves", "lay_along", "SNAP", "CURVE_MARK"]
 
 CURVE_MARK = "curve:"  # marks named so hold the edges of each laid curve
 SNAP = 0.15  # of the tolerance: a cut point this close to a vertex or an edge is put on it
 MAX_WALK = 20_000  # edges crossed between two samples before the walk counts as lost
 MAX_HALVING = 8  # a lost walk is retried through the projected middle this many levels deep
+RUN_ON = 2.0  # tolerances: an open curve's end this close to the boundary or a cut runs on to it
+MIN_SAMPLES = 24  # along the shortest curve
 
 
 class Lost(Exception):
@@ -323,7 +325,8 @@ def lay_curves(vertices: np.ndarray, faces: np.ndarray, marks: dict[str, np.ndar
     marked: dict[str, set[tuple[int, int]]] = {}
     for name, mask in marks.items():
         face_k, corner_k = np.nonzero(mask)
-        marked[name] = {_key(int(faces[f, c]), int(faces[f, (c + 1) % 3])) for f, c in zip(face_k, corner_k, strict=True)}
+        marked[name] = {_key(int(faces[f, c]), int(faces[f, (c + 1) % 3]))
+                        for f, c in zip(face_k, corner_k, strict=True)}
     cut: set[tuple[int, int]] = set()
     mesh = _Editable(vertices, faces, {"cut": cut, **marked})
     snap = SNAP * tolerance
@@ -355,6 +358,16 @@ def lay_curves(vertices: np.ndarray, faces: np.ndarray, marks: dict[str, np.ndar
     v, f = mesh.arrays()
     return CutMesh(v, f, _edge_mask(f, cut), {name: _edge_mask(f, e) for name, e in marked.items()}, laid,
                    mesh.parent[:mesh.nf].copy())
+
+
+def lay_along(vertices: np.ndarray, faces: np.ndarray, marks: dict[str, np.ndarray], curves: list,
+              tolerance: float) -> CutMesh:
+    """lay_curves with the samples half a median edge apart (at least MIN_SAMPLES on the shortest
+    curve, never closer than a fifth of the tolerance) and open ends run on within RUN_ON tolerances."""
+    edge = np.linalg.norm(vertices[np.roll(faces, -1, axis=1)] - vertices[faces], axis=2)
+    spacing = min(0.5 * float(np.median(edge)), min(c.length for c in curves) / MIN_SAMPLES)
+    spacing = max(spacing, max(c.length for c in curves) / 20_000, 0.2 * tolerance)
+    return lay_curves(vertices, faces, marks, curves, tolerance, spacing, RUN_ON * tolerance, curves[0].source)
 
 
 def _walk_halving(mesh: _Editable, w: int, goal: np.ndarray, normal: np.ndarray, snap: float, flat: float,
@@ -417,7 +430,8 @@ def _current_edges(mesh: _Editable, edges: np.ndarray) -> np.ndarray:
                     t = float(np.dot(mesh.point(x) - pa, d)) / length2
                     off = float(np.linalg.norm(mesh.point(x) - pa - t * d))
                     here = float(np.dot(mesh.point(w) - pa, d)) / length2
-                    if t > here + 1e-12 and t <= 1 + 1e-9 and off <= 1e-9 * np.sqrt(length2) and (best is None or t < step):
+                    on_segment = here + 1e-12 < t <= 1 + 1e-9 and off <= 1e-9 * np.sqrt(length2)
+                    if on_segment and (best is None or t < step):
                         best, step = x, t
             if best is None:
                 break

@@ -11,13 +11,11 @@ import numpy as np
 
 from ..errors import InputError
 from .curves import CutCurve
-from .insert import CutMesh, lay_curves
+from .insert import CURVE_MARK, CutMesh, lay_along
 
-__all__ = ["Regions", "cut_division", "check_reach", "CUT_DISTANCE", "piece_names"]
+__all__ = ["Regions", "cut_division", "check_reach", "find_regions", "piece_names", "SPLIT_NAME"]
 
-CUT_DISTANCE = 5.0  # tolerances: a curve point farther than this from the surface is an error
-RUN_ON = 2.0  # tolerances: an open curve's end this close to the boundary or a cut runs on to it
-MIN_SAMPLES = 24  # along the shortest curve
+SPLIT_NAME = "across"  # the name of the seams that split a part across its width (clip.py)
 
 
 @dataclass
@@ -32,8 +30,8 @@ class Regions:
 
     def block(self, areas: np.ndarray, pieces_of: list[list[str]]) -> dict[str, Any]:
         return {
-            "regions": [{"id": n, "name": t, "cuts": b, "area": float(a), "pieces": p}
-                        for n, t, b, a, p in zip(self.names, self.titles, self.bounding, areas, pieces_of, strict=True)],
+            "regions": [{"id": n, "name": t, "cuts": b, "area": float(a), "pieces": p} for n, t, b, a, p
+                        in zip(self.names, self.titles, self.bounding, areas, pieces_of, strict=True)],
             "curves": self.curves,
         }
 
@@ -52,32 +50,45 @@ def check_reach(curves: list[CutCurve], triangles: np.ndarray, limit: float, uni
                                            f"({at}); a cut must lie within {limit:.4g} of it (--cut-distance)")
 
 
-def _regions(mesh: CutMesh, neighbours: np.ndarray, curve_of_edge: dict[tuple[int, int], str]) -> Regions:
+def find_regions(mesh: CutMesh) -> Regions:
+    """The regions of a cut mesh (faces joined through edges that are not cuts), largest first,
+    each with the curves along its border and, where those are its own, a name from them."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
-    t = len(mesh.faces)
-    rows, cols = np.nonzero((neighbours >= 0) & ~mesh.cut)
-    graph = coo_matrix((np.ones(len(rows)), (rows, neighbours[rows, cols])), shape=(t, t))
+    f = mesh.faces
+    t = len(f)
+    a, b = f.reshape(-1), np.roll(f, -1, axis=1).reshape(-1)
+    n = int(f.max()) + 1
+    key = np.minimum(a, b) * n + np.maximum(a, b)
+    cut = mesh.cut.reshape(-1)
+    order = np.argsort(key, kind="stable")
+    same = key[order][1:] == key[order][:-1]
+    i, j = order[:-1][same], order[1:][same]
+    keep = ~(cut[i] | cut[j])
+    face_of = np.repeat(np.arange(t), 3)
+    graph = coo_matrix((np.ones(int(keep.sum())), (face_of[i[keep]], face_of[j[keep]])), shape=(t, t))
     count, label = connected_components(graph, directed=False)
-    p = mesh.vertices[mesh.faces]
+    p = mesh.vertices[f]
     area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
-    per = np.bincount(label, weights=area, minlength=count)
-    order = np.argsort(-per, kind="stable")
     rank = np.empty(count, dtype=np.int64)
-    rank[order] = np.arange(count)
+    rank[np.argsort(-np.bincount(label, weights=area, minlength=count), kind="stable")] = np.arange(count)
     of_face = rank[label]
     bounding: list[set[str]] = [set() for _ in range(count)]
-    face, corner = np.nonzero(mesh.cut)
-    a, b = mesh.faces[face, corner], mesh.faces[face, (corner + 1) % 3]
-    for f_, x, y in zip(face, a, b, strict=True):
-        name = curve_of_edge.get((int(min(x, y)), int(max(x, y))))
-        if name is not None:
-            bounding[int(of_face[f_])].add(name)
+    for name, mask in mesh.marks.items():
+        if name.startswith(CURVE_MARK) and not name.startswith(CURVE_MARK + SPLIT_NAME):
+            for region in np.unique(of_face[np.nonzero(mask)[0]]):
+                bounding[int(region)].add(name[len(CURVE_MARK):])
     sets = [frozenset(s) for s in bounding]
-    titles = [("+".join(sorted(s)) if s and sets.count(s) == 1 and not all(n[1:].isdigit() for n in s) else None)
+    titles = [("+".join(sorted(s)) if s and sets.count(s) == 1 and not all(n_[1:].isdigit() for n_ in s) else None)
               for s in sets]
-    return Regions(of_face, [f"R{k + 1}" for k in range(count)], titles, [sorted(s) for s in bounding])
+    regions = Regions(of_face, [f"R{k + 1}" for k in range(count)], titles, [sorted(s) for s in bounding])
+    regions.curves = [{"name": laid.name, "closed": laid.closed,
+                       "length_3d": float(np.linalg.norm(np.diff(mesh.vertices[laid.path], axis=0), axis=1).sum()),
+                       "ends": [] if laid.closed else list(laid.ends), "points": int(len(laid.path)),
+                       "kind": "seam across a part" if laid.name.startswith(SPLIT_NAME) else "style line"}
+                      for laid in mesh.curves]
+    return regions
 
 
 def cut_division(division: Any, curves: list[CutCurve], options: Any) -> tuple[Any, Regions]:
@@ -92,24 +103,9 @@ def cut_division(division: Any, curves: list[CutCurve], options: Any) -> tuple[A
     tol = options.tolerance
     check_reach(curves, division.reference.vertices[division.reference.faces], options.cut_distance * tol,
                 options.units.value if options.units is not None else "mm")
-    edge = np.linalg.norm(v[np.roll(f, -1, axis=1)] - v[f], axis=2)
-    shortest = min(c.length for c in curves)
-    spacing = min(0.5 * float(np.median(edge)), shortest / MIN_SAMPLES)
-    spacing = max(spacing, max(c.length for c in curves) / 20_000, 0.2 * tol)
-    where = curves[0].source
-    mesh = lay_curves(v, f, {"crease": division.crease_mask}, curves, tol, spacing, RUN_ON * tol, where)
+    mesh = lay_along(v, f, {"crease": division.crease_mask}, curves, tol)
     _, _, neighbours = edge_table(mesh.faces)
-    curve_of_edge: dict[tuple[int, int], str] = {}
-    reports = []
-    for laid in mesh.curves:
-        path = laid.path
-        for x, y in zip(path[:-1], path[1:], strict=True):
-            curve_of_edge[(int(min(x, y)), int(max(x, y)))] = laid.name
-        length = float(np.linalg.norm(np.diff(mesh.vertices[path], axis=0), axis=1).sum())
-        reports.append({"name": laid.name, "closed": laid.closed, "length_3d": length,
-                        "ends": list(laid.ends) if not laid.closed else [], "points": int(len(path))})
-    regions = _regions(mesh, neighbours, curve_of_edge)
-    regions.curves = reports
+    regions = find_regions(mesh)
     crease = mesh.marks["crease"] & (neighbours >= 0)
     count, _, component = mesh_components(len(mesh.vertices), mesh.faces)
     simplified = Simplified(mesh.vertices, mesh.faces, facets.deviation, facets.to_surface, facets.from_surface)
