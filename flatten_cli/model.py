@@ -95,3 +95,4 @@ class Pattern:
     pieces: list[FlatPiece]
     sheet: np.ndarray
     report: dict[str, Any]
+    style_lines: list[np.ndarray] = field(default_factory=list)  # (k, 3) each: the --cuts curves as laid

@@ -65,6 +65,7 @@ class PartsResult:
     patch: Callable[[dict[str, Any]], None]
     complete: bool = True  # every piece within tolerance and nothing left uncovered
     cuts: dict[str, Any] | None = None  # the report's "cuts" block where the pieces grew between style lines
+    style_lines: list[np.ndarray] = field(default_factory=list)  # those lines as laid, for pictures
 
 
 def _triangulate_polygon(xy: np.ndarray) -> np.ndarray:

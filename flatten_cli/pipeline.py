@@ -242,12 +242,13 @@ def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResul
         done = method_function(options.method)(surface, options, gap)
         stripes, direction, points_3d, pieces, details = (done.stripes, done.direction, done.points_3d,
                                                           done.pieces, done.details)
-    cut_block = getattr(parts, "cuts", None) if patch is not None else None
+    cut_block = parts.cuts if patch is not None else None
+    style_lines = parts.style_lines if patch is not None else []
     if options.cuts and cut_block is None:  # style lines: the pieces cut along them (cuts/)
         from .cuts import cut_along
 
         progress.report("style lines", "cutting the pieces along them")
-        points_3d, pieces, cut_block = cut_along(grid, surface, points_3d, pieces, options)
+        points_3d, pieces, cut_block, style_lines = cut_along(grid, surface, points_3d, pieces, options)
     # pieces for cutting: some cut along rulings; cut lines, notches, labels, grain lines
     progress.report("cutting lines", f"{len(pieces)} pieces: seams, notches, labels")
     pieces = cutting_pieces(pieces, points_3d, options)
@@ -267,7 +268,7 @@ def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResul
     warning = units_warning(grid, units, path)
     report["warnings"] = [warning] if warning else []
     cutting_report(report, placed, seams, options, sheet)
-    pattern = Pattern(name, str(path), points_3d, placed, sheet, report)
+    pattern = Pattern(name, str(path), points_3d, placed, sheet, report, style_lines)
     from .writers import write_pattern
 
     progress.report("writing", str(out_dir) if out_dir is not None else "")

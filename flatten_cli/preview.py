@@ -49,6 +49,7 @@ CAP_HEIGHT = 0.7  # of a font's size: the height of its capitals
 SMALLEST_LABEL = 4.0  # points: the smallest id written in the flat picture
 OVER_COLOUR = "#ff00ff"  # deviation above the tolerance: a colour no part of the map has
 BOUNDARY_COLOUR = "#e41a1c"  # stripe boundaries: red stands out on every part of viridis
+STYLE_LINE_COLOUR = "#ff7f00"  # the designer's style lines (--cuts): orange, thicker than the stripe boundaries
 _RENDER_LOCK = threading.Lock()  # VTK is not thread-safe (Dask runs tasks in threads)
 
 
@@ -271,6 +272,9 @@ def render_preview(pattern: Pattern, png: Path, surface_tri: np.ndarray | None =
                 loops.append(np.vstack([ring, ring[:1]]))
             if loops:
                 plotter.add_mesh(_polylines(pv, loops), color=BOUNDARY_COLOUR, line_width=2.0)
+            if pattern.style_lines:  # the designer's own seams (--cuts), over the pieces' outlines
+                plotter.add_mesh(_polylines(pv, pattern.style_lines), color=STYLE_LINE_COLOUR, line_width=5.0,
+                                 render_lines_as_tubes=True)
             caption = _headline(pattern, "elastic piece" if limit else "stripe", units, tolerance, f" {units}")
             if limit:
                 caption += f"; max strain {float(report['summary'].get('max_strain', 0.0)):.3g} (limit {limit:g})"

@@ -12,9 +12,9 @@ __all__ = ["cut_along"]
 
 
 def cut_along(data: Any, surface: Any, points_3d: np.ndarray, pieces: list, options: Any
-              ) -> tuple[np.ndarray, list, dict[str, Any]]:
+              ) -> tuple[np.ndarray, list, dict[str, Any], list[np.ndarray]]:
     """The pattern's pieces cut along the style lines of options.cuts: (3D points, pieces, the
-    report's "cuts" block). A curve off the surface is an InputError naming it."""
+    report's "cuts" block, the lines as laid). A curve off the surface is an InputError naming it."""
     from .clip import clip_pieces
     from .curves import read_cuts
     from .regions import check_reach
@@ -23,4 +23,4 @@ def cut_along(data: Any, surface: Any, points_3d: np.ndarray, pieces: list, opti
     triangles = np.vstack([np.asarray(points_3d)[p.vertex_ids][p.triangles] for p in pieces])
     check_reach(curves, triangles, options.cut_distance * options.tolerance, options.length_units.value)
     clipped = clip_pieces(points_3d, pieces, curves, options.tolerance)
-    return clipped.points_3d, clipped.pieces, clipped.block
+    return clipped.points_3d, clipped.pieces, clipped.block, clipped.lines

@@ -33,6 +33,7 @@ class ClippedPattern:
     points_3d: np.ndarray
     pieces: list[FlatPiece]
     block: dict[str, Any]  # the report's "cuts": regions, curves
+    lines: list[np.ndarray]  # the style lines as laid (k, 3) each
 
 
 @dataclass
@@ -363,9 +364,10 @@ def clip_pieces(points_3d: np.ndarray, pieces: list[FlatPiece], curves: list[Cut
         if not extra:
             break
         mesh = _extend(mesh, extra, tolerance, where, stops)
-    pieces_out, regions_block = _assemble(mesh, parts, pieces)
-    regions_block["splits_across"] = splits_made
-    return ClippedPattern(mesh.vertices, pieces_out, regions_block)
+    pieces_out, regions, areas, pieces_of = _assemble(mesh, parts, pieces)
+    block = regions.block(areas, pieces_of)
+    block["splits_across"] = splits_made
+    return ClippedPattern(mesh.vertices, pieces_out, block, regions.lines)
 
 
 def _extend(mesh: CutMesh, extra: list[CutCurve], tolerance: float, where: str, stops: np.ndarray) -> CutMesh:
@@ -382,7 +384,10 @@ def _extend(mesh: CutMesh, extra: list[CutCurve], tolerance: float, where: str, 
                    mesh.parent[again.parent])
 
 
-def _assemble(mesh: CutMesh, parts: list[_Part], pieces: list[FlatPiece]) -> tuple[list[FlatPiece], dict[str, Any]]:
+def _assemble(mesh: CutMesh, parts: list[_Part], pieces: list[FlatPiece]
+              ) -> tuple[list[FlatPiece], Any, np.ndarray, list[list[str]]]:
+    """The parts as FlatPieces named by region (R2-S03, R2-S03b), and the regions with each one's
+    area and pieces."""
     from .insert import _key
 
     regions = find_regions(mesh)
@@ -427,5 +432,4 @@ def _assemble(mesh: CutMesh, parts: list[_Part], pieces: list[FlatPiece]) -> tup
             r = names.index(piece.id.split("-", 1)[0])
             pieces_of[r][pieces_of[r].index(piece.id)] = new
             piece.id = new
-    block = regions.block(areas, pieces_of)
-    return out, block
+    return out, regions, areas, pieces_of

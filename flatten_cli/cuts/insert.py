@@ -202,12 +202,13 @@ class _Editable:
 
 
 def _walk(mesh: _Editable, w: int, target: np.ndarray, normal: np.ndarray, snap: float, flat: float,
-          cut: set[tuple[int, int]]) -> list[int]:
-    """Cut edges from vertex w to the target point along the surface: the vertices passed, the
-    one reached last. A walk that gets lost takes its cut edges back (Lost)."""
+          cut: set[tuple[int, int]], goal: int | None = None) -> list[int]:
+    """Cut edges from vertex w to the target point along the surface (to the vertex goal itself
+    where given: a curve's closing point, an end run on to a cut): the vertices passed, the one
+    reached last. A walk that gets lost takes its cut edges back (Lost)."""
     trail = [w]
     try:
-        _walk_on(mesh, trail, target, normal, snap, flat, cut)
+        _walk_on(mesh, trail, target, normal, snap, flat, cut, goal)
     except Lost:
         for x, y in zip(trail[:-1], trail[1:], strict=True):
             cut.discard(_key(x, y))
@@ -216,12 +217,12 @@ def _walk(mesh: _Editable, w: int, target: np.ndarray, normal: np.ndarray, snap:
 
 
 def _walk_on(mesh: _Editable, trail: list[int], target: np.ndarray, normal: np.ndarray, snap: float, flat: float,
-             cut: set[tuple[int, int]]) -> None:
+             cut: set[tuple[int, int]], goal: int | None) -> None:
     w = trail[-1]
     start = mesh.point(w).copy()
     d = target - start
     reach = float(np.linalg.norm(d))
-    if reach <= snap:
+    if w == goal or (goal is None and reach <= snap):
         return
     d /= reach
     m = np.cross(d, normal)
@@ -230,9 +231,14 @@ def _walk_on(mesh: _Editable, trail: list[int], target: np.ndarray, normal: np.n
     m /= max(float(np.linalg.norm(m)), 1e-300)
     for _ in range(MAX_WALK):
         here = mesh.point(w)
-        if float(np.linalg.norm(target - here)) <= snap:
+        if goal is not None:
+            if any(goal in mesh.corners(face) for face in mesh.fan(w)):  # one edge away
+                cut.add(_key(w, goal))
+                trail.append(goal)
+                return
+        elif float(np.linalg.norm(target - here)) <= snap:
             return
-        face = mesh.holding(w, target, max(flat, 0.5 * snap))
+        face = None if goal is not None else mesh.holding(w, target, max(flat, 0.5 * snap))
         if face is not None:
             x = mesh.insert_on(face, target, snap)
             if x != w:
@@ -335,17 +341,18 @@ def lay_curves(vertices: np.ndarray, faces: np.ndarray, marks: dict[str, np.ndar
     for curve in sorted(curves, key=lambda c: (not c.closed, -c.length)):  # loops first, then longest
         samples = _resample(curve.points, curve.closed, spacing)
         _, face, on = _project(mesh, samples)
-        ends = ("closed", "closed")
+        ends, anchors = ("closed", "closed"), [None, None]
         if not curve.closed:
-            on, ends = _run_on(mesh, on, cut, reach, stops)
+            on, ends, anchors = _run_on(mesh, on, cut, reach, snap, stops)
             _, face, on = _project(mesh, on)
         normals = _face_normals(mesh, face)
-        path = [mesh.insert_on(int(face[0]), on[0], snap)]
+        path = [anchors[0] if anchors[0] is not None else mesh.insert_on(int(face[0]), on[0], snap)]
         targets = list(range(1, len(on))) + ([0] if curve.closed else [])
         for k in targets:
-            goal = mesh.point(path[0]) if (curve.closed and k == 0) else on[k]
+            goal = path[0] if (curve.closed and k == 0) else anchors[1] if k == len(on) - 1 else None
+            point = mesh.point(goal) if goal is not None else on[k]
             try:
-                passed = _walk_halving(mesh, path[-1], goal, normals[k], snap, flat, cut, MAX_HALVING)
+                passed = _walk_halving(mesh, path[-1], point, normals[k], snap, flat, cut, MAX_HALVING, goal)
             except Lost as lost:
                 at = ", ".join(f"{c:.4g}" for c in lost.point)
                 raise InputError(where, f"curve {curve.name}: could not be laid along the surface near "
@@ -370,27 +377,30 @@ def lay_along(vertices: np.ndarray, faces: np.ndarray, marks: dict[str, np.ndarr
     return lay_curves(vertices, faces, marks, curves, tolerance, spacing, RUN_ON * tolerance, curves[0].source)
 
 
-def _walk_halving(mesh: _Editable, w: int, goal: np.ndarray, normal: np.ndarray, snap: float, flat: float,
-                  cut: set[tuple[int, int]], depth: int) -> list[int]:
+def _walk_halving(mesh: _Editable, w: int, target: np.ndarray, normal: np.ndarray, snap: float, flat: float,
+                  cut: set[tuple[int, int]], depth: int, goal: int | None = None) -> list[int]:
     try:
-        return _walk(mesh, w, goal, normal, snap, flat, cut)
+        return _walk(mesh, w, target, normal, snap, flat, cut, goal)
     except Lost:
         if depth <= 0:
             raise
-    _, face, middle = _project(mesh, 0.5 * (mesh.point(w) + goal)[None, :])
+    _, face, middle = _project(mesh, 0.5 * (mesh.point(w) + target)[None, :])
     mid_normal = _face_normals(mesh, face)[0]
     first = _walk_halving(mesh, w, middle[0], mid_normal, snap, flat, cut, depth - 1)
-    return first + _walk_halving(mesh, first[-1] if first else w, goal, normal, snap, flat, cut, depth - 1)
+    return first + _walk_halving(mesh, first[-1] if first else w, target, normal, snap, flat, cut, depth - 1, goal)
 
 
-def _run_on(mesh: _Editable, on: np.ndarray, cut: set[tuple[int, int]], reach: float,
-            stops: np.ndarray | None = None) -> tuple[np.ndarray, tuple[str, str]]:
-    """An open curve's samples with each end run on to the boundary, a cut or a stop within reach."""
+def _run_on(mesh: _Editable, on: np.ndarray, cut: set[tuple[int, int]], reach: float, snap: float,
+            stops: np.ndarray | None = None) -> tuple[np.ndarray, tuple[str, str], list[int | None]]:
+    """An open curve's samples with each end run on to the boundary, a cut or a stop within reach:
+    (the samples, what each end met, the vertex it ends on there: a corner within snap of the
+    nearest point, else that point made a vertex of its edge)."""
     boundary = mesh.boundary_edges()
     if stops is not None and len(stops):
         boundary = np.vstack([boundary, _current_edges(mesh, np.asarray(stops, dtype=np.int64))])
     cuts = np.array(sorted(cut), dtype=np.int64).reshape(-1, 2)
-    ends = []
+    ends: list[str] = []
+    anchors: list[int | None] = []
     for side in (0, -1):
         end = on[side][None, :]
         found, kind = None, "inside"
@@ -400,11 +410,22 @@ def _run_on(mesh: _Editable, on: np.ndarray, cut: set[tuple[int, int]], reach: f
             gap, foot = _segment_feet(np.repeat(end, len(edges), axis=0), mesh.v[edges[:, 0]], mesh.v[edges[:, 1]])
             k = int(np.argmin(gap))
             if gap[k] <= reach and (found is None or gap[k] < found[0]):
-                found, kind = (float(gap[k]), foot[k]), name
+                found, kind = (float(gap[k]), foot[k], int(edges[k, 0]), int(edges[k, 1])), name
         ends.append(kind)
-        if found is not None and found[0] > 0:
-            on = np.vstack([found[1][None, :], on]) if side == 0 else np.vstack([on, found[1][None, :]])
-    return on, (ends[0], ends[1])
+        if found is None:
+            anchors.append(None)
+            continue
+        _, foot, a, b = found
+        if float(np.linalg.norm(mesh.point(a) - foot)) <= snap:
+            anchor = a
+        elif float(np.linalg.norm(mesh.point(b) - foot)) <= snap:
+            anchor = b
+        else:
+            anchor = mesh.split_edge(a, b, foot)
+        anchors.append(anchor)
+        point = mesh.point(anchor)[None, :]
+        on = np.vstack([point, on]) if side == 0 else np.vstack([on, point])
+    return on, (ends[0], ends[1]), anchors
 
 
 def _current_edges(mesh: _Editable, edges: np.ndarray) -> np.ndarray:

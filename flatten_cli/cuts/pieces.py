@@ -53,4 +53,4 @@ def cut_facet_parts(data: Any, division: Any, options: Options, why: str = "") -
             report["surface"]["area"] = float(summary["area_3d"])
 
     return PartsResult(points, pieces, [], _MeshFrame(points[:, None, :]), "facets", 0.0, patch,
-                       all(p.stats.within_tolerance for p in pieces), cuts)
+                       all(p.stats.within_tolerance for p in pieces), cuts, regions.lines)

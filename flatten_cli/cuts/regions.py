@@ -27,6 +27,7 @@ class Regions:
     titles: list[str | None]  # a name from the curves around the region, where unambiguous
     bounding: list[list[str]]  # curve names along each region's border
     curves: list[dict[str, Any]] = field(default_factory=list)
+    lines: list[np.ndarray] = field(default_factory=list)  # (k, 3) each: the style lines as laid, for pictures
 
     def block(self, areas: np.ndarray, pieces_of: list[list[str]]) -> dict[str, Any]:
         return {
@@ -88,6 +89,7 @@ def find_regions(mesh: CutMesh) -> Regions:
                        "ends": [] if laid.closed else list(laid.ends), "points": int(len(laid.path)),
                        "kind": "seam across a part" if laid.name.startswith(SPLIT_NAME) else "style line"}
                       for laid in mesh.curves]
+    regions.lines = [mesh.vertices[laid.path] for laid in mesh.curves if not laid.name.startswith(SPLIT_NAME)]
     return regions
 
 
