@@ -211,11 +211,17 @@ def _options_key(options: Options) -> dict[str, Any]:
 
 
 def input_hash(path: Path, options: Options) -> str:
-    """sha256 of the file's bytes, the options that matter and the tool's version."""
+    """sha256 of the file's bytes, its cut files' bytes, the options that matter and the tool's version."""
     digest = hashlib.sha256()
     with open(path, "rb") as stream:
         for block in iter(lambda: stream.read(1 << 20), b""):
             digest.update(block)
+    for cuts in options.cuts:  # style lines: their contents matter, not only their names
+        digest.update(b"\0")
+        try:
+            digest.update(Path(cuts).read_bytes())
+        except OSError:
+            digest.update(b"missing")
     digest.update(b"\0")
     digest.update(json.dumps({"options": _options_key(options), "version": __version__},
                              sort_keys=True).encode())

@@ -87,6 +87,11 @@ def _crease(text: str) -> float | None:
     return angle
 
 
+def _cut_files(paths: list[Path] | None) -> tuple[str, ...]:
+    """The --cuts files as absolute paths (workers may run elsewhere)."""
+    return tuple(str(p.resolve()) for p in paths or ())
+
+
 def _error_line(message: str) -> None:
     typer.echo(f"error: {message}", err=True)
 
@@ -195,7 +200,7 @@ def run(
                                   nest=dataclasses.replace(options.nest, max_evaluations=nest_budget),
                                   tolerance_relative=relative, division=division, crease_angle=_crease(crease_angle),
                                   max_strain=max_strain, max_ease=max_ease,
-                                  cuts=tuple(str(p.resolve()) for p in cuts or ()), cut_distance=cut_distance)
+                                  cuts=_cut_files(cuts), cut_distance=cut_distance)
     if scheduler is not None and executor != Executor.dask:
         executor = Executor.dask  # an address (or 'local') only makes sense for Dask
     items, problems = find_inputs(paths, out)
@@ -372,6 +377,8 @@ def compare(
     direction: DirectionOption = Direction.auto,
     units: UnitsOption = None,
     quiet: Annotated[bool, typer.Option(help="No table on the terminal.")] = False,
+    cuts: CutsOption = None,
+    cut_distance: CutDistanceOption = 5.0,
 ) -> None:
     """Every method (dc, elber, hoschek, gaussian) on one input: OUT/NAME/compare.json, compare.md,
     compare.png, and each method's own pattern files in OUT/NAME/METHOD/."""
@@ -381,7 +388,7 @@ def compare(
 
     absolute, relative = _tolerance(tolerance)
     options = Options(tolerance=absolute, metric=metric, split=split, direction=direction, units=units,
-                      tolerance_relative=relative)
+                      tolerance_relative=relative, cuts=_cut_files(cuts), cut_distance=cut_distance)
     if not path.is_file():
         _error_line(f"{path}: no such file")
         raise typer.Exit(EXIT_BAD_INPUT)
@@ -416,6 +423,8 @@ def preview(
     division: DivisionOption = Division.auto,
     crease_angle: CreaseOption = "30",
     units: UnitsOption = None,
+    cuts: CutsOption = None,
+    cut_distance: CutDistanceOption = 5.0,
 ) -> None:
     """Draw the stripes in 3D, coloured by their distance to the surface, into a PNG (off screen)."""
     from .errors import FlattenError
@@ -428,7 +437,8 @@ def preview(
     absolute, relative = _tolerance(tolerance)
     options = Options(tolerance=absolute, metric=metric, method=method, split=split, direction=direction,
                       units=units, tolerance_relative=relative)
-    options = dataclasses.replace(options, axis=axis, seam=seam, division=division, crease_angle=_crease(crease_angle))
+    options = dataclasses.replace(options, axis=axis, seam=seam, division=division, crease_angle=_crease(crease_angle),
+                                  cuts=_cut_files(cuts), cut_distance=cut_distance)
     try:
         result = flatten_file(path, None, options)
     except FlattenError as exc:

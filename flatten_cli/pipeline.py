@@ -200,10 +200,6 @@ def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResul
     units = options.units or Units(grid.units or "mm")
     options = dataclasses.replace(options, units=units, tolerance=resolved_tolerance(grid, options))
     patch = None
-    if options.cuts and options.method != Method.dc:
-        from .errors import OptionsError
-
-        raise OptionsError(f"--cuts makes its own regions; it does not combine with --method {options.method.value}")
     if not isinstance(grid, GridInput):  # meshes, cross-sections, STEP: several parts (parts.py)
         if options.method != Method.dc:
             from .errors import OptionsError
