@@ -258,3 +258,20 @@ def test_a_mesh_divided_into_facets_grows_its_pieces_between_the_cuts(tmp_path: 
     assert _straddling(tri, (tri - centre) @ normal, 0.5) == 0
     assert report["summary"]["within_tolerance"]
     assert_check_passes(out / "pebble", surface=source, tolerance=0.5)
+
+
+def test_elastic_pieces_cut_at_the_equator_merge_within_each_hemisphere(tmp_path: Path):
+    pts, lon, lat = sphere(100.0, nu=91, nv=46)
+    np.savez(tmp_path / "ball.npz", points=pts, u=lon, v=lat, units="mm")
+    t = np.linspace(0, 2 * np.pi, 120, endpoint=False)
+    cuts = _write_curves(tmp_path / "equator.csv", {"equator": np.column_stack([100 * np.cos(t), 100 * np.sin(t),
+                                                                                0 * t])})
+    pattern, out = _run(tmp_path / "ball.npz", cuts, tmp_path / "out", 1.0, max_strain=0.03)
+    report = json.loads((out / "ball" / "ball.report.json").read_text())
+    summary = report["summary"]
+    assert len(report["cuts"]["regions"]) == 2 and summary["within_tolerance"]
+    assert summary["max_strain"] <= 0.03 and summary["seams_match"]
+    tri = _triangles(pattern)
+    assert _straddling(tri, tri[:, :, 2], 1.0) == 0
+    assert summary["stripe_count"] <= 9  # 7 bands without the cut; the cut splits the equator's own
+    assert_check_passes(out / "ball", surface=tmp_path / "ball.npz", tolerance=1.0, max_strain=0.03)

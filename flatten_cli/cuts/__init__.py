@@ -22,5 +22,6 @@ def cut_along(data: Any, surface: Any, points_3d: np.ndarray, pieces: list, opti
     curves = read_cuts(list(options.cuts))
     triangles = np.vstack([np.asarray(points_3d)[p.vertex_ids][p.triangles] for p in pieces])
     check_reach(curves, triangles, options.cut_distance * options.tolerance, options.length_units.value)
-    clipped = clip_pieces(points_3d, pieces, curves, options.tolerance)
+    elastic = (options.max_strain, options.max_ease, options.grain) if options.max_strain > 0 else None
+    clipped = clip_pieces(points_3d, pieces, curves, options.tolerance, elastic)
     return clipped.points_3d, clipped.pieces, clipped.block, clipped.lines

@@ -45,6 +45,7 @@ class _Part:
     vertex_ids: np.ndarray  # (n,) into the cut mesh's vertices
     flat: np.ndarray  # (n, 2)
     triangles: np.ndarray  # (f, 3) into the part's vertices
+    sources: tuple[int, ...] = ()  # elastic parts merged into this one: every source piece
 
 
 def _weld(points: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -310,9 +311,11 @@ def _join(a: _Part, b: _Part, cut_edges: set[tuple[int, int]], polygon: Any) -> 
     return joined
 
 
-def clip_pieces(points_3d: np.ndarray, pieces: list[FlatPiece], curves: list[CutCurve], tolerance: float
-                ) -> ClippedPattern:
-    """The pieces cut along the curves (already checked to lie on the surface)."""
+def clip_pieces(points_3d: np.ndarray, pieces: list[FlatPiece], curves: list[CutCurve], tolerance: float,
+                elastic: tuple[float, float, Any] | None = None) -> ClippedPattern:
+    """The pieces cut along the curves (already checked to lie on the surface). elastic: (the
+    strain limit, the ease limit, the grain or None) for elastic pieces, whose parts are then
+    merged with their neighbours in the same region while within both (elastic/mesh_merge.py)."""
     from .insert import _key
 
     where = curves[0].source
@@ -364,10 +367,38 @@ def clip_pieces(points_3d: np.ndarray, pieces: list[FlatPiece], curves: list[Cut
         if not extra:
             break
         mesh = _extend(mesh, extra, tolerance, where, stops)
-    pieces_out, regions, areas, pieces_of = _assemble(mesh, parts, pieces)
+    merged = 0
+    if elastic is not None and len(parts) > 1:
+        before = len(parts)
+        parts = _merge_elastic(mesh, parts, elastic[0], elastic[1])
+        merged = before - len(parts)
+    pieces_out, regions, areas, pieces_of = _assemble(mesh, parts, pieces, elastic)
     block = regions.block(areas, pieces_of)
     block["splits_across"] = splits_made
+    if elastic is not None:
+        block["elastic_merges"] = merged
     return ClippedPattern(mesh.vertices, pieces_out, block, regions.lines)
+
+
+def _merge_elastic(mesh: CutMesh, parts: list[_Part], strain: float, ease: float) -> list[_Part]:
+    """Elastic parts joined with their neighbours across edges that are not cuts, while the union
+    flattened again stays within the strain and every seam within the ease."""
+    from ..elastic.mesh_merge import merge_pieces
+    from ..meshes.clean import edge_table
+    from ..meshes.unfold import GrownPiece
+    from ..methods.common import boundary_loop
+
+    _, _, neighbours = edge_table(mesh.faces)
+    grown = [GrownPiece(p.faces, p.vertex_ids, p.flat, p.triangles, boundary_loop(p.triangles, len(p.vertex_ids)))
+             for p in parts]
+    source_of_face = np.empty(len(mesh.faces), dtype=np.int64)
+    for p in parts:
+        source_of_face[p.faces] = p.source
+    out = []
+    for g in merge_pieces(mesh.vertices, mesh.faces, neighbours, mesh.cut, grown, strain, ease):
+        sources = tuple(sorted({int(x) for x in source_of_face[g.faces]}))
+        out.append(_Part(sources[0], g.faces, g.vertices, g.flat, g.triangles, sources))
+    return out
 
 
 def _extend(mesh: CutMesh, extra: list[CutCurve], tolerance: float, where: str, stops: np.ndarray) -> CutMesh:
@@ -384,7 +415,8 @@ def _extend(mesh: CutMesh, extra: list[CutCurve], tolerance: float, where: str, 
                    mesh.parent[again.parent])
 
 
-def _assemble(mesh: CutMesh, parts: list[_Part], pieces: list[FlatPiece]
+def _assemble(mesh: CutMesh, parts: list[_Part], pieces: list[FlatPiece],
+              elastic: tuple[float, float, Any] | None = None
               ) -> tuple[list[FlatPiece], Any, np.ndarray, list[list[str]]]:
     """The parts as FlatPieces named by region (R2-S03, R2-S03b), and the regions with each one's
     area and pieces."""
@@ -418,6 +450,15 @@ def _assemble(mesh: CutMesh, parts: list[_Part], pieces: list[FlatPiece]
         bends = np.array([_key(int(x), int(y)) in ruling_edges for x, y in g], dtype=bool)
         rulings = np.unique(np.sort(directed[bends], axis=1), axis=0) if bends.any() else np.zeros((0, 2), np.int64)
         stats = dataclasses.replace(source.stats, area_3d=area3, area_flat=area2)
+        if part.sources and elastic is not None:  # merged elastic parts: flattened again, measured again
+            from ..elastic.strain import strain_figures
+
+            limit, _, grain = elastic
+            figures = strain_figures(tri3, tri2, None if grain is None else np.asarray(grain, dtype=float)).as_dict()
+            within = (all(pieces[k].stats.within_tolerance for k in part.sources)
+                      and figures["max"] <= limit * (1 + 1e-9))
+            stats = dataclasses.replace(stats, strain=figures, within_tolerance=within,
+                                        max_deviation=max(pieces[k].stats.max_deviation for k in part.sources))
         out.append(FlatPiece(base, part.vertex_ids.copy(), part.flat.copy(), part.triangles.copy(), outline,
                              rulings, stats))
         pieces_of[r].append(base)
