@@ -121,7 +121,11 @@ def find_inputs(paths: Iterable[Path], out: Path) -> tuple[list[BatchItem], list
     for p in paths:
         p = Path(p)
         if p.is_dir():
-            found = sorted(q for q in p.rglob("*") if q.is_file() and q.suffix.lower() in INPUT_SUFFIXES)
+            from .cuts.curves import is_curve_file
+
+            # style lines (--cuts files) kept beside their surfaces are no input of their own
+            found = sorted(q for q in p.rglob("*") if q.is_file() and q.suffix.lower() in INPUT_SUFFIXES
+                           and not is_curve_file(q))
             if not found:  # most likely the wrong folder: say so rather than succeed on nothing
                 problems.append(error_row(p, f"{p}: no input files in this directory (looked for"
                                              f" {', '.join(INPUT_SUFFIXES)})", EXIT_BAD_INPUT))

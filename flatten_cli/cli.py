@@ -450,6 +450,46 @@ def preview(
                f" (tolerance {result.pattern.report['tolerance']:g}) -> {out}")
 
 
+@app.command(epilog=EXIT_CODES_HELP)
+def nest(
+    run_dirs: Annotated[list[Path], typer.Argument(help="Run folders (OUT/NAME), or a batch's OUT with runs below.")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="Folder for marker.dxf, marker.svg, marker.json.")],
+    sheet_width: Annotated[float | None, typer.Option(help="Width of the roll [default: 1000 or wider].")] = None,
+    sheet_length: Annotated[float | None, typer.Option(help="Length of the sheet (leave out for a roll).")] = None,
+    gap: Annotated[float, typer.Option(min=0.0, help="Clearance between pieces and to the border.")] = 5.0,
+    copies: Annotated[int, typer.Option(min=1, help="Nest every piece this many times (an order of N).")] = 1,
+    grain: Annotated[bool, typer.Option(
+        help="Keep each piece's grain line (the runs' GRAIN layer) along the roll, either way round.")] = False,
+    budget: Annotated[int, typer.Option(
+        min=1, help="Evaluations per search (3 seeded searches); more packs tighter, slower.")] = 2_000_000,
+    dxf_flavor: Annotated[DxfFlavor, typer.Option(help="r2010, r12 or astm, as for run.")] = DxfFlavor.r2010,
+    formats: Annotated[str, typer.Option("--format", help="Marker files to write, comma separated.")] = "dxf,svg",
+    quiet: Annotated[bool, typer.Option(help="No summary line.")] = False,
+) -> None:
+    """Nest the pieces of several runs (a whole job) on one marker: OUT/marker.dxf, .svg and .json."""
+    from .errors import FlattenError
+    from .marker import nest_runs
+    from .options import Options
+
+    wanted = tuple(f.strip().lower() for f in formats.split(",") if f.strip())
+    unknown = [f for f in wanted if f not in ("dxf", "svg")]
+    if unknown:
+        raise typer.BadParameter(f"unknown format {unknown[0]!r}; choose from dxf, svg", param_hint="--format")
+    options = Options(gap=gap, sheet_width=sheet_width, sheet_length=sheet_length, formats=wanted,
+                      dxf_flavor=dxf_flavor, grain=(0.0, 0.0, 1.0) if grain else None)
+    options = dataclasses.replace(options, nest=dataclasses.replace(options.nest, max_evaluations=budget))
+    try:
+        result = nest_runs(run_dirs, out, options, copies)
+    except FlattenError as exc:
+        _error_line(str(exc))
+        raise typer.Exit(exc.exit_code) from None
+    if not quiet:
+        s = result.summary
+        typer.echo(f"{s['pieces']} pieces of {len(s['runs'])} runs on {s['sheet'][0]:.6g} x {s['sheet'][1]:.6g}"
+                   f" {s['units']}, utilisation {s['utilisation']:.3f}, {s['seconds']:.1f} s -> {out / 'marker.dxf'}")
+    raise typer.Exit(EXIT_OK)
+
+
 @app.command()
 def check(
     run_dir: Annotated[Path, typer.Argument(help="One run's output folder (OUT/NAME).")],

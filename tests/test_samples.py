@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from flatten_cli.cuts.curves import is_curve_file
 from flatten_cli.readers import read_input
 
 from .checking import SHARED_CHECKER, assert_check_passes
@@ -18,7 +19,7 @@ from .checking import SHARED_CHECKER, assert_check_passes
 ROOT = Path(__file__).resolve().parents[1]
 # Scans and CAD are checked against their own reference surface at the default tolerance (below).
 SCANS = {"shoe_last.csv": "truth/shoe_last.ply", "pebble.ply": "pebble.ply", "hull_panel.step": "truth/hull_panel.ply"}
-SAMPLES = sorted(p for p in (ROOT / "sample_surfaces").glob("*.*") if p.name not in SCANS)
+SAMPLES = sorted(p for p in (ROOT / "sample_surfaces").glob("*.*") if p.name not in SCANS and not is_curve_file(p))
 # Done-criteria stripe counts at 0.1 (R=100 sphere: optimum 36 latitude bands; torus R=100, r=30:
 # optimum 39 bands between parallels) and the directrices that must win with --direction auto.
 COUNTS_AT_0_1 = {"sphere": (36, 40, "v"), "torus": (39, 44, "v")}
@@ -59,3 +60,27 @@ def test_scan_and_cad_samples_pass_against_their_truth(name: str, tmp_path: Path
     assert report["summary"]["within_tolerance"] is True
     assert report["surface"]["kind"] == {".csv": "sections", ".ply": "mesh", ".step": "step"}[sample.suffix]
     assert report["surface"]["division"]["parts"]
+
+
+def test_the_shoe_last_cut_along_its_style_lines_passes_the_acceptance_check(tmp_path: Path):
+    sample, cuts = ROOT / "sample_surfaces" / "shoe_last.csv", ROOT / "sample_surfaces" / "shoe_last_cuts.csv"
+    out = tmp_path / "out"
+    run = subprocess.run([sys.executable, "-m", "flatten_cli", "run", str(sample), "-o", str(out), "-t", "0.5",
+                          "--cuts", str(cuts), "--quiet"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    truth = ROOT / "sample_surfaces" / "truth" / "shoe_last.ply"
+    assert_check_passes(out / "shoe_last", truth, tolerance=0.5, samples=60000)
+    report = json.loads((out / "shoe_last" / "shoe_last.report.json").read_text())
+    regions = {tuple(r["cuts"]) for r in report["cuts"]["regions"]}
+    assert regions == {("featherline",), ("topline",), ("featherline", "vamp"),
+                       ("featherline", "quarter_lateral", "quarter_medial", "topline"),
+                       ("featherline", "quarter_lateral", "quarter_medial", "topline", "vamp")}
+    assert report["summary"]["within_tolerance"]
+
+
+def test_a_directory_run_skips_the_cut_files_beside_the_surfaces(tmp_path: Path):
+    from flatten_cli.batch import find_inputs
+
+    items, problems = find_inputs([ROOT / "sample_surfaces"], tmp_path)
+    assert not problems and all(not is_curve_file(item.path) for item in items)
+    assert any(item.path.name == "shoe_last.csv" for item in items)

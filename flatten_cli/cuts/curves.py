@@ -12,7 +12,9 @@ import numpy as np
 from ..errors import InputError
 from ..readers.base import one_line, read_bytes
 
-__all__ = ["CutCurve", "read_cuts", "CLOSING_STEPS"]
+__all__ = ["CutCurve", "read_cuts", "is_curve_file", "CLOSING_STEPS", "CURVE_HEADER"]
+
+CURVE_HEADER = ("curve", "x", "y", "z")
 
 CLOSING_STEPS = 1.5  # a curve whose last point is within this many steps of its first is closed (as sections)
 
@@ -30,6 +32,19 @@ class CutCurve:
     def length(self) -> float:
         p = np.vstack([self.points, self.points[:1]]) if self.closed else self.points
         return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
+
+
+def is_curve_file(path: str | os.PathLike[str]) -> bool:
+    """Whether a file is a CSV of cut curves (its first line the header curve,x,y,z), not a surface."""
+    if Path(path).suffix.lower() != ".csv":
+        return False
+    try:
+        with open(path, "rb") as stream:
+            head = stream.read(256).decode("utf-8-sig", errors="replace")
+    except OSError:
+        return False
+    first = next((line for line in head.splitlines() if line.strip()), "")
+    return tuple(c.strip().lower() for c in first.split(",")) == CURVE_HEADER
 
 
 def _finish(path: str, name: str, points: np.ndarray, closed: bool | None = None) -> CutCurve:
@@ -62,7 +77,7 @@ def _read_csv(path: str, data: bytes) -> list[CutCurve]:
     if h is None:
         raise InputError(path, "file holds only blank lines; expected the header curve,x,y,z")
     header = tuple(c.strip().lower() for c in lines[h].split(","))
-    if header != ("curve", "x", "y", "z"):
+    if header != CURVE_HEADER:
         raise InputError(path, f"line {h + 1}: expected the header curve,x,y,z, found {','.join(header)[:60]}")
     order: list[str] = []
     points: dict[str, list[tuple[float, float, float]]] = {}
