@@ -87,6 +87,18 @@ def _crease(text: str) -> float | None:
     return angle
 
 
+def _memory(text: str | None) -> int | None:
+    if text is None:
+        return None
+    from .budget import parse_size
+    from .errors import OptionsError
+
+    try:
+        return parse_size(text)
+    except OptionsError as exc:
+        raise typer.BadParameter(str(exc), param_hint="--max-memory") from None
+
+
 def _cut_files(paths: list[Path] | None) -> tuple[str, ...]:
     """The --cuts files as absolute paths (workers may run elsewhere)."""
     return tuple(str(p.resolve()) for p in paths or ())
@@ -181,6 +193,9 @@ def run(
     max_ease: MaxEaseOption = 0.005,
     cuts: CutsOption = None,
     cut_distance: CutDistanceOption = 5.0,
+    max_memory: Annotated[str | None, typer.Option(
+        help="Memory one input may use (4G, 500M); an input estimated to need more is refused before the work"
+             " starts (exit 3) [default: half the machine's memory].")] = None,
 ) -> None:
     """Flatten each input into OUT/NAME/: DXF, SVG, report and 3D stripes."""
     from .batch import find_inputs, read_batch_report, run_batch, write_batch_report
@@ -200,7 +215,8 @@ def run(
                                   nest=dataclasses.replace(options.nest, max_evaluations=nest_budget),
                                   tolerance_relative=relative, division=division, crease_angle=_crease(crease_angle),
                                   max_strain=max_strain, max_ease=max_ease,
-                                  cuts=_cut_files(cuts), cut_distance=cut_distance)
+                                  cuts=_cut_files(cuts), cut_distance=cut_distance,
+                                  max_memory=_memory(max_memory))
     if scheduler is not None and executor != Executor.dask:
         executor = Executor.dask  # an address (or 'local') only makes sense for Dask
     items, problems = find_inputs(paths, out)

@@ -246,7 +246,7 @@ def layout_nest(
         import spyrrow
     except ImportError:
         raise OptionsError(
-            "--layout nest needs the spyrrow package: pip install 'flatten_cli[nest]'"
+            "nesting (--layout nest, flatten nest) needs the spyrrow package: pip install 'flatten_cli[nest]'"
         ) from None
     if not pieces:
         return [], np.array([float(sheet_width or DEFAULT_SHEET_WIDTH), 0.0])

@@ -218,6 +218,7 @@ class Options:
     max_ease: float = 0.005  # elastic pieces: a seam's two flat lengths differ by at most this share
     cuts: tuple[str, ...] = ()  # style lines: files of curves on the surface that must be seams
     cut_distance: float = 5.0  # tolerances: a cut curve farther than this from the surface is an error
+    max_memory: int | None = None  # bytes an input may use (budget.py); None: half the machine's memory
     stripes: StripeSettings = field(default_factory=StripeSettings)
     marks: PatternSettings = field(default_factory=PatternSettings)
     nest: NestSettings = field(default_factory=NestSettings)

@@ -197,6 +197,10 @@ def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResul
     started = time.perf_counter()
     progress.report("reading", str(path))
     grid = read_input(path)
+    from .budget import check_budget, estimate_input
+
+    need, what = estimate_input(grid)
+    check_budget(need, options.max_memory, what)
     units = options.units or Units(grid.units or "mm")
     options = dataclasses.replace(options, units=units, tolerance=resolved_tolerance(grid, options))
     patch = None
