@@ -1,11 +1,22 @@
 """Exact point-to-triangle distances: a vectorised closest point per pair, and the nearest of many
-triangles for many points (a compiled bounding-volume hierarchy)."""
+triangles for many points: our compiled bounding-volume hierarchy (_nearest.c, built at install
+where a C compiler is found), else libigl's AABB tree.
+
+Both are exact (tests compare them with brute force). Ours stays first because it needs no 0.65 s
+`import igl` at start-up (a run of the 401 x 201 hemisphere takes about 1.2 s in all); libigl is
+the fallback so that `pip install` needs no C compiler (pyproject.toml: the extension is optional).
+"""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
-from ._nearest import nearest as _nearest  # compiled at install (pyproject.toml: ext-modules)
+try:
+    from ._nearest import nearest as _nearest  # compiled at install (pyproject.toml: ext-modules)
+except ImportError:  # no C compiler at install: libigl's AABB tree
+    _nearest = None
 
 __all__ = ["closest_points_on_triangles", "points_to_triangles", "TriangleSearch"]
 
@@ -74,9 +85,30 @@ def points_to_triangles(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
         return np.full(len(points), np.inf)
     if len(points) == 0:
         return np.zeros(0)
+    if _nearest is None:
+        return _IglSearch(tri).distances(points)
     out = np.empty(len(points))
     _nearest(points, tri, out)
     return out
+
+
+class _IglSearch:
+    """libigl's AABB tree over a triangle soup, for machines without the compiled search."""
+
+    def __init__(self, tri: np.ndarray):
+        import igl
+
+        self.vertices = np.ascontiguousarray(tri, dtype=float).reshape(-1, 3)
+        self.faces = np.arange(len(self.vertices), dtype=np.int64).reshape(-1, 3)
+        self.tree: Any = igl.AABB()
+        self.tree.init(self.vertices, self.faces)
+
+    def distances(self, points: np.ndarray) -> np.ndarray:
+        points = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
+        if not len(points):
+            return np.zeros(0)
+        squared, _, _ = self.tree.squared_distance(self.vertices, self.faces, points)
+        return np.sqrt(np.maximum(squared, 0.0))
 
 
 class TriangleSearch:
@@ -87,12 +119,18 @@ class TriangleSearch:
     """
 
     def __init__(self, tri: np.ndarray):
+        if _nearest is None:
+            self._igl: _IglSearch | None = _IglSearch(tri)
+            return
         from ._nearest import tree
 
+        self._igl = None
         self._tree = tree(np.ascontiguousarray(tri, dtype=float).reshape(-1, 3, 3))
 
     def distances(self, points: np.ndarray) -> np.ndarray:
         """(p,) the exact distance from each point (p, 3) to the nearest triangle."""
+        if self._igl is not None:
+            return self._igl.distances(points)
         from ._nearest import query
 
         points = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)

@@ -129,6 +129,35 @@ def _ply_faces(path: Path) -> int:
     return 0
 
 
+LSCM_PROCESS = """
+import sys, numpy as np, igl
+pts = np.load(sys.argv[1])
+spread = np.linalg.norm(pts - pts.mean(axis=1, keepdims=True), axis=2).max(axis=1)
+pts = pts[spread > 1e-9 * np.ptp(pts.reshape(-1, 3), axis=0).max()]
+nv, nu, _ = pts.shape
+idx = np.arange(nv * nu).reshape(nv, nu)
+a, b, c, d = idx[:-1, :-1], idx[:-1, 1:], idx[1:, :-1], idx[1:, 1:]
+faces = np.vstack([np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)])
+loop = igl.boundary_loop(faces)
+uv, _ = igl.lscm(pts.reshape(-1, 3), faces, np.array([loop[0], loop[len(loop) // 2]]), np.array([[0.0, 0], [1, 0]]))
+"""
+
+
+def process_times(grid: Path, out: Path, repeats: int = 5) -> dict:
+    """Whole-process seconds (median of repeats, alternating): `flatten run GRID -t 0.1` against a
+    Python process doing libigl's LSCM of the same grid, and `flatten --help`."""
+    flatten = str(Path(sys.executable).with_name("flatten"))
+    runs: dict[str, list[float]] = {"flatten": [], "lscm": [], "help": []}
+    commands = {"flatten": [flatten, "run", str(grid), "-t", "0.1", "-o", str(out), "--quiet"],
+                "lscm": [sys.executable, "-c", LSCM_PROCESS, str(grid)], "help": [flatten, "--help"]}
+    for _ in range(repeats):
+        for key, command in commands.items():
+            started = time.perf_counter()
+            subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
+            runs[key].append(time.perf_counter() - started)
+    return {key: float(np.median(times)) for key, times in runs.items()}
+
+
 def run_child(*args: str) -> dict:
     started = time.perf_counter()
     proc = subprocess.Popen([sys.executable, __file__, "--child", *args], stdout=subprocess.PIPE, text=True)
@@ -187,6 +216,13 @@ def main() -> None:
             ours = run_child("flatten", str(path), tolerance, "check", "strain=0.03")
             elastic.append({"case": f"{name} --max-strain 0.03", "tolerance": float(tolerance), "flatten": ours})
             print(f"{name} --max-strain 0.03: done", file=sys.stderr, flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        hemisphere = Path(tmp) / "hemisphere.npy"
+        np.save(hemisphere, sphere_grid(401, 201, south=0.0))
+        start_up = process_times(hemisphere, Path(tmp) / "out")
+    print(f"whole process, hemisphere 401x201 at -t 0.1 (median of 5): flatten {start_up['flatten']:.2f} s,"
+          f" libigl LSCM {start_up['lscm']:.2f} s, ratio {start_up['flatten'] / start_up['lscm']:.2f}"
+          f" (goal 0.8); flatten --help {start_up['help']:.2f} s (goal 0.3)")
     header = (f"{'case':<26}{'ours s':>9}{'peak MB':>9}{'pieces':>8}{'max dev':>9}{'edge strain':>13}"
               f"{'LSCM s':>9}{'peak MB':>9}{'LSCM strain':>13}{'ours/LSCM':>11}")
     print(header)
@@ -208,7 +244,7 @@ def main() -> None:
         f = r["flatten"]
         print(f"{r['case']:<30}{r['tolerance']:>6g}{f['seconds']:>7.1f}{f['peak_mb']:>9.0f}{f['pieces']:>8d}"
               f"{f['max_strain']:>12.4f}{f['max_deviation']:>9.4g}  {'passed' if not f['check_failed'] else 'FAILED'}")
-    (ROOT / "bench.json").write_text(json.dumps(rows + scans + elastic, indent=2))
+    (ROOT / "bench.json").write_text(json.dumps(rows + scans + elastic + [{"case": "start-up", **start_up}], indent=2))
 
 
 if __name__ == "__main__":

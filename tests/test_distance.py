@@ -89,3 +89,17 @@ def test_a_kept_search_measures_like_a_fresh_one_and_owns_its_triangles():
     np.testing.assert_allclose(search.distances(first), expected_first, rtol=0, atol=1e-12)
     np.testing.assert_allclose(search.distances(second), expected_second, rtol=0, atol=1e-12)
     assert search.distances(np.zeros((0, 3))).shape == (0,)
+
+
+def test_without_the_compiled_search_libigl_measures_the_same(monkeypatch):
+    """A machine without a C compiler at install: distances from libigl's AABB tree, exact too."""
+    import flatten_cli.distance as distance
+
+    monkeypatch.setattr(distance, "_nearest", None)
+    rng = np.random.default_rng(5)
+    tri = rng.random((300, 3, 3))
+    pts = rng.normal(size=(200, 3))
+    np.testing.assert_allclose(distance.points_to_triangles(pts, tri), _brute_force(pts, tri), rtol=0, atol=1e-9)
+    search = distance.TriangleSearch(tri)
+    np.testing.assert_allclose(search.distances(pts), _brute_force(pts, tri), rtol=0, atol=1e-9)
+    assert search.distances(np.zeros((0, 3))).shape == (0,)
