@@ -21,7 +21,7 @@ import numpy as np
 from ..model import FlatPiece
 from .curves import CutCurve
 from .insert import MIN_SAMPLES, CutMesh, lay_along, lay_curves
-from .regions import SPLIT_NAME, find_regions
+from .regions import SPLIT_NAME, face_components, find_regions
 
 __all__ = ["clip_pieces", "ClippedPattern"]
 
@@ -85,9 +85,6 @@ def _parts_of(piece_faces: np.ndarray, mesh: CutMesh, corners_flat: np.ndarray, 
               cut_edges: set[tuple[int, int]]) -> list[_Part]:
     """The faces of one source piece split into the parts the cuts leave (faces joined through an
     edge with the same two corners on the sheet that is not a cut)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     f3 = mesh.faces[piece_faces]
     flat = corners_flat[piece_faces].reshape(-1, 2)
     ids = f3.reshape(-1)
@@ -95,19 +92,9 @@ def _parts_of(piece_faces: np.ndarray, mesh: CutMesh, corners_flat: np.ndarray, 
     key = np.column_stack([ids, np.round(flat / (1e-7 * scale)).astype(np.int64)])
     _, first, local = np.unique(key, axis=0, return_index=True, return_inverse=True)
     local = local.ravel().reshape(-1, 3)
-    t = len(piece_faces)
-    a, b = local.reshape(-1), np.roll(local, -1, axis=1).reshape(-1)
     ga, gb = ids, np.roll(f3, -1, axis=1).reshape(-1)
-    n = int(local.max()) + 1
-    ekey = np.minimum(a, b) * n + np.maximum(a, b)
     is_cut = np.array([(min(x, y), max(x, y)) in cut_edges for x, y in zip(ga, gb, strict=True)], dtype=bool)
-    order = np.argsort(ekey, kind="stable")
-    same = ekey[order][1:] == ekey[order][:-1]
-    i, j = order[:-1][same], order[1:][same]
-    keep = ~(is_cut[i] | is_cut[j])
-    face_of = np.repeat(np.arange(t), 3)
-    graph = coo_matrix((np.ones(int(keep.sum())), (face_of[i[keep]], face_of[j[keep]])), shape=(t, t))
-    count, label = connected_components(graph, directed=False)
+    count, label = face_components(local, is_cut)
     parts = []
     for c in range(count):
         sel = np.flatnonzero(label == c)

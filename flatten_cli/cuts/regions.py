@@ -13,7 +13,7 @@ from ..errors import InputError
 from .curves import CutCurve
 from .insert import CURVE_MARK, CutMesh, lay_along
 
-__all__ = ["Regions", "cut_division", "check_reach", "find_regions", "piece_names", "SPLIT_NAME"]
+__all__ = ["Regions", "cut_division", "check_reach", "face_components", "find_regions", "piece_names", "SPLIT_NAME"]
 
 SPLIT_NAME = "across"  # the name of the seams that split a part across its width (clip.py)
 
@@ -51,18 +51,16 @@ def check_reach(curves: list[CutCurve], triangles: np.ndarray, limit: float, uni
                                            f"({at}); a cut must lie within {limit:.4g} of it (--cut-distance)")
 
 
-def find_regions(mesh: CutMesh) -> Regions:
-    """The regions of a cut mesh (faces joined through edges that are not cuts), largest first,
-    each with the curves along its border and, where those are its own, a name from them."""
+def face_components(faces: np.ndarray, cut: np.ndarray) -> tuple[int, np.ndarray]:
+    """Triangles joined through the edges they share (the same two vertices) that are not cut:
+    (count, (t,) label). faces (t, 3) int; cut (3 t,) bool, edge k of face f at 3 f + k."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
-    f = mesh.faces
-    t = len(f)
-    a, b = f.reshape(-1), np.roll(f, -1, axis=1).reshape(-1)
-    n = int(f.max()) + 1
+    t = len(faces)
+    a, b = faces.reshape(-1), np.roll(faces, -1, axis=1).reshape(-1)
+    n = int(faces.max()) + 1
     key = np.minimum(a, b) * n + np.maximum(a, b)
-    cut = mesh.cut.reshape(-1)
     order = np.argsort(key, kind="stable")
     same = key[order][1:] == key[order][:-1]
     i, j = order[:-1][same], order[1:][same]
@@ -70,6 +68,14 @@ def find_regions(mesh: CutMesh) -> Regions:
     face_of = np.repeat(np.arange(t), 3)
     graph = coo_matrix((np.ones(int(keep.sum())), (face_of[i[keep]], face_of[j[keep]])), shape=(t, t))
     count, label = connected_components(graph, directed=False)
+    return int(count), label
+
+
+def find_regions(mesh: CutMesh) -> Regions:
+    """The regions of a cut mesh (faces joined through edges that are not cuts), largest first,
+    each with the curves along its border and, where those are its own, a name from them."""
+    f = mesh.faces
+    count, label = face_components(f, mesh.cut.reshape(-1))
     p = mesh.vertices[f]
     area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
     rank = np.empty(count, dtype=np.int64)
