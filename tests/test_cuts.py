@@ -275,3 +275,22 @@ def test_elastic_pieces_cut_at_the_equator_merge_within_each_hemisphere(tmp_path
     assert _straddling(tri, tri[:, :, 2], 1.0) == 0
     assert summary["stripe_count"] <= 9  # 7 bands without the cut; the cut splits the equator's own
     assert_check_passes(out / "ball", surface=tmp_path / "ball.npz", tolerance=1.0, max_strain=0.03)
+
+
+def test_a_curve_that_runs_a_little_past_the_loop_it_ends_on_stops_there(grids: Path):
+    """A spur from inside the surface to a closed loop, drawn 1.4 mm past it: it ends on the loop
+    (no stub beyond, so only its free tip splits a piece across)."""
+    t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    lat = np.radians(30)
+    loop = 100 * np.column_stack([np.cos(lat) * np.cos(t), np.cos(lat) * np.sin(t), np.full_like(t, np.sin(lat))])
+    arc = np.radians(np.linspace(-20, 30.8, 40))
+    lon = np.radians(40)
+    spur = 100 * np.column_stack([np.cos(arc) * np.cos(lon), np.cos(arc) * np.sin(lon), np.sin(arc)])
+    cuts = _write_curves(grids / "spur.csv", {"loop": loop, "spur": spur})
+    pattern, out = _run(grids / "ball.npz", cuts, grids / "spur", 1.0)
+    report = json.loads((out / "ball" / "ball.report.json").read_text())
+    curves = {c["name"]: c for c in report["cuts"]["curves"]}
+    assert curves["spur"]["ends"] == ["inside", "cut"]
+    assert curves["spur"]["length_3d"] == pytest.approx(100 * np.radians(50), abs=1.0)
+    assert report["cuts"]["splits_across"] == 1
+    assert_check_passes(out / "ball", surface=grids / "ball.npz", tolerance=1.0)

@@ -358,6 +358,8 @@ def lay_curves(vertices: np.ndarray, faces: np.ndarray, marks: dict[str, np.ndar
                 raise InputError(where, f"curve {curve.name}: could not be laid along the surface near "
                                         f"({at}) (does it leave the surface or cross a hole?)") from None
             path += passed
+        if not curve.closed:
+            path = _trim_overshoot(mesh, path, cut, reach)
         laid.append(LaidCurve(curve.name, np.array(path, dtype=np.int64), curve.closed, ends))
         # the curve's own edges, kept through later splits (a crossing curve): which cut is which
         mesh.labelled[CURVE_MARK + curve.name] = {_key(x, y) for x, y in zip(path[:-1], path[1:], strict=True)}
@@ -375,6 +377,27 @@ def lay_along(vertices: np.ndarray, faces: np.ndarray, marks: dict[str, np.ndarr
     spacing = min(0.5 * float(np.median(edge)), min(c.length for c in curves) / MIN_SAMPLES)
     spacing = max(spacing, max(c.length for c in curves) / 20_000, 0.2 * tolerance)
     return lay_curves(vertices, faces, marks, curves, tolerance, spacing, RUN_ON * tolerance, curves[0].source)
+
+
+def _trim_overshoot(mesh: _Editable, path: list[int], cut: set[tuple[int, int]], reach: float) -> list[int]:
+    """An open curve that runs a little past the cut or boundary it ends on (within reach of its end,
+    then back to it) ends where it first meets that cut instead: the stub beyond would be a dart."""
+    own = {_key(x, y) for x, y in zip(path[:-1], path[1:], strict=True)}
+    met = {w for edge in cut - own for w in edge} | {int(w) for w in mesh.boundary_edges().ravel()}
+    for forward in (False, True):
+        walk = path if forward else path[::-1]
+        travelled = 0.0
+        for k in range(1, len(walk) - 1):
+            travelled += float(np.linalg.norm(mesh.point(walk[k]) - mesh.point(walk[k - 1])))
+            if travelled > 2 * reach:
+                break
+            if walk[k] in met and walk[0] in met:  # met at k, the end beyond it is on a cut too: a stub
+                for x, y in zip(walk[:k], walk[1:k + 1], strict=True):
+                    cut.discard(_key(x, y))
+                walk = walk[k:]
+                break
+        path = walk if forward else walk[::-1]
+    return path
 
 
 def _walk_halving(mesh: _Editable, w: int, target: np.ndarray, normal: np.ndarray, snap: float, flat: float,
