@@ -165,7 +165,11 @@ class _Editable:
             if gap < best:
                 best, where = gap, (tri[k], tri[(k + 1) % 3], foot)
         if best <= snap and where is not None:
-            return self.split_edge(where[0], where[1], where[2])
+            a, b, foot = where
+            for end in (a, b):  # the foot near a corner would leave an edge shorter than the snap
+                if float(np.linalg.norm(self.v[end] - foot)) <= snap:
+                    return end
+            return self.split_edge(a, b, foot)
         n = np.cross(pts[1] - pts[0], pts[2] - pts[0])
         n /= max(float(np.linalg.norm(n)), 1e-300)
         return self.split_face(face, p - np.dot(p - pts[0], n) * n)
