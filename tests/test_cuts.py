@@ -294,3 +294,46 @@ def test_a_curve_that_runs_a_little_past_the_loop_it_ends_on_stops_there(grids: 
     assert curves["spur"]["length_3d"] == pytest.approx(100 * np.radians(50), abs=1.0)
     assert report["cuts"]["splits_across"] == 1
     assert_check_passes(out / "ball", surface=grids / "ball.npz", tolerance=1.0)
+
+
+def _cube_obj(path: Path, size: float = 100.0, n: int = 10) -> Path:
+    """A closed cube of 6 n^2 quads split into triangles, outward."""
+    g = np.linspace(0, size, n + 1)
+    vertices, faces = [], []
+    for axis in range(3):
+        for side in (0.0, size):
+            u, w = np.meshgrid(g, g, indexing="ij")
+            pts = np.zeros((n + 1, n + 1, 3))
+            pts[..., axis] = side
+            pts[..., (axis + 1) % 3], pts[..., (axis + 2) % 3] = u, w
+            base = sum(len(v) for v in vertices)
+            vertices.append(pts.reshape(-1, 3))
+            idx = base + np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+            a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[:-1, 1:], idx[1:, 1:]
+            tri = np.concatenate([np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)])
+            faces.append(tri if side > 0 else tri[:, ::-1])
+    v, f = np.vstack(vertices), np.vstack(faces)
+    with path.open("w") as fh:
+        fh.writelines(f"v {x!r} {y!r} {z!r}\n" for x, y, z in v.tolist())
+        fh.writelines(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in f.tolist())
+    return path
+
+
+def test_a_cut_beside_a_crease_wins_over_it(tmp_path: Path):
+    """A belt 0.4 mm below a cube's top edges (tolerance 0.5): the edges there are no seams of their
+    own, so no sliver of a piece runs between them and the belt."""
+    cube = _cube_obj(tmp_path / "cube.obj")
+    z = 99.6
+    side = np.linspace(0, 100, 21)[:-1]
+    flat, level = 0 * side, z + 0 * side
+    belt = np.vstack([np.column_stack([side, flat, level]), np.column_stack([100 + flat, side, level]),
+                      np.column_stack([100 - side, 100 + flat, level]), np.column_stack([flat, 100 - side, level])])
+    cuts = _write_curves(tmp_path / "belt.csv", {"belt": belt})
+    pattern, out = _run(cube, cuts, tmp_path / "out", 0.5, division=Division.facets)
+    report = json.loads((out / "cube" / "cube.report.json").read_text())
+    assert len(report["cuts"]["regions"]) == 2
+    areas = [p.stats.area_3d for p in pattern.pieces]
+    assert min(areas) > 1000.0, sorted(areas)[:4]  # no strip 0.4 mm wide (40 mm^2 a side)
+    tri = _triangles(pattern)
+    assert _straddling(tri, tri[:, :, 2] - z, 0.5) == 0
+    assert_check_passes(out / "cube", surface=cube, tolerance=0.5)

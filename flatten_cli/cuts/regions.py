@@ -16,6 +16,7 @@ from .insert import CURVE_MARK, CutMesh, lay_along
 __all__ = ["Regions", "cut_division", "check_reach", "face_components", "find_regions", "piece_names", "SPLIT_NAME"]
 
 SPLIT_NAME = "across"  # the name of the seams that split a part across its width (clip.py)
+CREASE_GIVES_WAY = 2.0  # tolerances: a crease this close to a cut is no seam of its own
 
 
 @dataclass
@@ -99,6 +100,31 @@ def find_regions(mesh: CutMesh) -> Regions:
     return regions
 
 
+def _creases_away_from_cuts(mesh: CutMesh, crease: np.ndarray, reach: float) -> np.ndarray:
+    """The crease mask without the creases that run within reach of a cut: the designer's seam wins
+    over an automatic one beside it (else a sliver of a piece would run between the two)."""
+    if not crease.any() or not mesh.cut.any():
+        return crease
+    from scipy.spatial import cKDTree
+
+    f = mesh.faces
+    face, corner = np.nonzero(mesh.cut)
+    a, b = mesh.vertices[f[face, corner]], mesh.vertices[f[face, (corner + 1) % 3]]
+    # points along the cut edges, at most a reach apart, stand for the cut
+    length = np.linalg.norm(b - a, axis=1)
+    spacing = max(reach, float(length.sum()) / 200_000)  # a bounded number of points, whatever the reach
+    steps = np.maximum(1, np.ceil(length / spacing)).astype(int)
+    t = np.concatenate([np.linspace(0, 1, k + 1) for k in steps])
+    owner = np.repeat(np.arange(len(a)), steps + 1)
+    along = a[owner] + t[:, None] * (b[owner] - a[owner])
+    face, corner = np.nonzero(crease)
+    middle = 0.5 * (mesh.vertices[f[face, corner]] + mesh.vertices[f[face, (corner + 1) % 3]])
+    near, _ = cKDTree(along).query(middle)
+    out = crease.copy()
+    out[face[near <= reach], corner[near <= reach]] = False
+    return out
+
+
 def cut_division(division: Any, curves: list[CutCurve], options: Any) -> tuple[Any, Regions]:
     """The division's facets cut along the curves: (a new FacetDivision whose pieces never cross a
     cut, the regions). Errors (a curve off the surface, one that cannot be laid) name the cut file."""
@@ -114,7 +140,7 @@ def cut_division(division: Any, curves: list[CutCurve], options: Any) -> tuple[A
     mesh = lay_along(v, f, {"crease": division.crease_mask}, curves, tol)
     _, _, neighbours = edge_table(mesh.faces)
     regions = find_regions(mesh)
-    crease = mesh.marks["crease"] & (neighbours >= 0)
+    crease = _creases_away_from_cuts(mesh, mesh.marks["crease"] & (neighbours >= 0), CREASE_GIVES_WAY * tol)
     count, _, component = mesh_components(len(mesh.vertices), mesh.faces)
     simplified = Simplified(mesh.vertices, mesh.faces, facets.deviation, facets.to_surface, facets.from_surface)
     cut = dataclasses.replace(division, facets=simplified, crease_mask=crease, component=component,
