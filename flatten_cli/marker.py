@@ -85,8 +85,8 @@ def _dxf_marks(path: Path) -> dict[str, list[Any]]:
             for inner in entity.virtual_entities():
                 take(inner)
             return
-        if layer not in found:
-            return
+        if layer not in found or (kind == "TEXT") != (layer == "LABELS"):
+            return  # texts of the labels only (ASTM blocks carry piece data as texts on the cut layer)
         if kind == "LWPOLYLINE":
             found[layer].append(np.array([(x, y) for x, y, *_ in entity.get_points()], dtype=float))
         elif kind == "POLYLINE":

@@ -87,3 +87,19 @@ def test_a_folder_that_is_no_run_is_refused_in_one_line(tmp_path: Path):
     assert result.exit_code == 3
     assert "holds no run" in result.output and "Traceback" not in result.output
     assert not (tmp_path / "m").exists()
+
+
+@pytest.mark.parametrize("flavor", ["r12", "astm"])
+def test_runs_written_in_other_dxf_flavours_nest_alike(job: Path, flavor: str):
+    runs = job / f"out-{flavor}"
+    result = runner.invoke(app, ["run", str(job / "can.npz"), "-o", str(runs), "-t", "0.5", "--seam-allowance", "4",
+                                 "--dxf-flavor", flavor, "--quiet"])
+    assert result.exit_code == 0, result.output
+    out = job / f"marker-{flavor}"
+    result = runner.invoke(app, ["nest", str(runs), "-o", str(out), "--budget", "20000", "--dxf-flavor", flavor])
+    assert result.exit_code == 0, result.output
+    marker = json.loads((out / "marker.json").read_text())
+    run = read_run(runs / "can")
+    areas = sorted(Polygon(p.edges["cut"]).area for p in run.pieces)
+    assert sorted(p["cut_area"] for p in marker["pieces"]) == pytest.approx(areas, rel=1e-9)
+    assert all(p.flat[p.outline].shape[0] >= 3 and len(p.edges["cut"]) >= 3 for p in run.pieces)
