@@ -337,3 +337,9 @@ def test_a_cut_beside_a_crease_wins_over_it(tmp_path: Path):
     tri = _triangles(pattern)
     assert _straddling(tri, tri[:, :, 2] - z, 0.5) == 0
     assert_check_passes(out / "cube", surface=cube, tolerance=0.5)
+
+
+def test_a_curve_file_given_as_the_surface_says_what_it_is(tmp_path: Path):
+    cuts = _write_curves(tmp_path / "lines.csv", {"a": np.array([[0.0, 0, 0], [1, 1, 1]])})
+    result = runner.invoke(app, ["run", str(cuts), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 3 and "--cuts" in result.output and "lines.csv" in result.output

@@ -40,6 +40,8 @@ def read_csv(path: str | os.PathLike[str]) -> GridInput | SectionsInput:
         return _read_grid_rows(path, lines, h + 1)
     if columns == SECTION_HEADER:
         return _read_section_rows(path, lines, h + 1)
+    if columns == ("curve", "x", "y", "z"):
+        raise InputError(path, "holds style lines (header curve,x,y,z), not a surface: give it with --cuts")
     found = ",".join(c[:20] for c in columns[:8]) + (",..." if len(columns) > 8 else "")
     hint = " (no header line?)" if _all_numbers(columns) else ""
     raise InputError(path, f"line {h + 1}: expected the header i,j,x,y,z, found the columns {found}{hint} "
