@@ -376,8 +376,11 @@ def _merge_elastic(mesh: CutMesh, parts: list[_Part], strain: float, ease: float
     from ..methods.common import boundary_loop
 
     _, _, neighbours = edge_table(mesh.faces)
-    grown = [GrownPiece(p.faces, p.vertex_ids, p.flat, p.triangles, boundary_loop(p.triangles, len(p.vertex_ids)))
-             for p in parts]
+    try:
+        grown = [GrownPiece(p.faces, p.vertex_ids, p.flat, p.triangles, boundary_loop(p.triangles, len(p.vertex_ids)))
+                 for p in parts]
+    except ValueError:  # a part left not a disc (the splits ran out): no merging
+        return parts
     source_of_face = np.empty(len(mesh.faces), dtype=np.int64)
     for p in parts:
         source_of_face[p.faces] = p.source
