@@ -24,7 +24,8 @@ EXIT_CODES_HELP = ("\b\nExit codes:\n"
                    "  0  done\n"
                    "  1  --strict and a piece outside tolerance; flatten check: a check failed\n"
                    "  2  usage error (also: the Dask scheduler cannot be reached)\n"
-                   "  3  an input could not be read or is not a usable surface (one line, no output for it)\n"
+                   "  3  an input could not be read, is not a usable surface, or would exceed --max-memory\n"
+                   "     (one line, no output for it)\n"
                    "  4  an internal error while flattening one input (a bug: its traceback is printed)")
 
 # Plain click help: typer's rich help imports rich.markdown and pygments, 0.14 s on every --help.
