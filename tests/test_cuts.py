@@ -39,6 +39,12 @@ def _run(surface: Path, cuts: Path, out: Path, tolerance: float, **extra) -> tup
     return result.pattern, out
 
 
+def _meridian_arc(longitude: float, lat_from: float, lat_to: float, radius: float = 100.0) -> np.ndarray:
+    """40 points of a meridian of the sphere between two latitudes (degrees)."""
+    lat, lon = np.radians(np.linspace(lat_from, lat_to, 40)), np.radians(longitude)
+    return radius * np.column_stack([np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon), np.sin(lat)])
+
+
 def _triangles(pattern) -> np.ndarray:
     return np.vstack([pattern.points_3d[p.vertex_ids][p.triangles] for p in pattern.pieces])
 
@@ -155,9 +161,8 @@ def test_a_closed_loop_and_a_dart_on_a_sphere(grids: Path):
     t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
     loop = 100 * (np.cos(theta) * axis + np.sin(theta) * (np.cos(t)[:, None] * e1 + np.sin(t)[:, None] * e2))
     # a dart: a great-circle arc that ends inside the surface at both ends
-    lat = np.radians(np.linspace(-10, -50, 40))
     lon = np.radians(200.0)
-    dart = 100 * np.column_stack([np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon), np.sin(lat)])
+    dart = _meridian_arc(200.0, -10.0, -50.0)
     cuts = _write_curves(grids / "mix.csv", {"loop": loop, "dart": dart})
     pattern, out = _run(grids / "ball.npz", cuts, grids / "mix", 1.0)
     report = json.loads((out / "ball" / "ball.report.json").read_text())
@@ -283,9 +288,7 @@ def test_a_curve_that_runs_a_little_past_the_loop_it_ends_on_stops_there(grids: 
     t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
     lat = np.radians(30)
     loop = 100 * np.column_stack([np.cos(lat) * np.cos(t), np.cos(lat) * np.sin(t), np.full_like(t, np.sin(lat))])
-    arc = np.radians(np.linspace(-20, 30.8, 40))
-    lon = np.radians(40)
-    spur = 100 * np.column_stack([np.cos(arc) * np.cos(lon), np.cos(arc) * np.sin(lon), np.sin(arc)])
+    spur = _meridian_arc(40.0, -20.0, 30.8)
     cuts = _write_curves(grids / "spur.csv", {"loop": loop, "spur": spur})
     pattern, out = _run(grids / "ball.npz", cuts, grids / "spur", 1.0)
     report = json.loads((out / "ball" / "ball.report.json").read_text())
