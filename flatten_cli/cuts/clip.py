@@ -56,8 +56,7 @@ def _weld(points: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return points[first], inverse.ravel()[ids]
 
 
-def _flat_corners(mesh: CutMesh, source_faces: np.ndarray, source_flat: np.ndarray,
-                  source_ids: np.ndarray) -> np.ndarray:
+def _flat_corners(mesh: CutMesh, source_flat: np.ndarray, source_ids: np.ndarray) -> np.ndarray:
     """(t, 3, 2): each cut face's corners on the sheet, through its parent triangle: a corner that
     is one of the parent's keeps its place, a new one is the barycentric image of its 3D point."""
     parent = mesh.parent
@@ -77,7 +76,6 @@ def _flat_corners(mesh: CutMesh, source_faces: np.ndarray, source_flat: np.ndarr
         same = source_ids[parent] == mesh.faces[:, k][:, None]  # a corner of the parent itself
         exact = np.where(same[:, :, None], source_flat[parent], 0.0).sum(axis=1)
         out[:, k] = np.where(same.any(axis=1)[:, None], exact, image)
-    del source_faces
     return out
 
 
@@ -327,7 +325,7 @@ def clip_pieces(points_3d: np.ndarray, pieces: list[FlatPiece], curves: list[Cut
     for _ in range(MAX_SPLITS + 1):
         cut_edges = {_key(int(mesh.faces[f, c]), int(mesh.faces[f, (c + 1) % 3])) for f, c in zip(*np.nonzero(mesh.cut),
                                                                                                   strict=True)}
-        corners = _flat_corners(mesh, faces, flat_of_face, faces)
+        corners = _flat_corners(mesh, flat_of_face, faces)
         parts: list[_Part] = []
         source_of_face = owner[mesh.parent]
         order = np.argsort(source_of_face, kind="stable")
