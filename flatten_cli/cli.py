@@ -50,15 +50,20 @@ def _root(
     """Flatten curved 3D surfaces into flat cutting patterns of developable stripes."""
 
 
-def _grain(text: str | None) -> tuple[float, float, float] | None:
-    from .options import parse_grain
-
+def _parsed(text: str | None, parse: Any, hint: str) -> Any:
+    """parse(text), None for None; a bad value is typer's usage error naming the option."""
     if text is None:
         return None
     try:
-        return parse_grain(text)
-    except ValueError as exc:
-        raise typer.BadParameter(str(exc), param_hint="--grain") from None
+        return parse(text)
+    except ValueError as exc:  # OptionsError is a ValueError too
+        raise typer.BadParameter(str(exc), param_hint=hint) from None
+
+
+def _grain(text: str | None) -> tuple[float, float, float] | None:
+    from .options import parse_grain
+
+    return _parsed(text, parse_grain, "--grain")
 
 
 def _tolerance(text: str) -> tuple[float, float | None]:
@@ -89,15 +94,9 @@ def _crease(text: str) -> float | None:
 
 
 def _memory(text: str | None) -> int | None:
-    if text is None:
-        return None
     from .budget import parse_size
-    from .errors import OptionsError
 
-    try:
-        return parse_size(text)
-    except OptionsError as exc:
-        raise typer.BadParameter(str(exc), param_hint="--max-memory") from None
+    return _parsed(text, parse_size, "--max-memory")
 
 
 def _cut_files(paths: list[Path] | None) -> tuple[str, ...]:

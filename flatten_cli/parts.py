@@ -355,22 +355,56 @@ class _MeshFrame:
 
 
 def _facet_parts(data: Any, options: Options, division: Any = None, why: str = "") -> PartsResult:
-    from .meshes.divide import divide_into_facets, facet_pieces
+    from .meshes.divide import divide_into_facets
 
     if division is None:
         division = divide_into_facets(data.vertices, data.faces, options, data.path)
-    if options.cuts:  # style lines: the pieces grow between them
-        from .cuts.pieces import cut_facet_parts
+    return _facet_result(data, division, options, why, merged=False)
 
-        return cut_facet_parts(data, division, options, why)
-    points, pieces, block = facet_pieces(division, options)
+
+def _facet_result(data: Any, division: Any, options: Options, why: str, merged: bool) -> PartsResult:
+    """The pieces of a mesh's facets: with --cuts the facets split along the style lines first and the
+    pieces grown between them (cuts/regions.py); merged: the exact pieces merged within the strain."""
+    from .meshes.divide import facet_pieces
+
+    regions = None
+    if options.cuts:
+        from .cuts.curves import read_cuts
+        from .cuts.regions import cut_division
+
+        division, regions = cut_division(division, read_cuts(list(options.cuts)), options)
+    grown = division.pieces
+    if merged:
+        from .elastic.mesh_merge import merge_pieces
+
+        v, f = division.facets.vertices, division.facets.faces
+        grown = merge_pieces(v, f, division.neighbours, division.blocked, grown, options.max_strain,
+                             options.max_ease)
+    names = None
+    if regions is not None:
+        from .cuts.regions import piece_names
+
+        names = piece_names(regions, grown)
+    points, pieces, block = facet_pieces(division, options, grown=grown, names=names)
+    methods = (["facets, grown between the style lines"] if regions is not None else ["facets"]) + (
+        ["exact pieces merged within the strain"] if merged else [])
+    block["method"] = ", ".join(methods)
+    if merged:
+        block["exact_pieces"] = len(division.pieces)
     if why:
         block["why"] = why
+    cuts, lines = None, []
+    if regions is not None:
+        from .cuts.regions import region_of_pieces
+
+        cuts, lines = regions.block(pieces, region_of_pieces(regions, grown)), regions.lines
 
     def patch(report: dict[str, Any]) -> None:
         _patch_summary(report, data, block)
 
-    return PartsResult(points, pieces, [], _MeshFrame(points[:, None, :]), "facets", 0.0, patch)
+    complete = all(p.stats.within_tolerance for p in pieces) if merged or regions is not None else True
+    return PartsResult(points, pieces, [], _MeshFrame(points[:, None, :]), "facets", 0.0, patch, complete, cuts,
+                       lines)
 
 
 def _elastic_parts(data: Any, options: Options) -> PartsResult:
@@ -436,8 +470,7 @@ def _elastic_facets(data: Any, options: Options) -> PartsResult:
     """Elastic pieces of a mesh: bands of its sections where they serve it (one smooth body, one
     run, planar ends at most, as the exact division decides), else its exact facet pieces merged
     while within the strain (elastic/mesh_merge.py)."""
-    from .elastic.mesh_merge import merge_pieces
-    from .meshes.divide import divide_into_facets, facet_pieces
+    from .meshes.divide import divide_into_facets
 
     division = divide_into_facets(data.vertices, data.faces, options, data.path)
     why = "--division facets"
@@ -449,23 +482,7 @@ def _elastic_facets(data: Any, options: Options) -> PartsResult:
             why = "sections do not serve this mesh as one run"
         except Exception as exc:  # noqa: BLE001 - the sections are the better pattern where they serve
             why = f"sections failed ({type(exc).__name__}: {exc})"
-    if options.cuts:  # style lines: the exact pieces grow between them, then merge
-        from .cuts.pieces import cut_facet_parts
-
-        return cut_facet_parts(data, division, options, why)
-    v, f = division.facets.vertices, division.facets.faces
-    grown = merge_pieces(v, f, division.neighbours, division.crease_mask, division.pieces, options.max_strain,
-                         options.max_ease)
-    points, pieces, block = facet_pieces(division, options, grown=grown)
-    block["method"] = "facets, exact pieces merged within the strain"
-    block["exact_pieces"] = len(division.pieces)
-    block["why"] = why
-
-    def patch(report: dict[str, Any]) -> None:
-        _patch_summary(report, data, block)
-
-    return PartsResult(points, pieces, [], _MeshFrame(points[:, None, :]), "facets", 0.0, patch,
-                       all(p.stats.within_tolerance for p in pieces))
+    return _facet_result(data, division, options, why, merged=True)
 
 
 def _elastic_sections(data: Any, division: Any, options: Options) -> PartsResult | None:

@@ -248,7 +248,7 @@ def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResul
         from .cuts import cut_along
 
         progress.report("style lines", "cutting the pieces along them")
-        points_3d, pieces, cut_block, style_lines = cut_along(grid, surface, points_3d, pieces, options)
+        points_3d, pieces, cut_block, style_lines = cut_along(points_3d, pieces, options)
     # pieces for cutting: some cut along rulings; cut lines, notches, labels, grain lines
     progress.report("cutting lines", f"{len(pieces)} pieces: seams, notches, labels")
     pieces = cutting_pieces(pieces, points_3d, options)

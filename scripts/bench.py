@@ -129,27 +129,14 @@ def _ply_faces(path: Path) -> int:
     return 0
 
 
-LSCM_PROCESS = """
-import sys, numpy as np, igl
-pts = np.load(sys.argv[1])
-spread = np.linalg.norm(pts - pts.mean(axis=1, keepdims=True), axis=2).max(axis=1)
-pts = pts[spread > 1e-9 * np.ptp(pts.reshape(-1, 3), axis=0).max()]
-nv, nu, _ = pts.shape
-idx = np.arange(nv * nu).reshape(nv, nu)
-a, b, c, d = idx[:-1, :-1], idx[:-1, 1:], idx[1:, :-1], idx[1:, 1:]
-faces = np.vstack([np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)])
-loop = igl.boundary_loop(faces)
-uv, _ = igl.lscm(pts.reshape(-1, 3), faces, np.array([loop[0], loop[len(loop) // 2]]), np.array([[0.0, 0], [1, 0]]))
-"""
-
-
 def process_times(grid: Path, out: Path, repeats: int = 5) -> dict:
     """Whole-process seconds (median of repeats, alternating): `flatten run GRID -t 0.1` against a
-    Python process doing libigl's LSCM of the same grid, and `flatten --help`."""
+    Python process doing libigl's LSCM of the same grid (this script's own LSCM child), and
+    `flatten --help`."""
     flatten = str(Path(sys.executable).with_name("flatten"))
     runs: dict[str, list[float]] = {"flatten": [], "lscm": [], "help": []}
     commands = {"flatten": [flatten, "run", str(grid), "-t", "0.1", "-o", str(out), "--quiet"],
-                "lscm": [sys.executable, "-c", LSCM_PROCESS, str(grid)], "help": [flatten, "--help"]}
+                "lscm": [sys.executable, __file__, "--child", "lscm", str(grid)], "help": [flatten, "--help"]}
     for _ in range(repeats):
         for key, command in commands.items():
             started = time.perf_counter()

@@ -11,7 +11,7 @@ import numpy as np
 __all__ = ["cut_along"]
 
 
-def cut_along(data: Any, surface: Any, points_3d: np.ndarray, pieces: list, options: Any
+def cut_along(points_3d: np.ndarray, pieces: list, options: Any
               ) -> tuple[np.ndarray, list, dict[str, Any], list[np.ndarray]]:
     """The pattern's pieces cut along the style lines of options.cuts: (3D points, pieces, the
     report's "cuts" block, the lines as laid). A curve off the surface is an InputError naming it."""

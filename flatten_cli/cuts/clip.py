@@ -20,7 +20,7 @@ import numpy as np
 
 from ..model import FlatPiece
 from .curves import CutCurve
-from .insert import MIN_SAMPLES, CutMesh, lay_along, lay_curves
+from .insert import MIN_SAMPLES, CutMesh, EdgeKeys, edge_mask, edge_set, lay_along, lay_curves
 from .regions import SPLIT_NAME, face_components, find_regions
 
 __all__ = ["clip_pieces", "ClippedPattern"]
@@ -50,10 +50,10 @@ class _Part:
 
 def _weld(points: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Coincident 3D points made one vertex (parts of a STEP file, caps on rims): (table, new ids)."""
-    diag = float(np.linalg.norm(np.ptp(points, axis=0))) or 1.0
-    grid = np.round((points - points.min(axis=0)) / (1e-9 * diag)).astype(np.int64)
-    _, first, inverse = np.unique(grid, axis=0, return_index=True, return_inverse=True)
-    return points[first], inverse.ravel()[ids]
+    from ..meshes.clean import weld_points
+
+    first, inverse = weld_points(points)
+    return points[first], inverse[ids]
 
 
 def _flat_corners(mesh: CutMesh, source_flat: np.ndarray, source_ids: np.ndarray) -> np.ndarray:
@@ -79,8 +79,17 @@ def _flat_corners(mesh: CutMesh, source_flat: np.ndarray, source_ids: np.ndarray
     return out
 
 
-def _parts_of(piece_faces: np.ndarray, mesh: CutMesh, corners_flat: np.ndarray, source: int,
-              cut_edges: set[tuple[int, int]]) -> list[_Part]:
+def _half_edges(tri: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Every triangle edge in the triangles' direction (3 t, 2), how many triangles share each one's
+    undirected edge (3 t,), and the number of distinct edges."""
+    directed = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+    n = int(tri.max()) + 1
+    key = np.minimum(directed[:, 0], directed[:, 1]) * n + np.maximum(directed[:, 0], directed[:, 1])
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    return directed, counts[inverse.ravel()], len(counts)
+
+
+def _parts_of(piece_faces: np.ndarray, mesh: CutMesh, corners_flat: np.ndarray, source: int) -> list[_Part]:
     """The faces of one source piece split into the parts the cuts leave (faces joined through an
     edge with the same two corners on the sheet that is not a cut)."""
     f3 = mesh.faces[piece_faces]
@@ -90,9 +99,7 @@ def _parts_of(piece_faces: np.ndarray, mesh: CutMesh, corners_flat: np.ndarray, 
     key = np.column_stack([ids, np.round(flat / (1e-7 * scale)).astype(np.int64)])
     _, first, local = np.unique(key, axis=0, return_index=True, return_inverse=True)
     local = local.ravel().reshape(-1, 3)
-    ga, gb = ids, np.roll(f3, -1, axis=1).reshape(-1)
-    is_cut = np.array([(min(x, y), max(x, y)) in cut_edges for x, y in zip(ga, gb, strict=True)], dtype=bool)
-    count, label = face_components(local, is_cut)
+    count, label = face_components(local, mesh.cut[piece_faces].reshape(-1))
     parts = []
     for c in range(count):
         sel = np.flatnonzero(label == c)
@@ -102,18 +109,13 @@ def _parts_of(piece_faces: np.ndarray, mesh: CutMesh, corners_flat: np.ndarray, 
     return parts
 
 
-def _loops(triangles: np.ndarray, vertex_ids: np.ndarray, cut_edges: set[tuple[int, int]]
-           ) -> tuple[list[list[int]], bool]:
+def _loops(triangles: np.ndarray, vertex_ids: np.ndarray, cut_edges: EdgeKeys) -> tuple[list[list[int]], bool]:
     """The part's boundary loops (edges of one of its triangles only, or cut edges inside it), and
     whether the part is a disc whose outline visits each vertex once."""
-    directed = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
-    n = int(triangles.max()) + 1
-    key = np.minimum(directed[:, 0], directed[:, 1]) * n + np.maximum(directed[:, 0], directed[:, 1])
-    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    once = counts[inverse.ravel()] == 1
+    directed, uses, edges_count = _half_edges(triangles)
+    once = uses == 1
     g = vertex_ids[directed]
-    inner_cut = np.array([(not o) and (min(x, y), max(x, y)) in cut_edges for o, (x, y) in zip(once, g, strict=True)],
-                         dtype=bool)
+    inner_cut = ~once & cut_edges.contains(g[:, 0], g[:, 1])
     boundary = directed[once | inner_cut]
     nxt: dict[int, list[int]] = {}
     for x, y in boundary:
@@ -134,27 +136,20 @@ def _loops(triangles: np.ndarray, vertex_ids: np.ndarray, cut_edges: set[tuple[i
             loop.append(cur)
             cur = options[0]
         loops.append(loop)
-    edges_count = len(np.unique(key))
-    euler = n - edges_count + len(triangles)
+    euler = int(triangles.max()) + 1 - edges_count + len(triangles)
     return loops, simple and len(loops) == 1 and euler == 1
 
 
-def _problem_point(part: _Part, loops: list[list[int]], cut_edges: set[tuple[int, int]]) -> np.ndarray:
+def _problem_point(part: _Part, loops: list[list[int]], cut_edges: EdgeKeys) -> np.ndarray:
     """Where a part that is not a simple disc must be split, on the sheet: the tip of a cut that
     ends inside it, else a point of its smallest boundary loop."""
-    tri = part.triangles
-    directed = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+    directed, uses, _ = _half_edges(part.triangles)
     g = part.vertex_ids[directed]
-    n = len(part.vertex_ids)
-    key = np.minimum(directed[:, 0], directed[:, 1]) * n + np.maximum(directed[:, 0], directed[:, 1])
-    _, inv, counts = np.unique(key, return_inverse=True, return_counts=True)
-    counts = counts[inv.ravel()]
-    outline = set(directed[counts == 1].ravel().tolist())
+    outline = set(directed[uses == 1].ravel().tolist())
+    inner = (uses == 2) & (directed[:, 0] < directed[:, 1]) & cut_edges.contains(g[:, 0], g[:, 1])
     degree: dict[int, int] = {}
-    for (x, y), (gx, gy), c in zip(directed, g, counts, strict=True):
-        if c == 2 and x < y and (min(gx, gy), max(gx, gy)) in cut_edges:
-            for w in (int(x), int(y)):
-                degree[w] = degree.get(w, 0) + 1
+    for w in directed[inner].ravel().tolist():
+        degree[w] = degree.get(w, 0) + 1
     tips = [w for w, d in degree.items() if d == 1 and w not in outline]
     if tips:
         return part.flat[tips[0]]
@@ -222,7 +217,7 @@ def _locate(samples: np.ndarray, tri2: np.ndarray, tri3: np.ndarray) -> tuple[np
     return inside, mapped
 
 
-def _rejoin(parts: list[_Part], cut_edges: set[tuple[int, int]]) -> list[_Part]:
+def _rejoin(parts: list[_Part], cut_edges: EdgeKeys) -> list[_Part]:
     """Parts of one source piece that meet across its own old seam (the same 3D edge on two places
     of its outline, not a cut) joined again, one moved rigidly onto the other, where the union is
     still a simple polygon that does not overlap itself."""
@@ -247,19 +242,13 @@ def _rejoin(parts: list[_Part], cut_edges: set[tuple[int, int]]) -> list[_Part]:
 
 def _boundary_edges(part: _Part) -> dict[tuple[int, int], tuple[int, int]]:
     """Directed boundary edges of a part as {(global a, global b): (local a, local b)}."""
-    tri = part.triangles
-    directed = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
-    n = len(part.vertex_ids)
-    key = np.minimum(directed[:, 0], directed[:, 1]) * n + np.maximum(directed[:, 0], directed[:, 1])
-    _, inv, counts = np.unique(key, return_inverse=True, return_counts=True)
-    out = {}
-    for (x, y), c in zip(directed, counts[inv.ravel()], strict=True):
-        if c == 1:
-            out[(int(part.vertex_ids[x]), int(part.vertex_ids[y]))] = (int(x), int(y))
-    return out
+    directed, uses, _ = _half_edges(part.triangles)
+    local = directed[uses == 1]
+    ends = part.vertex_ids[local]
+    return {(x, y): (p, q) for (p, q), (x, y) in zip(local.tolist(), ends.tolist(), strict=True)}
 
 
-def _join(a: _Part, b: _Part, cut_edges: set[tuple[int, int]], polygon: Any) -> _Part | None:
+def _join(a: _Part, b: _Part, cut_edges: EdgeKeys, polygon: Any) -> _Part | None:
     ea, eb = _boundary_edges(a), _boundary_edges(b)
     shared = [(x, y) for (x, y) in ea if (y, x) in eb and (min(x, y), max(x, y)) not in cut_edges]
     if not shared:
@@ -288,10 +277,12 @@ def _join(a: _Part, b: _Part, cut_edges: set[tuple[int, int]], polygon: Any) -> 
     loops, simple = _loops(joined.triangles, joined.vertex_ids, cut_edges)
     if not simple:
         return None
+    # the union's outline holds exactly the two parts' triangles: they do not overlap
+    from ..methods.common import signed_areas
+
     outline = polygon(joined.flat[loops[0]])
-    pa_ = polygon(a.flat[_loops(a.triangles, a.vertex_ids, cut_edges)[0][0]])
-    pb_ = polygon(moved[_loops(b.triangles, b.vertex_ids, cut_edges)[0][0]])
-    if not outline.is_valid or abs(outline.area - pa_.area - pb_.area) > 1e-6 * max(outline.area, 1e-300):
+    inside = float(np.abs(signed_areas(a.flat, a.triangles)).sum() + np.abs(signed_areas(b.flat, b.triangles)).sum())
+    if not outline.is_valid or abs(outline.area - inside) > 1e-6 * max(outline.area, 1e-300):
         return None
     return joined
 
@@ -301,7 +292,6 @@ def clip_pieces(points_3d: np.ndarray, pieces: list[FlatPiece], curves: list[Cut
     """The pieces cut along the curves (already checked to lie on the surface). elastic: (the
     strain limit, the ease limit, the grain or None) for elastic pieces, whose parts are then
     merged with their neighbours in the same region while within both (elastic/mesh_merge.py)."""
-    from .insert import _key
 
     where = curves[0].source
     sizes = [len(p.triangles) for p in pieces]
@@ -312,19 +302,15 @@ def clip_pieces(points_3d: np.ndarray, pieces: list[FlatPiece], curves: list[Cut
     faces = np.vstack([ids_of[k][p.triangles] for k, p in enumerate(pieces)])
     flat_of_face = np.concatenate([p.flat[p.triangles] for p in pieces])  # (t, 3, 2)
     ruling = np.zeros(faces.shape, dtype=bool)
-    for k, p in enumerate(pieces):
+    lo = np.concatenate([[0], np.cumsum(sizes)])
+    for k, p in enumerate(pieces):  # a piece's own rulings only: its neighbour may run other ones
         if len(p.rulings):
-            rk = {_key(int(x), int(y)) for x, y in ids_of[k][p.rulings]}
-            lo = np.concatenate([[0], np.cumsum(sizes)])[k]
-            f = faces[lo:lo + sizes[k]]
-            for c in range(3):
-                ruling[lo:lo + sizes[k], c] = [_key(int(x), int(y)) in rk for x, y in zip(f[:, c], f[:, (c + 1) % 3],
-                                                                                          strict=True)]
+            pairs = np.sort(ids_of[k][p.rulings], axis=1)
+            ruling[lo[k]:lo[k + 1]] = edge_mask(faces[lo[k]:lo[k + 1]], set(map(tuple, pairs.tolist())))
     mesh = lay_along(table, faces, {"ruling": ruling}, curves, tolerance)
     splits_made = 0
     for _ in range(MAX_SPLITS + 1):
-        cut_edges = {_key(int(mesh.faces[f, c]), int(mesh.faces[f, (c + 1) % 3])) for f, c in zip(*np.nonzero(mesh.cut),
-                                                                                                  strict=True)}
+        cut_edges = EdgeKeys(edge_set(mesh.faces, mesh.cut), len(mesh.vertices))
         corners = _flat_corners(mesh, flat_of_face, faces)
         parts: list[_Part] = []
         source_of_face = owner[mesh.parent]
@@ -333,7 +319,7 @@ def clip_pieces(points_3d: np.ndarray, pieces: list[FlatPiece], curves: list[Cut
         for k in range(len(pieces)):
             mine = order[bounds[k]:bounds[k + 1]]
             if len(mine):
-                parts += _rejoin(_parts_of(mine, mesh, corners, k, cut_edges), cut_edges)
+                parts += _rejoin(_parts_of(mine, mesh, corners, k), cut_edges)
         bad = []
         for part in parts:
             loops, simple = _loops(part.triangles, part.vertex_ids, cut_edges)
@@ -357,8 +343,8 @@ def clip_pieces(points_3d: np.ndarray, pieces: list[FlatPiece], curves: list[Cut
         before = len(parts)
         parts = _merge_elastic(mesh, parts, elastic[0], elastic[1])
         merged = before - len(parts)
-    pieces_out, regions, areas, pieces_of = _assemble(mesh, parts, pieces, elastic)
-    block = regions.block(areas, pieces_of)
+    pieces_out, regions, region_of = _assemble(mesh, parts, pieces, cut_edges, elastic)
+    block = regions.block(pieces_out, region_of)
     block["splits_across"] = splits_made
     if elastic is not None:
         block["elastic_merges"] = merged
@@ -403,62 +389,49 @@ def _extend(mesh: CutMesh, extra: list[CutCurve], tolerance: float, where: str, 
                    mesh.parent[again.parent])
 
 
-def _assemble(mesh: CutMesh, parts: list[_Part], pieces: list[FlatPiece],
-              elastic: tuple[float, float, Any] | None = None
-              ) -> tuple[list[FlatPiece], Any, np.ndarray, list[list[str]]]:
-    """The parts as FlatPieces named by region (R2-S03, R2-S03b), and the regions with each one's
-    area and pieces."""
-    from .insert import _key
+def _assemble(mesh: CutMesh, parts: list[_Part], pieces: list[FlatPiece], cut_edges: EdgeKeys,
+              elastic: tuple[float, float, Any] | None = None) -> tuple[list[FlatPiece], Any, list[int]]:
+    """The parts as FlatPieces named by region (R2-S03, R2-S03b), the regions, and each piece's region."""
+    from ..methods.common import areas_3d, signed_areas
 
     regions = find_regions(mesh)
     region, names = regions.of_face, regions.names
-    ruling_edges = {_key(int(mesh.faces[f, c]), int(mesh.faces[f, (c + 1) % 3]))
-                    for f, c in zip(*np.nonzero(mesh.marks["ruling"]), strict=True)}
-    cut_edges = {_key(int(mesh.faces[f, c]), int(mesh.faces[f, (c + 1) % 3])) for f, c in zip(*np.nonzero(mesh.cut),
-                                                                                              strict=True)}
-    by_name: dict[str, int] = {}
+    ruling_edges = EdgeKeys(edge_set(mesh.faces, mesh.marks["ruling"]), len(mesh.vertices))
     out: list[FlatPiece] = []
-    pieces_of: list[list[str]] = [[] for _ in names]
-    areas = np.zeros(len(names))
+    region_of: list[int] = []
     ordered = sorted(parts, key=lambda p: (p.source, int(region[p.faces[0]]), int(p.faces.min())))
     for part in ordered:
         source = pieces[part.source]
         r = int(region[part.faces[0]])
-        base = f"{names[r]}-{source.id}"
-        by_name[base] = by_name.get(base, 0) + 1
         loops, _ = _loops(part.triangles, part.vertex_ids, cut_edges)
-        outline = np.array(loops[0], dtype=np.int64)
-        tri2 = part.flat[part.triangles]
-        tri3 = mesh.vertices[part.vertex_ids[part.triangles]]
-        area3 = float(0.5 * np.linalg.norm(np.cross(tri3[:, 1] - tri3[:, 0], tri3[:, 2] - tri3[:, 0]), axis=1).sum())
-        e1, e2 = tri2[:, 1] - tri2[:, 0], tri2[:, 2] - tri2[:, 0]
-        area2 = float(np.abs(0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])).sum())
+        points = mesh.vertices[part.vertex_ids]
         directed = np.concatenate([part.triangles[:, [0, 1]], part.triangles[:, [1, 2]], part.triangles[:, [2, 0]]])
-        g = part.vertex_ids[directed]
-        bends = np.array([_key(int(x), int(y)) in ruling_edges for x, y in g], dtype=bool)
+        ends = part.vertex_ids[directed]
+        bends = ruling_edges.contains(ends[:, 0], ends[:, 1])
         rulings = np.unique(np.sort(directed[bends], axis=1), axis=0) if bends.any() else np.zeros((0, 2), np.int64)
-        stats = dataclasses.replace(source.stats, area_3d=area3, area_flat=area2)
+        stats = dataclasses.replace(source.stats, area_3d=float(areas_3d(points, part.triangles).sum()),
+                                    area_flat=float(np.abs(signed_areas(part.flat, part.triangles)).sum()))
         if part.sources and elastic is not None:  # merged elastic parts: flattened again, measured again
             from ..elastic.strain import strain_figures
 
             limit, _, grain = elastic
-            figures = strain_figures(tri3, tri2, None if grain is None else np.asarray(grain, dtype=float)).as_dict()
+            figures = strain_figures(points[part.triangles], part.flat[part.triangles],
+                                     None if grain is None else np.asarray(grain, dtype=float)).as_dict()
             within = (all(pieces[k].stats.within_tolerance for k in part.sources)
                       and figures["max"] <= limit * (1 + 1e-9))
             stats = dataclasses.replace(stats, strain=figures, within_tolerance=within,
                                         max_deviation=max(pieces[k].stats.max_deviation for k in part.sources))
-        out.append(FlatPiece(base, part.vertex_ids.copy(), part.flat.copy(), part.triangles.copy(), outline,
-                             rulings, stats))
-        pieces_of[r].append(base)
-        areas[r] += area3
+        out.append(FlatPiece(f"{names[r]}-{source.id}", part.vertex_ids.copy(), part.flat.copy(),
+                             part.triangles.copy(), np.array(loops[0], dtype=np.int64), rulings, stats))
+        region_of.append(r)
     # a piece split into several in one region: a, b, c ...
+    counts: dict[str, int] = {}
+    for piece in out:
+        counts[piece.id] = counts.get(piece.id, 0) + 1
     seen: dict[str, int] = {}
     for piece in out:
-        if by_name[piece.id] > 1:
+        if counts[piece.id] > 1:
             k = seen.get(piece.id, 0)
             seen[piece.id] = k + 1
-            new = f"{piece.id}{chr(ord('a') + k) if k < 26 else k}"
-            r = names.index(piece.id.split("-", 1)[0])
-            pieces_of[r][pieces_of[r].index(piece.id)] = new
-            piece.id = new
-    return out, regions, areas, pieces_of
+            piece.id = f"{piece.id}{chr(ord('a') + k) if k < 26 else k}"
+    return out, regions, region_of

@@ -11,10 +11,9 @@ import numpy as np
 
 from ..errors import InputError
 from ..readers.base import one_line, read_bytes
+from ..readers.csv_files import CURVE_HEADER
 
-__all__ = ["CutCurve", "read_cuts", "is_curve_file", "CLOSING_STEPS", "CURVE_HEADER"]
-
-CURVE_HEADER = ("curve", "x", "y", "z")
+__all__ = ["CutCurve", "read_cuts", "is_curve_file", "CLOSING_STEPS"]
 
 CLOSING_STEPS = 1.5  # a curve whose last point is within this many steps of its first is closed (as sections)
 

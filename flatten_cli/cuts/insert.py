@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CutMesh", "LaidCurve", "lay_curves", "lay_along", "SNAP", "CURVE_MARK"]
+__all__ = ["CutMesh", "LaidCurve", "lay_curves", "lay_along", "edge_mask", "edge_set", "EdgeKeys", "SNAP", "CURVE_MARK"]
 
 CURVE_MARK = "curve:"  # marks named so hold the edges of each laid curve
 SNAP = 0.15  # of the tolerance: a cut point this close to a vertex or an edge is put on it
@@ -332,11 +332,7 @@ def lay_curves(vertices: np.ndarray, faces: np.ndarray, marks: dict[str, np.ndar
     """
     from ..errors import InputError
 
-    marked: dict[str, set[tuple[int, int]]] = {}
-    for name, mask in marks.items():
-        face_k, corner_k = np.nonzero(mask)
-        marked[name] = {_key(int(faces[f, c]), int(faces[f, (c + 1) % 3]))
-                        for f, c in zip(face_k, corner_k, strict=True)}
+    marked = {name: edge_set(faces, mask) for name, mask in marks.items()}
     cut: set[tuple[int, int]] = set()
     mesh = _Editable(vertices, faces, {"cut": cut, **marked})
     snap = SNAP * tolerance
@@ -369,7 +365,7 @@ def lay_curves(vertices: np.ndarray, faces: np.ndarray, marks: dict[str, np.ndar
         mesh.labelled[CURVE_MARK + curve.name] = {_key(x, y) for x, y in zip(path[:-1], path[1:], strict=True)}
         marked[CURVE_MARK + curve.name] = mesh.labelled[CURVE_MARK + curve.name]
     v, f = mesh.arrays()
-    return CutMesh(v, f, _edge_mask(f, cut), {name: _edge_mask(f, e) for name, e in marked.items()}, laid,
+    return CutMesh(v, f, edge_mask(f, cut), {name: edge_mask(f, e) for name, e in marked.items()}, laid,
                    mesh.parent[:mesh.nf].copy())
 
 
@@ -387,7 +383,7 @@ def _trim_overshoot(mesh: _Editable, path: list[int], cut: set[tuple[int, int]],
     """An open curve that runs a little past the cut or boundary it ends on (within reach of its end,
     then back to it) ends where it first meets that cut instead: the stub beyond would be a dart."""
     own = {_key(x, y) for x, y in zip(path[:-1], path[1:], strict=True)}
-    met = {w for edge in cut - own for w in edge} | {int(w) for w in mesh.boundary_edges().ravel()}
+    met = {w for edge in cut - own for w in edge} | set(mesh.boundary_edges().ravel().tolist())
     for forward in (False, True):
         walk = path if forward else path[::-1]
         travelled = 0.0
@@ -489,13 +485,36 @@ def _current_edges(mesh: _Editable, edges: np.ndarray) -> np.ndarray:
     return np.array(out, dtype=np.int64).reshape(-1, 2)
 
 
-def _edge_mask(faces: np.ndarray, edges: set[tuple[int, int]]) -> np.ndarray:
+class EdgeKeys:
+    """A set of edges (sorted vertex pairs of a mesh of n vertices) for vectorised membership tests."""
+
+    def __init__(self, edges: set[tuple[int, int]] | np.ndarray, n: int):
+        pairs = np.array(sorted(edges) if isinstance(edges, set) else edges, dtype=np.int64).reshape(-1, 2)
+        self.n = int(max(n, int(pairs.max()) + 1 if len(pairs) else 0))
+        self.keys = np.sort(np.minimum(pairs[:, 0], pairs[:, 1]) * self.n + np.maximum(pairs[:, 0], pairs[:, 1]))
+
+    def contains(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """bool, shaped as a: whether each edge a-b (either way) is in the set."""
+        a, b = np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64)
+        if not len(self.keys):
+            return np.zeros(a.shape, dtype=bool)
+        k = np.minimum(a, b) * self.n + np.maximum(a, b)
+        pos = np.clip(np.searchsorted(self.keys, k), 0, len(self.keys) - 1)
+        return self.keys[pos] == k
+
+    def __contains__(self, edge: tuple[int, int]) -> bool:
+        return bool(self.contains(np.array([edge[0]]), np.array([edge[1]]))[0])
+
+
+def edge_mask(faces: np.ndarray, edges: set[tuple[int, int]]) -> np.ndarray:
+    """(t, 3) bool: which edges of the faces (corner k to k + 1) are in the set of sorted vertex pairs."""
     if not edges:
         return np.zeros(faces.shape, dtype=bool)
-    n = int(faces.max()) + 1
-    marked = np.array(sorted(edges), dtype=np.int64)
-    keys = np.sort(marked[:, 0] * n + marked[:, 1])
-    a, b = faces, np.roll(faces, -1, axis=1)
-    k = np.minimum(a, b) * n + np.maximum(a, b)
-    pos = np.clip(np.searchsorted(keys, k), 0, len(keys) - 1)
-    return keys[pos] == k
+    return EdgeKeys(edges, int(faces.max()) + 1).contains(faces, np.roll(faces, -1, axis=1))
+
+
+def edge_set(faces: np.ndarray, mask: np.ndarray) -> set[tuple[int, int]]:
+    """The edges edge_mask marks, as sorted vertex pairs."""
+    face, corner = np.nonzero(mask)
+    a, b = faces[face, corner], faces[face, (corner + 1) % 3]
+    return set(zip(np.minimum(a, b).tolist(), np.maximum(a, b).tolist(), strict=True))

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CleanMesh", "clean_mesh", "edge_table"]
+__all__ = ["CleanMesh", "clean_mesh", "edge_table", "weld_points"]
 
 
 @dataclass(frozen=True)
@@ -30,8 +30,7 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, crack: float = 0.0) -> C
     v = np.asarray(vertices, dtype=float)
     f = np.asarray(faces, dtype=np.int64)
     diag = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0))) or 1.0
-    grid = np.round((v - v.min(axis=0)) / (1e-9 * diag)).astype(np.int64)
-    first, inverse = _unique_rows(grid)
+    first, inverse = weld_points(v)
     f = inverse[f]
     v = v[first]
     if crack > 0:
@@ -43,6 +42,13 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, crack: float = 0.0) -> C
     f = f[np.sort(keep)]
     used, f = np.unique(f, return_inverse=True)
     return CleanMesh(v[used], f.reshape(-1, 3), diag)
+
+
+def weld_points(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(first, inverse) of the points (n, 3) welded where they coincide to 1e-9 of their
+    bounding-box diagonal: the index of each kept point, and for every point its kept one."""
+    diag = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))) or 1.0
+    return _unique_rows(np.round((points - points.min(axis=0)) / (1e-9 * diag)).astype(np.int64))
 
 
 def _unique_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

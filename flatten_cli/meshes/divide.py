@@ -44,7 +44,6 @@ class FacetDivision:
     reference: CleanMesh  # the input as read (welded only where vertices coincide): what pieces are measured to
     neighbours: np.ndarray  # (t, 3) int: the facet across each edge, or -1
     cut_mask: np.ndarray | None = None  # (t, 3) bool: edge k lies on a style line (--cuts), or no cuts
-    region: np.ndarray | None = None  # (t,) the region between the cuts of each facet
 
     @property
     def blocked(self) -> np.ndarray:

@@ -14,10 +14,11 @@ import numpy as np
 from ..errors import InputError
 from .base import GridInput, SectionsInput, read_bytes, validate_grid
 
-__all__ = ["read_csv", "GRID_HEADER", "SECTION_HEADER"]
+__all__ = ["read_csv", "GRID_HEADER", "SECTION_HEADER", "CURVE_HEADER"]
 
 GRID_HEADER: tuple[str, ...] = ("i", "j", "x", "y", "z")
 SECTION_HEADER: tuple[str, ...] = ("section", "x", "y", "z")
+CURVE_HEADER: tuple[str, ...] = ("curve", "x", "y", "z")  # style lines (--cuts, cuts/curves.py), not a surface
 
 # Indices above this are surely a mistake, and keep i * nu + j far from int64 overflow.
 _MAX_INDEX = 2**31 - 1
@@ -40,7 +41,7 @@ def read_csv(path: str | os.PathLike[str]) -> GridInput | SectionsInput:
         return _read_grid_rows(path, lines, h + 1)
     if columns == SECTION_HEADER:
         return _read_section_rows(path, lines, h + 1)
-    if columns == ("curve", "x", "y", "z"):
+    if columns == CURVE_HEADER:
         raise InputError(path, "holds style lines (header curve,x,y,z), not a surface: give it with --cuts")
     found = ",".join(c[:20] for c in columns[:8]) + (",..." if len(columns) > 8 else "")
     hint = " (no header line?)" if _all_numbers(columns) else ""
