@@ -66,6 +66,7 @@ class PartsResult:
     complete: bool = True  # every piece within tolerance and nothing left uncovered
     cuts: dict[str, Any] | None = None  # the report's "cuts" block where the pieces grew between style lines
     style_lines: list[np.ndarray] = field(default_factory=list)  # those lines as laid, for pictures
+    junctions: int = 0  # where a mesh's sections split or join: seams sewn across a section plane
 
 
 def _triangulate_polygon(xy: np.ndarray) -> np.ndarray:
@@ -202,10 +203,14 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
                                               faces=division.reference.faces)
                 result = _stripe_parts(cleaned, options, whole_only=True)
                 reach = _reach(result, division.reference)
-                if result.complete and reach <= options.tolerance:
+                # sewn junctions are where sections are weakest: the facets win there when they need no more pieces
+                fewer = result.junctions and len(division.pieces) <= len(result.pieces)
+                if result.complete and reach <= options.tolerance and not fewer:
                     return result
                 why = ("sections left a stripe outside tolerance" if not result.complete else
-                       f"sections leave a point of the mesh {reach:.4g} from every piece")
+                       f"sections leave a point of the mesh {reach:.4g} from every piece" if reach > options.tolerance
+                       else f"sections need {len(result.pieces)} pieces and {result.junctions} junctions, "
+                            f"the facets {len(division.pieces)} pieces")
         except _Uncovered:
             why = "sections left part of the mesh uncovered"
         except (BudgetError, OptionsError) as exc:  # too many stripes, or a ruling search too large
@@ -341,7 +346,8 @@ def _stripe_parts(data: Any, options: Options, whole_only: bool = False) -> Part
 
     uncovered = division.get("not_covered") or any(c.get("not_covered") for c in division.get("caps", []))
     complete = not uncovered and all(p.stats.within_tolerance for p in pieces)
-    return PartsResult(np.vstack(tables), pieces, all_stripes, surface, direction, gap, patch, complete)
+    return PartsResult(np.vstack(tables), pieces, all_stripes, surface, direction, gap, patch, complete,
+                       junctions=len(division.get("junctions", [])))
 
 
 @dataclass

@@ -19,6 +19,8 @@ from flatten_cli.meshes.simplify import lattice_points, simplify_within
 from flatten_cli.options import Division, Options
 from flatten_cli.pipeline import flatten_file
 
+from .checking import assert_check_passes
+
 runner = CliRunner()
 
 
@@ -150,3 +152,55 @@ def test_a_tolerance_keeping_too_many_facets_is_refused_naming_one_that_works(tm
     (line,) = [x for x in result.output.splitlines() if x.startswith("error:")]
     assert "torus.stl" in line and "facets of the mesh" in line and "try -t" in line
     assert not (tmp_path / "out" / "torus").exists()
+
+
+def _tube_with_sliver_strip(width: float) -> tuple[np.ndarray, np.ndarray]:
+    """An open tube R=40, H=80 whose grid has one extra column ``width`` beside another: a strip of
+    slivers along its height, as marching cubes leaves where the surface grazes a grid plane."""
+    grid = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+    angles = np.sort(np.concatenate([grid, [grid[10] + width / 40]]))
+    heights = np.linspace(0, 80, 41)
+    a, z = np.meshgrid(angles, heights, indexing="ij")
+    v = np.column_stack([40 * np.cos(a.ravel()), 40 * np.sin(a.ravel()), z.ravel()])
+    n, m = len(angles), len(heights)
+    i, j = np.meshgrid(np.arange(n), np.arange(m - 1), indexing="ij")
+    p, q = i * m + j, ((i + 1) % n) * m + j
+    f = np.vstack([np.column_stack([p.ravel(), q.ravel(), q.ravel() + 1]),
+                   np.column_stack([p.ravel(), q.ravel() + 1, p.ravel() + 1])])
+    return v, f
+
+
+def test_a_strip_of_slivers_is_collapsed_before_the_facets() -> None:
+    from flatten_cli.meshes.clean import collapse_short_edges
+
+    v, f = _tube_with_sliver_strip(0.02)
+    mesh = clean_mesh(v, f)
+    collapsed, moved = collapse_short_edges(mesh, 0.05)
+    assert len(collapsed.vertices) == len(mesh.vertices) - 41  # the extra column joined its neighbour
+    assert 0.009 < moved < 0.011  # each pair met halfway
+    p = collapsed.vertices[collapsed.faces]
+    height = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1) / np.linalg.norm(
+        np.roll(p, -1, axis=1) - p, axis=2).max(axis=1)
+    assert height.min() > 1.0
+    _, _, neighbours = edge_table(collapsed.faces)
+    assert (neighbours >= 0).sum() == (neighbours >= 0).size - 2 * 64  # still a tube: only its two rims open
+    same, none = collapse_short_edges(mesh, 0.01)
+    assert none == 0.0 and same is mesh
+
+
+def test_no_piece_has_a_tongue_along_a_sliver_strip(tmp_path: Path) -> None:
+    import pyvista as pv
+
+    v, f = _tube_with_sliver_strip(0.02)
+    path = tmp_path / "tube.ply"
+    pv.PolyData(v, np.hstack([np.full((len(f), 1), 3), f]).ravel()).save(path)
+    tolerance = 0.5
+    result = flatten_file(path, tmp_path / "out", Options(tolerance=tolerance, division=Division.facets))
+    _pieces_keep_their_shape(result.pattern, tolerance)
+    import shapely
+
+    reach = tolerance / 20  # the shared checker's seam reach: a tongue narrower than this is two seams at once
+    for piece in result.pattern.pieces:  # opened by that reach, a piece loses no tongue (0.02 x 80 mm = 1.6 mm^2)
+        outline = shapely.Polygon(piece.flat[piece.outline])
+        assert outline.area - outline.buffer(-reach).buffer(reach).area < 0.2, piece.id
+    assert_check_passes(tmp_path / "out", path, tolerance)

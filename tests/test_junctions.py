@@ -29,7 +29,7 @@ def torus(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, np.ndarray, o
     folder = tmp_path_factory.mktemp("torus")
     path = folder / "ring.ply"
     mesh.save(path, binary=True)
-    result = flatten_file(path, folder / "out", Options(tolerance=TOLERANCE, axis=Axis.x))
+    result = flatten_file(path, folder / "out", Options(tolerance=TOLERANCE, axis=Axis.x, division=Division.sections))
     triangles = np.asarray(mesh.points)[np.asarray(mesh.faces).reshape(-1, 4)[:, 1:]]
     return path, triangles, result
 
@@ -118,7 +118,7 @@ def test_a_lopsided_ring_passes_the_acceptance_checker(tmp_path: Path) -> None:
     mesh.points = np.column_stack([x + 0.004 * y**2 + 0.05 * z, y + 0.003 * y**2, z + 0.002 * x * y])
     path = tmp_path / "lopsided.ply"
     mesh.save(path, binary=True)
-    result = flatten_file(path, tmp_path / "out", Options(tolerance=TOLERANCE, axis=Axis.x))
+    result = flatten_file(path, tmp_path / "out", Options(tolerance=TOLERANCE, axis=Axis.x, division=Division.sections))
     necks = [j["neck"] for j in result.pattern.report["surface"]["division"]["junctions"]]
     assert len(necks) == 2 and max(necks) < TOLERANCE
     assert_check_passes(tmp_path / "out", path, tolerance=TOLERANCE)
@@ -152,7 +152,7 @@ def legged_body(legs: int, n: int = 90) -> Any:
 def test_two_legs_each_foot_is_its_own_cap(tmp_path: Path) -> None:
     path = tmp_path / "pants.stl"
     legged_body(2).save(path)
-    result = flatten_file(path, tmp_path / "out", Options(tolerance=TOLERANCE))
+    result = flatten_file(path, tmp_path / "out", Options(tolerance=TOLERANCE, division=Division.sections))
     report = result.pattern.report
     division = report["surface"]["division"]
     assert len(division["junctions"]) == 1 and not division["not_covered"]

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CleanMesh", "clean_mesh", "edge_table", "weld_points"]
+__all__ = ["CleanMesh", "clean_mesh", "collapse_short_edges", "edge_table", "weld_points"]
 
 
 @dataclass(frozen=True)
@@ -42,6 +42,42 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, crack: float = 0.0) -> C
     f = f[np.sort(keep)]
     used, f = np.unique(f, return_inverse=True)
     return CleanMesh(v[used], f.reshape(-1, 3), diag)
+
+
+def collapse_short_edges(mesh: CleanMesh, length: float) -> tuple[CleanMesh, float]:
+    """The mesh with every cluster of vertices joined by edges shorter than ``length`` merged at
+    its mean, and how far that moved a vertex at most.
+
+    Marching cubes and CAD tessellators leave strips of slivers a few hundredths of a millimetre
+    wide; no simplification collapses them (a collapse there flips a sliver's normal), so they
+    would become pieces' tongues that narrow. A cluster reaching farther than ``length`` from its
+    mean (a chain of short edges) is left as it is.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    v, f = mesh.vertices, mesh.faces
+    if length <= 0 or len(f) == 0:
+        return mesh, 0.0
+    edges, _, _ = edge_table(f)
+    short = np.linalg.norm(v[edges[:, 1]] - v[edges[:, 0]], axis=1) < length
+    if not short.any():
+        return mesh, 0.0
+    i, j = edges[short, 0], edges[short, 1]
+    n = len(v)
+    _, label = connected_components(coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n)), directed=False)
+    size = np.bincount(label)
+    sums = np.zeros((len(size), 3))
+    np.add.at(sums, label, v)
+    mean = sums / size[:, None]
+    reach = np.zeros(len(size))
+    np.maximum.at(reach, label, np.linalg.norm(v - mean[label], axis=1))
+    merged = (size > 1) & (reach <= length)
+    target = np.where(merged[label], label + n, np.arange(n))  # merged clusters get new indices
+    points = np.vstack([v, mean])
+    moved = float(reach[merged].max()) if merged.any() else 0.0
+    out = clean_mesh(points, target[f])
+    return CleanMesh(out.vertices, out.faces, mesh.diagonal), moved
 
 
 def weld_points(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -18,7 +18,7 @@ from ..distance import TriangleSearch
 from ..errors import InputError
 from ..model import FlatPiece, PieceStats
 from ..options import Options
-from .clean import CleanMesh, clean_mesh, edge_table
+from .clean import CleanMesh, clean_mesh, collapse_short_edges, edge_table
 from .simplify import Simplified, lattice_points, simplify_within
 from .unfold import GrownPiece, crease_edges, grow_pieces, guide_field
 
@@ -26,6 +26,7 @@ __all__ = ["FacetDivision", "divide_into_facets", "facet_pieces", "sections_may_
 
 MAX_FACETS = 150_000  # pieces are grown facet by facet: beyond this a run would take minutes
 CRACK_FRACTION = 0.25  # boundary vertices closer than this share of the tolerance are one (an unwelded seam)
+SHORT_EDGE_FRACTION = 0.1  # edges shorter than this share of the tolerance are collapsed (sliver strips)
 CREASE_SCALE = 4.0  # creases are judged between the input's mean normals over this many tolerances
 BAND_EDGES = 2.0  # how far along the guide a piece reaches, in spans of a facet along it (90th percentile)
 
@@ -70,7 +71,8 @@ def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options
     if len(reference.faces) == 0:
         raise InputError(path, "no triangle of the mesh has any area")
     mesh = clean_mesh(reference.vertices, reference.faces, crack=CRACK_FRACTION * options.tolerance)
-    facets = simplify_within(mesh, options.tolerance)
+    mesh, moved = collapse_short_edges(mesh, SHORT_EDGE_FRACTION * options.tolerance)
+    facets = simplify_within(mesh, options.tolerance, moved=moved)
     if len(facets.faces) > MAX_FACETS:
         from ..errors import BudgetError
 

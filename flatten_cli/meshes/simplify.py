@@ -146,14 +146,15 @@ def _deviation(v: np.ndarray, f: np.ndarray, probe: np.ndarray, search: Triangle
     return to_surface, from_surface
 
 
-def simplify_within(mesh: CleanMesh, tolerance: float) -> Simplified:
-    """The coarsest quadric simplification found whose deviation is within BUDGET * tolerance.
+def simplify_within(mesh: CleanMesh, tolerance: float, moved: float = 0.0) -> Simplified:
+    """The coarsest quadric simplification found whose deviation is within BUDGET * tolerance,
+    less ``moved`` (how far the mesh was already moved from the input).
 
     Bisection on the number of triangles kept (on a log scale); a result is accepted only by its
     measured deviation, so the answer is never worse than the budget, and the input itself
     (deviation 0) is the fallback.
     """
-    budget = BUDGET * tolerance
+    budget = BUDGET * tolerance - moved
     v, f = mesh.vertices, mesh.faces
     search = TriangleSearch(v[f])
     points = _surface_points(mesh)
