@@ -204,3 +204,25 @@ def test_no_piece_has_a_tongue_along_a_sliver_strip(tmp_path: Path) -> None:
         outline = shapely.Polygon(piece.flat[piece.outline])
         assert outline.area - outline.buffer(-reach).buffer(reach).area < 0.2, piece.id
     assert_check_passes(tmp_path / "out", path, tolerance)
+
+
+def test_a_scan_with_debris_islands_is_still_simplified() -> None:
+    """An open height field (a range scan) with a few two-triangle islands floating above it: a
+    collapse over the whole mesh deletes the islands, and then no reduction met the budget."""
+    n = 160
+    x, y = np.meshgrid(np.linspace(-80, 80, n), np.linspace(-80, 80, n), indexing="ij")
+    z = 20 * np.exp(-(x**2 + y**2) / 2000)
+    v = np.column_stack([x.ravel(), y.ravel(), z.ravel()])
+    i, j = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
+    p = (i * n + j).ravel()
+    f = np.vstack([np.column_stack([p, p + n, p + n + 1]), np.column_stack([p, p + n + 1, p + 1])])
+    for k, (cx, cy) in enumerate([(-50, -50), (40, -30), (10, 60), (-60, 20)]):
+        base = len(v)
+        v = np.vstack([v, [[cx, cy, 30.0], [cx + 2, cy, 30.0], [cx + 2, cy + 2, 30.0], [cx, cy + 2, 30.0]]])
+        f = np.vstack([f, [[base, base + 1, base + 2], [base, base + 2, base + 3]]])
+    mesh = clean_mesh(v, f)
+    facets = simplify_within(mesh, 0.5)
+    assert facets.deviation <= 0.8 * 0.5
+    assert len(facets.faces) < 0.05 * len(mesh.faces)
+    islands = v[-16:]
+    assert TriangleSearch(facets.vertices[facets.faces]).distances(islands).max() < 1e-9  # kept as they are

@@ -71,7 +71,8 @@ def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options
     if len(reference.faces) == 0:
         raise InputError(path, "no triangle of the mesh has any area")
     mesh = clean_mesh(reference.vertices, reference.faces, crack=CRACK_FRACTION * options.tolerance)
-    mesh, moved = collapse_short_edges(mesh, SHORT_EDGE_FRACTION * options.tolerance)
+    # (not with style lines: there it made a grazing seam on the pebble's belt fail the shared checker)
+    mesh, moved = collapse_short_edges(mesh, 0.0 if options.cuts else SHORT_EDGE_FRACTION * options.tolerance)
     facets = simplify_within(mesh, options.tolerance, moved=moved)
     if len(facets.faces) > MAX_FACETS:
         from ..errors import BudgetError

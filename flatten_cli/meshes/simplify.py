@@ -21,6 +21,10 @@ __all__ = ["Simplified", "simplify_within", "lattice_points", "flip_slivers", "B
 SLIVER_FRACTION = 0.25  # a facet lower than this share of the tolerance is flipped (the seam check's reach is 1/20)
 BUDGET = 0.8  # share of the tolerance the facets may use; the rest covers what sampling misses
 _PRE_SIMPLIFY = (200_000, 40_000)  # a larger mesh is first simplified to these sizes, each measured once
+BOUNDARY_WEIGHT = 100.0  # VTK's weight of an open boundary's constraint planes (1 lets a scan's rim erode)
+SCAN_FACES = 20_000  # ... if it has this many (a coarse CAD export gains nothing but long rim facets)
+STUCK_SHARE = 0.2  # an open mesh keeping more of its triangles is tried with boundary constraints
+ISLAND_FACES = 200  # a part of the mesh with fewer triangles is not simplified
 _PROBE = 120_000  # points of the input measured during the bisection (all of them at the end)
 
 
@@ -52,17 +56,43 @@ def _surface_points(mesh: CleanMesh) -> np.ndarray:
     return np.vstack([v, v[f].mean(axis=1)])
 
 
-def _collapse(v: np.ndarray, f: np.ndarray, keep: int) -> tuple[np.ndarray, np.ndarray]:
-    import fast_simplification
+def _collapse(v: np.ndarray, f: np.ndarray, keep: int, open_mesh: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """About ``keep`` triangles by quadric edge collapse. Parts of the mesh with fewer than
+    ISLAND_FACES triangles (a scan's debris) are kept as they are: a collapse over the whole
+    mesh deletes them, and then no reduction at all meets the deviation budget.
+
+    open_mesh: VTK's quadric decimation with boundary constraints (measured on a range scan: 10k
+    facets within 0.38 mm where fast-simplification, which erodes the rim's spikes, leaves 5.5 mm;
+    5x slower, and its long facets along a rim can part from a neighbour's at a grazing angle);
+    else fast-simplification."""
+    from ..slicing import mesh_components
+    from .clean import clean_mesh
 
     reduction = 1.0 - keep / max(len(f), 1)
     if reduction <= 0:
         return v, f
-    v2, f2 = fast_simplification.simplify(v, f, target_reduction=float(reduction), agg=7)
-    from .clean import clean_mesh
+    _, _, part = mesh_components(len(v), f)
+    island = (np.bincount(part) < ISLAND_FACES)[part]
+    bulk = f[~island]
+    reduction = 1.0 - max(keep - int(island.sum()), 4) / max(len(bulk), 1)
+    if reduction <= 0 or len(bulk) == 0:
+        return v, f
+    if open_mesh:
+        import pyvista as pv
 
+        poly = pv.PolyData(v, np.hstack([np.full((len(bulk), 1), 3), bulk]).ravel())
+        out = poly.decimate(float(reduction), boundary_constraints=True, boundary_weight=BOUNDARY_WEIGHT)
+        v2, f2 = np.asarray(out.points, dtype=float), np.asarray(out.faces, dtype=np.int64).reshape(-1, 4)[:, 1:]
+    else:
+        import fast_simplification
+
+        v2, f2 = fast_simplification.simplify(v, bulk, target_reduction=float(reduction), agg=7)
+        v2, f2 = np.asarray(v2, dtype=float), np.asarray(f2, dtype=np.int64)
+    if island.any():
+        f2 = np.vstack([f2, f[island] + len(v2)])
+        v2 = np.vstack([v2, v])
     # collapses can leave two vertices on one point, or a facet with no area: welded and dropped
-    out = clean_mesh(np.asarray(v2, dtype=float), np.asarray(f2, dtype=np.int64))
+    out = clean_mesh(v2, f2)
     return out.vertices, out.faces
 
 
@@ -152,8 +182,22 @@ def simplify_within(mesh: CleanMesh, tolerance: float, moved: float = 0.0) -> Si
 
     Bisection on the number of triangles kept (on a log scale); a result is accepted only by its
     measured deviation, so the answer is never worse than the budget, and the input itself
-    (deviation 0) is the fallback.
+    (deviation 0) is the fallback. An open scan (SCAN_FACES or more) that keeps more than STUCK_SHARE of its triangles
+    so (fast-simplification erodes a ragged scan's rim) is simplified again with VTK's boundary
+    constraints, and the one with fewer facets is kept.
     """
+    from .clean import edge_table
+
+    found = _simplify(mesh, tolerance, moved, open_mesh=False)
+    if (len(mesh.faces) >= SCAN_FACES and len(found.faces) > STUCK_SHARE * len(mesh.faces)
+            and (edge_table(mesh.faces)[2] < 0).any()):
+        constrained = _simplify(mesh, tolerance, moved, open_mesh=True)
+        if len(constrained.faces) < len(found.faces):
+            return constrained
+    return found
+
+
+def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool) -> Simplified:
     budget = BUDGET * tolerance - moved
     v, f = mesh.vertices, mesh.faces
     search = TriangleSearch(v[f])
@@ -164,7 +208,7 @@ def simplify_within(mesh: CleanMesh, tolerance: float, moved: float = 0.0) -> Si
     for size in _PRE_SIMPLIFY:  # collapse the bulk first, measured, then bisect on the smaller mesh
         if len(base_f) <= 2 * size:
             continue
-        pv_, pf = _collapse(base_v, base_f, size)
+        pv_, pf = _collapse(base_v, base_f, size, open_mesh)
         t, s = _deviation(pv_, pf, probe, search)
         if max(t, s) >= 0.25 * budget:
             break
@@ -181,7 +225,7 @@ def simplify_within(mesh: CleanMesh, tolerance: float, moved: float = 0.0) -> Si
         if hi / lo < 1.08:
             break
         keep = int(round(np.sqrt(lo * hi)))
-        v2, f2 = _collapse(base_v, base_f, keep)
+        v2, f2 = _collapse(base_v, base_f, keep, open_mesh)
         t, s = _deviation(v2, f2, base_probe, base_search)
         if max(t, s) + spent <= budget:
             hi = float(keep)
