@@ -203,8 +203,9 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
                                               faces=division.reference.faces)
                 result = _stripe_parts(cleaned, options, whole_only=True)
                 reach = _reach(result, division.reference)
-                # sewn junctions are where sections are weakest: the facets win there when they need no more pieces
-                fewer = result.junctions and len(division.pieces) <= len(result.pieces)
+                # sewn junctions are where sections are weakest: the facets win there unless they need
+                # JUNCTION_PIECES times the pieces
+                fewer = result.junctions and len(division.pieces) <= JUNCTION_PIECES * len(result.pieces)
                 if result.complete and reach <= options.tolerance and not fewer:
                     return result
                 why = ("sections left a stripe outside tolerance" if not result.complete else
@@ -231,6 +232,9 @@ def _reach(result: PartsResult, mesh: Any) -> float:
     covered = TriangleSearch(triangles).distances(np.vstack([v, v[f].mean(axis=1)]))
     hugged = TriangleSearch(v[f]).distances(np.vstack([triangles.reshape(-1, 3), triangles.mean(axis=1)]))
     return float(max(covered.max(), hugged.max()))
+
+
+JUNCTION_PIECES = 1.5  # facets over sections with junctions while they need at most this many times the pieces
 
 
 class _Uncovered(Exception):

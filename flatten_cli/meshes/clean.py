@@ -44,25 +44,39 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, crack: float = 0.0) -> C
     return CleanMesh(v[used], f.reshape(-1, 3), diag)
 
 
-def collapse_short_edges(mesh: CleanMesh, length: float) -> tuple[CleanMesh, float]:
+def collapse_short_edges(mesh: CleanMesh, length: float, passes: int = 3) -> tuple[CleanMesh, float]:
     """The mesh with every cluster of vertices joined by edges shorter than ``length`` merged at
-    its mean, and how far that moved a vertex at most.
+    its mean, again while merging leaves such edges (at most ``passes`` times), and how far that
+    moved a vertex at most (each input vertex to the nearest vertex left).
 
     Marching cubes and CAD tessellators leave strips of slivers a few hundredths of a millimetre
     wide; no simplification collapses them (a collapse there flips a sliver's normal), so they
-    would become pieces' tongues that narrow. A cluster reaching farther than ``length`` from its
-    mean (a chain of short edges) is left as it is.
+    would become pieces' tongues that narrow, or pieces of one sliver. A cluster reaching farther
+    than ``length`` from its mean (a chain of short edges) is left as it is.
     """
+    out = mesh
+    for _ in range(passes):
+        out, merged = _collapse_once(out, length)
+        if not merged:
+            break
+    if out is mesh:
+        return mesh, 0.0
+    from scipy.spatial import cKDTree
+
+    return out, float(cKDTree(out.vertices).query(mesh.vertices)[0].max())
+
+
+def _collapse_once(mesh: CleanMesh, length: float) -> tuple[CleanMesh, bool]:
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
     v, f = mesh.vertices, mesh.faces
     if length <= 0 or len(f) == 0:
-        return mesh, 0.0
+        return mesh, False
     edges, _, _ = edge_table(f)
     short = np.linalg.norm(v[edges[:, 1]] - v[edges[:, 0]], axis=1) < length
     if not short.any():
-        return mesh, 0.0
+        return mesh, False
     i, j = edges[short, 0], edges[short, 1]
     n = len(v)
     _, label = connected_components(coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n)), directed=False)
@@ -73,11 +87,11 @@ def collapse_short_edges(mesh: CleanMesh, length: float) -> tuple[CleanMesh, flo
     reach = np.zeros(len(size))
     np.maximum.at(reach, label, np.linalg.norm(v - mean[label], axis=1))
     merged = (size > 1) & (reach <= length)
+    if not merged.any():
+        return mesh, False
     target = np.where(merged[label], label + n, np.arange(n))  # merged clusters get new indices
-    points = np.vstack([v, mean])
-    moved = float(reach[merged].max()) if merged.any() else 0.0
-    out = clean_mesh(points, target[f])
-    return CleanMesh(out.vertices, out.faces, mesh.diagonal), moved
+    out = clean_mesh(np.vstack([v, mean]), target[f])
+    return CleanMesh(out.vertices, out.faces, mesh.diagonal), True
 
 
 def weld_points(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -101,68 +101,66 @@ def flip_slivers(v: np.ndarray, f: np.ndarray, min_height: float) -> np.ndarray:
     edge) flipped with its neighbour across that edge, where the flip makes both facets taller.
 
     Such a corner moves less than min_height off the surface, but its two short edges would run
-    along the neighbour's edge a hair apart: no seam could be sewn there.
+    along the neighbour's edge a hair apart: no seam could be sewn there. All slivers are judged
+    at once; a facet wanted by two flips waits for the next round.
     """
     from .clean import edge_table
 
     f = f.copy()
+    n = len(v) + 1
     for _ in range(8):
         p = v[f]
         lengths = np.linalg.norm(np.roll(p, -1, axis=1) - p, axis=2)  # edge k: corner k -> k + 1
         area2 = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
         longest = lengths.argmax(axis=1)
         height = area2 / np.maximum(lengths.max(axis=1), 1e-300)
-        slivers = np.flatnonzero(height < min_height)
-        if len(slivers) == 0:
+        sliver = np.flatnonzero(height < min_height)
+        if len(sliver) == 0:
             break
         _, _, nb = edge_table(f)
-        edges = {tuple(sorted(e)) for e in np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]).tolist()}
-        changed = np.zeros(len(f), dtype=bool)
-        flipped = 0
-        for s_ in slivers:
-            k = int(longest[s_])
-            g = int(nb[s_, k])
-            if g < 0 or changed[s_] or changed[g]:
-                continue
-            a, b, c = int(f[s_, k]), int(f[s_, (k + 1) % 3]), int(f[s_, (k + 2) % 3])
-            d = next(int(x) for x in f[g] if x != a and x != b)
-            if tuple(sorted((c, d))) in edges:
-                continue
-            if not _convex(v[a], v[d], v[b], v[c]):
-                continue  # flipping a reflex quadrangle would fold it over
-            new = np.array([[a, d, c], [d, b, c]])
-            q = v[new]
-            heights = np.linalg.norm(np.cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]), axis=1) / np.linalg.norm(
-                np.roll(q, -1, axis=1) - q, axis=2).max(axis=1)
-            if heights.min() <= height[s_]:
-                continue
-            f[s_], f[g] = new
-            edges.add(tuple(sorted((c, d))))
-            changed[s_] = changed[g] = True
-            flipped += 1
-        if flipped == 0:
+        k = longest[sliver]
+        g = nb[sliver, k]
+        sliver, k, g = sliver[g >= 0], k[g >= 0], g[g >= 0]
+        a, b, c = f[sliver, k], f[sliver, (k + 1) % 3], f[sliver, (k + 2) % 3]
+        other = f[g]
+        d = other[np.arange(len(g)), np.argmax((other != a[:, None]) & (other != b[:, None]), axis=1)]
+        existing = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1) @ [n, 1])
+        key = np.minimum(c, d) * n + np.maximum(c, d)
+        ok = ~np.isin(key, existing) & _convex(v[a], v[d], v[b], v[c])
+        first = np.array([[a, d, c], [d, b, c]]).transpose(2, 0, 1)  # (m, 2, 3)
+        q = v[first]
+        new_height = np.linalg.norm(np.cross(q[..., 1, :] - q[..., 0, :], q[..., 2, :] - q[..., 0, :]), axis=-1) / (
+            np.linalg.norm(np.roll(q, -1, axis=2) - q, axis=-1).max(axis=-1))
+        ok &= new_height.min(axis=1) > height[sliver]
+        # a facet in two flips, or a new edge made twice, waits
+        faces_used = np.bincount(np.concatenate([sliver[ok], g[ok]]), minlength=len(f))
+        keys_used = np.unique(key[ok], return_counts=True)
+        twice = keys_used[0][keys_used[1] > 1]
+        ok &= (faces_used[sliver] == 1) & (faces_used[g] == 1) & ~np.isin(key, twice)
+        if not ok.any():
             break
+        f[sliver[ok]] = first[ok, 0]
+        f[g[ok]] = first[ok, 1]
     return f
 
 
-def _convex(a: np.ndarray, d: np.ndarray, b: np.ndarray, c: np.ndarray) -> bool:
-    """Whether the quadrangle a, d, b, c (in this order around) is convex in its mean plane:
-    its diagonals a-b and d-c cross."""
-    n = np.cross(b - a, d - c)
-    if not np.linalg.norm(n) > 0:
-        return False
-    e1 = (b - a) / np.linalg.norm(b - a)
-    e2 = np.cross(n / np.linalg.norm(n), e1)
+def _convex(a: np.ndarray, d: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """(m,) bool: whether each quadrangle a, d, b, c (m, 3 each; in this order around) is convex in
+    its mean plane: its diagonals a-b and d-c cross."""
+    nrm = np.cross(b - a, d - c)
+    size = np.linalg.norm(nrm, axis=1)
+    e1 = (b - a) / np.maximum(np.linalg.norm(b - a, axis=1, keepdims=True), 1e-300)
+    e2 = np.cross(nrm / np.maximum(size, 1e-300)[:, None], e1)
 
     def xy(p: np.ndarray) -> np.ndarray:
-        return np.array([np.dot(p - a, e1), np.dot(p - a, e2)])
+        return np.column_stack([np.einsum("ij,ij->i", p - a, e1), np.einsum("ij,ij->i", p - a, e2)])
 
     pa, pb, pc, pd = xy(a), xy(b), xy(c), xy(d)
 
-    def side(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> float:
-        return float((q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0]))
+    def side(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+        return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0])
 
-    return side(pa, pb, pc) * side(pa, pb, pd) < 0 and side(pc, pd, pa) * side(pc, pd, pb) < 0
+    return (size > 0) & (side(pa, pb, pc) * side(pa, pb, pd) < 0) & (side(pc, pd, pa) * side(pc, pd, pb) < 0)
 
 
 def _deviation(v: np.ndarray, f: np.ndarray, probe: np.ndarray, search: TriangleSearch) -> tuple[float, float]:
