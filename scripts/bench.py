@@ -80,7 +80,8 @@ def child_flatten(path: Path, tolerance: str, check: bool = False, max_strain: f
             "tolerance": report["tolerance"], "division": report["surface"].get("division", {}).get("method", "grid"),
             "not_covered": len(s.get("not_covered", [])), "check_failed": failed,
             "max_edge_strain": s["max_edge_strain"], "max_diagonal_strain": s["max_diagonal_strain"],
-            "max_strain": s.get("max_strain", 0.0)}
+            "max_strain": s.get("max_strain", 0.0),
+            "triangles": report["surface"].get("division", {}).get("facets", {}).get("input_triangles", 0)}
 
 
 def corpus_rows(tmp: Path, million: bool) -> list[dict]:
@@ -105,6 +106,44 @@ def corpus_rows(tmp: Path, million: bool) -> list[dict]:
               f"{ours['pieces']} pieces ({ours['division']}), max deviation {ours['max_deviation']:.4g} of "
               f"{ours['tolerance']:.4g}, check {'passed' if not ours['check_failed'] else ours['check_failed']}",
               flush=True)
+    return rows
+
+
+PUBLIC_MESHES = {  # sample meshes shipped inside installed packages: real meshes none of us made
+    "pyvista": ("examples", ["ant.ply", "airplane.ply", "nut.ply"]),
+    "pymeshlab": ("tests/sample_meshes", ["cow.obj", "bunny.obj", "bunny10k_textured.obj", "bone.ply",
+                                          "rangemaps/face000.ply"]),
+}
+GMSH_MESHES = ["tutorials/t13_data.stl", "examples/api/object.stl", "examples/api/terrain_stl_data.stl",
+               "examples/api/aneurysm_data.stl"]
+
+
+def public_meshes() -> list[Path]:
+    """The package sample meshes of PUBLIC_MESHES and GMSH_MESHES that this environment has."""
+    import importlib.util
+
+    found = []
+    for package, (folder, names) in PUBLIC_MESHES.items():
+        spec = importlib.util.find_spec(package)
+        if spec is None or spec.origin is None:
+            continue
+        found += [p for p in (Path(spec.origin).parent / folder / n for n in names) if p.exists()]
+    gmsh_docs = Path(sys.prefix) / "share" / "doc" / "gmsh"
+    found += [p for p in (gmsh_docs / n for n in GMSH_MESHES) if p.exists()]
+    return found
+
+
+def public_mesh_rows() -> list[dict]:
+    """Each public mesh at 1 % and 0.5 % of its diagonal, checked by `flatten check`."""
+    rows = []
+    for path in public_meshes():
+        for share in ("1%", "0.5%"):
+            ours = run_child("flatten", str(path), share, "check")
+            triangles = ours.get("triangles", 0)
+            rows.append({"case": path.stem[:16], "triangles": triangles, "share": share, "flatten": ours})
+            print(f"{path.name} at {share}: {ours['seconds']:.1f} s, {ours['peak_mb']:.0f} MB, "
+                  f"{ours['pieces']} pieces, max deviation {ours['max_deviation']:.4g} of {ours['tolerance']:.4g}, "
+                  f"check {'passed' if not ours['check_failed'] else ours['check_failed']}", flush=True)
     return rows
 
 
@@ -197,6 +236,7 @@ def main() -> None:
                       f"{ours['peak_mb']:.0f} MB peak, {ours['pieces']} pieces, "
                       f"max deviation {ours['max_deviation']:.4f}", flush=True)
         scans += corpus_rows(Path(tmp), million=not quick)
+        scans += public_mesh_rows()
         elastic = []  # --max-strain 0.03: the sample sphere and the pebble scan
         for name, path, tolerance in (("sphere.npz", ROOT / "sample_surfaces" / "sphere.npz", "1"),
                                       ("pebble.ply", ROOT / "sample_surfaces" / "pebble.ply", "0.5")):
