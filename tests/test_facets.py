@@ -216,7 +216,7 @@ def test_a_scan_with_debris_islands_is_still_simplified() -> None:
     i, j = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
     p = (i * n + j).ravel()
     f = np.vstack([np.column_stack([p, p + n, p + n + 1]), np.column_stack([p, p + n + 1, p + 1])])
-    for k, (cx, cy) in enumerate([(-50, -50), (40, -30), (10, 60), (-60, 20)]):
+    for cx, cy in [(-50, -50), (40, -30), (10, 60), (-60, 20)]:
         base = len(v)
         v = np.vstack([v, [[cx, cy, 30.0], [cx + 2, cy, 30.0], [cx + 2, cy + 2, 30.0], [cx, cy + 2, 30.0]]])
         f = np.vstack([f, [[base, base + 1, base + 2], [base, base + 2, base + 3]]])
