@@ -24,7 +24,8 @@ _PRE_SIMPLIFY = (200_000, 40_000)  # a larger mesh is first simplified to these 
 BOUNDARY_WEIGHT = 100.0  # VTK's weight of an open boundary's constraint planes (1 lets a scan's rim erode)
 SCAN_FACES = 20_000  # ... if it has this many (a coarse CAD export gains nothing but long rim facets)
 STUCK_SHARE = 0.2  # an open mesh keeping more of its triangles is tried with boundary constraints
-ISLAND_FACES = 200  # a part of the mesh with fewer triangles is not simplified
+ISLAND_FACES = 200  # a part of the mesh with fewer triangles (and under ISLAND_SHARE of them) is not simplified
+ISLAND_SHARE = 0.01  # (a model built of small parts, a low-poly ant's legs, is simplified as a whole)
 _PROBE = 120_000  # points of the input measured during the bisection (all of them at the end)
 
 
@@ -58,7 +59,7 @@ def _surface_points(mesh: CleanMesh) -> np.ndarray:
 
 def _collapse(v: np.ndarray, f: np.ndarray, keep: int, open_mesh: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """About ``keep`` triangles by quadric edge collapse. Parts of the mesh with fewer than
-    ISLAND_FACES triangles (a scan's debris) are kept as they are: a collapse over the whole
+    ISLAND_FACES triangles and ISLAND_SHARE of all (a scan's debris) are kept as they are: a collapse over the whole
     mesh deletes them, and then no reduction at all meets the deviation budget.
 
     open_mesh: VTK's quadric decimation with boundary constraints (measured on a range scan: 10k
@@ -72,7 +73,7 @@ def _collapse(v: np.ndarray, f: np.ndarray, keep: int, open_mesh: bool = False) 
     if reduction <= 0:
         return v, f
     _, _, part = mesh_components(len(v), f)
-    island = (np.bincount(part) < ISLAND_FACES)[part]
+    island = (np.bincount(part) < min(ISLAND_FACES, ISLAND_SHARE * len(f)))[part]
     bulk = f[~island]
     reduction = 1.0 - max(keep - int(island.sum()), 4) / max(len(bulk), 1)
     if reduction <= 0 or len(bulk) == 0:
