@@ -184,6 +184,32 @@ def process_times(grid: Path, out: Path, repeats: int = 5) -> dict:
     return {key: float(np.median(times)) for key, times in runs.items()}
 
 
+def nesting_rows(tmp: Path, quick: bool) -> list[dict]:
+    """`flatten nest` at its default budget: the sample sphere's pieces (5 mm allowance, 1000 mm roll), and
+    (not quick) the job of the sphere, torus and shoe-last samples on one marker. Goal (issue 14): the sphere
+    under 20 s, the job at utilisation 0.60 or more."""
+    flatten = str(Path(sys.executable).with_name("flatten"))
+    samples = ROOT / "sample_surfaces"
+    inputs = {"sphere": samples / "sphere.npz", "torus": samples / "torus.npz", "shoe_last": samples / "shoe_last.csv"}
+    jobs = [("sphere", ["sphere"])] + ([] if quick else [("sphere + torus + shoe last", list(inputs))])
+    runs = tmp / "nest-runs"
+    for name in {n for _, names in jobs for n in names}:
+        subprocess.run([flatten, "run", str(inputs[name]), "-o", str(runs), "--seam-allowance", "5", "--quiet"],
+                       check=True)
+    rows = []
+    for k, (case, names) in enumerate(jobs):
+        out = tmp / f"marker-{k}"
+        started = time.perf_counter()
+        subprocess.run([flatten, "nest", *[str(runs / n) for n in names], "-o", str(out), "--quiet"], check=True)
+        seconds = time.perf_counter() - started
+        summary = json.loads((out / "marker.json").read_text())["summary"]
+        rows.append({"case": case, "pieces": summary["pieces"], "seconds": seconds,
+                     "utilisation": summary["utilisation"], "length": summary["sheet"][1]})
+        print(f"nest {case}: {summary['pieces']} pieces, {seconds:.1f} s, utilisation {summary['utilisation']:.3f}, "
+              f"{summary['sheet'][1]:.0f} mm of a {summary['sheet'][0]:.0f} mm roll", flush=True)
+    return rows
+
+
 def run_child(*args: str) -> dict:
     started = time.perf_counter()
     proc = subprocess.Popen([sys.executable, __file__, "--child", *args], stdout=subprocess.PIPE, text=True)
@@ -247,9 +273,13 @@ def main() -> None:
         hemisphere = Path(tmp) / "hemisphere.npy"
         np.save(hemisphere, sphere_grid(401, 201, south=0.0))
         start_up = process_times(hemisphere, Path(tmp) / "out")
+        nests = nesting_rows(Path(tmp), quick)
     print(f"whole process, hemisphere 401x201 at -t 0.1 (median of 5): flatten {start_up['flatten']:.2f} s,"
           f" libigl LSCM {start_up['lscm']:.2f} s, ratio {start_up['flatten'] / start_up['lscm']:.2f}"
           f" (goal 0.8); flatten --help {start_up['help']:.2f} s (goal 0.3)")
+    for r in nests:
+        print(f"nesting {r['case']}: {r['pieces']} pieces in {r['seconds']:.1f} s, utilisation {r['utilisation']:.3f}"
+              f" (goals: the sphere under 20 s, the job 0.60)")
     header = (f"{'case':<26}{'ours s':>9}{'peak MB':>9}{'pieces':>8}{'max dev':>9}{'edge strain':>13}"
               f"{'LSCM s':>9}{'peak MB':>9}{'LSCM strain':>13}{'ours/LSCM':>11}")
     print(header)
