@@ -207,8 +207,10 @@ def test_no_piece_has_a_tongue_along_a_sliver_strip(tmp_path: Path) -> None:
 
 
 def test_a_scan_with_debris_islands_is_still_simplified() -> None:
-    """An open height field (a range scan) with a few two-triangle islands floating above it: a
-    collapse over the whole mesh deletes the islands, and then no reduction met the budget."""
+    """An open height field (a range scan) with a few beads of debris floating above it: a collapse
+    over the whole mesh shrinks the beads away, and then no reduction met the budget."""
+    import pyvista as pv
+
     n = 160
     x, y = np.meshgrid(np.linspace(-80, 80, n), np.linspace(-80, 80, n), indexing="ij")
     z = 20 * np.exp(-(x**2 + y**2) / 2000)
@@ -216,13 +218,14 @@ def test_a_scan_with_debris_islands_is_still_simplified() -> None:
     i, j = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
     p = (i * n + j).ravel()
     f = np.vstack([np.column_stack([p, p + n, p + n + 1]), np.column_stack([p, p + n + 1, p + 1])])
+    bead = pv.Icosphere(radius=1.5, nsub=1)  # 80 triangles
+    bead_v, bead_f = np.asarray(bead.points), np.asarray(bead.faces).reshape(-1, 4)[:, 1:]
     for cx, cy in [(-50, -50), (40, -30), (10, 60), (-60, 20)]:
-        base = len(v)
-        v = np.vstack([v, [[cx, cy, 30.0], [cx + 2, cy, 30.0], [cx + 2, cy + 2, 30.0], [cx, cy + 2, 30.0]]])
-        f = np.vstack([f, [[base, base + 1, base + 2], [base, base + 2, base + 3]]])
+        f = np.vstack([f, bead_f + len(v)])
+        v = np.vstack([v, bead_v + [cx, cy, 30.0]])
     mesh = clean_mesh(v, f)
     facets = simplify_within(mesh, 0.5)
     assert facets.deviation <= 0.8 * 0.5
     assert len(facets.faces) < 0.05 * len(mesh.faces)
-    islands = v[-16:]
-    assert TriangleSearch(facets.vertices[facets.faces]).distances(islands).max() < 1e-9  # kept as they are
+    beads = v[-4 * len(bead_v):]
+    assert TriangleSearch(facets.vertices[facets.faces]).distances(beads).max() < 1e-9  # kept as they are
