@@ -205,8 +205,8 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
                 reach = _reach(result, division.reference)
                 # sewn junctions are where sections are weakest: the facets win there unless they need
                 # JUNCTION_PIECES times the pieces
-                fewer = result.junctions and len(division.pieces) <= JUNCTION_PIECES * len(result.pieces)
-                if result.complete and reach <= options.tolerance and not fewer:
+                facets_win = result.junctions and len(division.pieces) <= JUNCTION_PIECES * len(result.pieces)
+                if result.complete and reach <= options.tolerance and not facets_win:
                     return result
                 why = ("sections left a stripe outside tolerance" if not result.complete else
                        f"sections leave a point of the mesh {reach:.4g} from every piece" if reach > options.tolerance
