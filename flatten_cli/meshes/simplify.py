@@ -57,7 +57,16 @@ def _surface_points(mesh: CleanMesh) -> np.ndarray:
     return np.vstack([v, v[f].mean(axis=1)])
 
 
-def _collapse(v: np.ndarray, f: np.ndarray, keep: int, open_mesh: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def _islands(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """(t,) bool: the faces of parts under ISLAND_FACES triangles and ISLAND_SHARE of the mesh."""
+    from ..slicing import mesh_components
+
+    _, _, part = mesh_components(len(v), f)
+    return (np.bincount(part) < min(ISLAND_FACES, ISLAND_SHARE * len(f)))[part]
+
+
+def _collapse(v: np.ndarray, f: np.ndarray, keep: int, island: np.ndarray,
+              open_mesh: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """About ``keep`` triangles by quadric edge collapse. Parts of the mesh with fewer than
     ISLAND_FACES triangles and ISLAND_SHARE of all (a scan's debris) are kept as they are: a collapse over the whole
     mesh deletes them, and then no reduction at all meets the deviation budget.
@@ -66,14 +75,11 @@ def _collapse(v: np.ndarray, f: np.ndarray, keep: int, open_mesh: bool = False) 
     facets within 0.38 mm where fast-simplification, which erodes the rim's spikes, leaves 5.5 mm;
     5x slower, and its long facets along a rim can part from a neighbour's at a grazing angle);
     else fast-simplification."""
-    from ..slicing import mesh_components
     from .clean import clean_mesh
 
     reduction = 1.0 - keep / max(len(f), 1)
     if reduction <= 0:
         return v, f
-    _, _, part = mesh_components(len(v), f)
-    island = (np.bincount(part) < min(ISLAND_FACES, ISLAND_SHARE * len(f)))[part]
     bulk = f[~island]
     reduction = 1.0 - max(keep - int(island.sum()), 4) / max(len(bulk), 1)
     if reduction <= 0 or len(bulk) == 0:
@@ -118,14 +124,14 @@ def flip_slivers(v: np.ndarray, f: np.ndarray, min_height: float) -> np.ndarray:
         sliver = np.flatnonzero(height < min_height)
         if len(sliver) == 0:
             break
-        _, _, nb = edge_table(f)
+        edges, _, nb = edge_table(f)
         k = longest[sliver]
         g = nb[sliver, k]
         sliver, k, g = sliver[g >= 0], k[g >= 0], g[g >= 0]
         a, b, c = f[sliver, k], f[sliver, (k + 1) % 3], f[sliver, (k + 2) % 3]
         other = f[g]
         d = other[np.arange(len(g)), np.argmax((other != a[:, None]) & (other != b[:, None]), axis=1)]
-        existing = np.unique(np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1) @ [n, 1])
+        existing = edges[:, 0] * n + edges[:, 1]  # sorted pairs, each once
         key = np.minimum(c, d) * n + np.maximum(c, d)
         ok = ~np.isin(key, existing) & _convex(v[a], v[d], v[b], v[c])
         first = np.array([[a, d, c], [d, b, c]]).transpose(2, 0, 1)  # (m, 2, 3)
@@ -187,27 +193,30 @@ def simplify_within(mesh: CleanMesh, tolerance: float, moved: float = 0.0) -> Si
     """
     from .clean import edge_table
 
-    found = _simplify(mesh, tolerance, moved, open_mesh=False)
-    if (len(mesh.faces) >= SCAN_FACES and len(found.faces) > STUCK_SHARE * len(mesh.faces)
-            and (edge_table(mesh.faces)[2] < 0).any()):
-        constrained = _simplify(mesh, tolerance, moved, open_mesh=True)
+    v, f = mesh.vertices, mesh.faces
+    search = TriangleSearch(v[f])  # the input as measured by both passes
+    points = _surface_points(mesh)
+    rng = np.random.default_rng(0)
+    probe = points if len(points) <= _PROBE else points[rng.choice(len(points), _PROBE, replace=False)]
+    import copy
+
+    found = _simplify(mesh, tolerance, moved, False, search, points, probe, copy.deepcopy(rng))
+    if (len(f) >= SCAN_FACES and len(found.faces) > STUCK_SHARE * len(f) and (edge_table(f)[2] < 0).any()):
+        constrained = _simplify(mesh, tolerance, moved, True, search, points, probe, rng)
         if len(constrained.faces) < len(found.faces):
             return constrained
     return found
 
 
-def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool) -> Simplified:
+def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, search: TriangleSearch,
+              points: np.ndarray, probe: np.ndarray, rng: np.random.Generator) -> Simplified:
     budget = BUDGET * tolerance - moved
     v, f = mesh.vertices, mesh.faces
-    search = TriangleSearch(v[f])
-    points = _surface_points(mesh)
-    rng = np.random.default_rng(0)
-    probe = points if len(points) <= _PROBE else points[rng.choice(len(points), _PROBE, replace=False)]
     base_v, base_f, spent = v, f, 0.0
     for size in _PRE_SIMPLIFY:  # collapse the bulk first, measured, then bisect on the smaller mesh
         if len(base_f) <= 2 * size:
             continue
-        pv_, pf = _collapse(base_v, base_f, size, open_mesh)
+        pv_, pf = _collapse(base_v, base_f, size, _islands(base_v, base_f), open_mesh)
         t, s = _deviation(pv_, pf, probe, search)
         if max(t, s) >= 0.25 * budget:
             break
@@ -220,11 +229,12 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool) 
         base_probe = base_probe[rng.choice(len(base_probe), _PROBE, replace=False)]
     if base_f is not f:
         best = (base_v, base_f, spent, spent)
+    base_island = _islands(base_v, base_f)
     for _ in range(14):
         if hi / lo < 1.08:
             break
         keep = int(round(np.sqrt(lo * hi)))
-        v2, f2 = _collapse(base_v, base_f, keep, open_mesh)
+        v2, f2 = _collapse(base_v, base_f, keep, base_island, open_mesh)
         t, s = _deviation(v2, f2, base_probe, base_search)
         if max(t, s) + spent <= budget:
             hi = float(keep)
