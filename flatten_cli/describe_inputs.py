@@ -70,8 +70,8 @@ def _facet_plan(data: Any, options: Options) -> str:
 
 def _sections_plan(data: Any, tol: float) -> tuple[np.ndarray, str]:
     """The slicing axis and one line: the runs of sections along it and their stripe estimate."""
-    from .bodies import axis_vector, mesh_runs, seam_vector
-    from .inspect import stripe_estimate
+    from .curvature import stripe_estimate
+    from .meshes.bodies import axis_vector, mesh_runs, seam_vector
 
     axis = axis_vector(data.vertices, "auto", data.faces)
     runs, division = mesh_runs(data, axis, seam_vector(Options().seam.value), tol)
@@ -84,7 +84,7 @@ def _sections_plan(data: Any, tol: float) -> tuple[np.ndarray, str]:
 
 
 def describe_other(path: Any, data: Any, options: Options | None = None) -> list[str]:
-    from .inspect import curvatures, stripe_estimate
+    from .curvature import curvatures, stripe_estimate
 
     options = options or Options()
     tol = options.tolerance
@@ -93,7 +93,7 @@ def describe_other(path: Any, data: Any, options: Options | None = None) -> list
     units = data.units or "not stated (mm assumed)"
     lines = [f"file: {path}"]
     if data.kind == "mesh":
-        from .slicing import mesh_components
+        from .meshes.slicing import mesh_components
 
         v, f = data.vertices, data.faces
         parts, _, _ = mesh_components(len(v), f)
@@ -109,7 +109,7 @@ def describe_other(path: Any, data: Any, options: Options | None = None) -> list
                   f"closed: {'yes (no boundary edges)' if boundary == 0 else f'no ({boundary} boundary edges)'}",
                   axis_line, *curv, sections, _facet_plan(data, options)]
     elif data.kind == "sections":
-        from .section_parts import section_grid
+        from .meshes.section_stack import section_grid
         from .surface import GridSurface
 
         grid, closed, _ = section_grid(data, Options())

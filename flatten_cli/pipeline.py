@@ -14,14 +14,14 @@ import numpy as np
 from . import progress
 from .layout import layout_pieces
 from .model import FlatPiece, Pattern
-from .options import Direction, Method, Metric, Options, Units
+from .options import Method, Options, Units
 from .pattern import cutting_pieces, cutting_report, prepare_pieces
-from .pieces import StripPiece, stripe_pieces
 from .readers import GridInput, read_input
-from .stripes import Stripe, approximate
-from .surface import Directrix, GridSurface
+from .stripes import Stripe
+from .striping import assemble_pieces, flatten_surface
+from .surface import GridSurface
 
-__all__ = ["RunResult", "flatten_file", "flatten_surface", "grid_area", "resolved_tolerance", "units_warning"]
+__all__ = ["RunResult", "flatten_file", "grid_area", "resolved_tolerance", "units_warning"]
 
 PLAUSIBLE_DIAGONAL_MM = (5.0, 50_000.0)  # a part smaller than a fingernail or longer than a hull: units, likely
 
@@ -43,66 +43,6 @@ def grid_area(points: np.ndarray) -> float:
     t1 = np.linalg.norm(np.cross(b - a, d - a), axis=-1)
     t2 = np.linalg.norm(np.cross(d - a, c - a), axis=-1)
     return float(0.5 * (t1.sum() + t2.sum()))
-
-
-def flatten_surface(surface: GridSurface, options: Options, margin: float = 0.0) -> tuple[list[Stripe], str]:
-    """Stripes over the surface in the chosen direction; with auto, the direction that needs
-    fewer stripes (then less total deviation). Returns (stripes, "u" | "v").
-    margin: deviation kept in reserve for the grid's own interpolation error."""
-    candidates = {"v": lambda: surface, "u": surface.transposed}
-    order = ["v", "u"] if options.direction == Direction.auto else [options.direction.value]
-    best: tuple[list[Stripe], str] | None = None
-    for name in order:
-        cap = len(best[0]) if best else None
-        stripes = approximate(candidates[name](), options.tolerance, options.metric, options.split,
-                              options.stripes, cap=cap, margin=margin)
-        if stripes is None:
-            continue
-        if best is None or len(stripes) < len(best[0]) or (
-            len(stripes) == len(best[0])
-            and sum(s.max_deviation for s in stripes) < sum(s.max_deviation for s in best[0])
-        ):
-            best = (stripes, name)
-    assert best is not None
-    return best
-
-
-def _piece_ids(pieces_per_stripe: list[list[StripPiece]]) -> list[str]:
-    width = max(2, len(str(len(pieces_per_stripe))))
-    ids = []
-    for n, group in enumerate(pieces_per_stripe, start=1):
-        base = f"S{n:0{width}d}"
-        ids += [base] if len(group) == 1 else [base + chr(ord("a") + k) for k in range(len(group))]
-    return ids
-
-
-def _assemble(stripes: list[Stripe], options: Options) -> tuple[np.ndarray, list[FlatPiece]]:
-    """Flat pieces with vertex ids into one 3D vertex table, shared along common directrices."""
-    groups = [stripe_pieces(s, options.tolerance, options.metric == Metric.max) for s in stripes]
-    offsets: dict[int, int] = {}
-    tables: list[np.ndarray] = []
-    total = 0
-
-    def offset(d: Directrix) -> int:
-        nonlocal total
-        if id(d) not in offsets:
-            offsets[id(d)] = total
-            tables.append(d.points[:-1] if d.closed else d.points)
-            total += len(tables[-1])
-        return offsets[id(d)]
-
-    pieces = []
-    for piece_id, sp in zip(_piece_ids(groups), [p for g in groups for p in g], strict=True):
-        ends = (sp.stripe.lower, sp.stripe.upper)
-        ids = np.empty(len(sp.source), dtype=np.int64)
-        for side, d in enumerate(ends):
-            sel = sp.source[:, 0] == side
-            idx = sp.source[sel, 1]
-            if d.closed:
-                idx = idx % (len(d.points) - 1)  # the closing sample is the first one
-            ids[sel] = offset(d) + idx
-        pieces.append(FlatPiece(piece_id, ids, sp.flat, sp.triangles, sp.outline, sp.rulings, sp.stats))
-    return np.vstack(tables), pieces
 
 
 def _stripe_entry(piece: FlatPiece) -> dict[str, Any]:
@@ -204,13 +144,13 @@ def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResul
     units = options.units or Units(grid.units or "mm")
     options = dataclasses.replace(options, units=units, tolerance=resolved_tolerance(grid, options))
     patch = None
-    if not isinstance(grid, GridInput):  # meshes, cross-sections, STEP: several parts (parts.py)
+    if not isinstance(grid, GridInput):  # meshes, cross-sections, STEP: several parts (meshes/flatten.py)
         if options.method != Method.dc:
             from .errors import OptionsError
 
             raise OptionsError(f"--method {options.method.value} works on grids (.npz, .npy, grid .csv, .vts); "
                                f"this input is a {grid.kind}: use --method dc")
-        from .parts import flatten_parts
+        from .meshes.flatten import flatten_parts
 
         progress.report("dividing", f"a {grid.kind}")
         parts = flatten_parts(grid, options)
@@ -235,7 +175,7 @@ def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResul
         details = {"elastic": elastic.details}
     elif options.method == Method.dc:
         stripes, direction = flatten_surface(surface, options, margin=gap)
-        points_3d, pieces = _assemble(stripes, options)
+        points_3d, pieces = assemble_pieces(stripes, options)
     else:  # the paper's comparison methods (flatten_cli/methods)
         from .methods import method_function
 

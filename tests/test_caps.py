@@ -13,7 +13,7 @@ import pytest
 from typer.testing import CliRunner
 
 from flatten_cli.cli import app
-from flatten_cli.slicing import MeshSlicer, clip_beyond
+from flatten_cli.meshes.slicing import MeshSlicer, clip_beyond
 
 from .checking import assert_check_passes
 
@@ -204,7 +204,7 @@ def test_curved_cap_passes_the_acceptance_checker(tmp_path: Path, name: str) -> 
 
 
 def test_a_slanted_section_turns_to_meet_the_rim_square() -> None:
-    from flatten_cli.sections import squared_ends
+    from flatten_cli.meshes.directrices import squared_ends
 
     # a flat disk of RADIUS in z = 0 (a fan), cut by the line y = 0.9 RADIUS: it meets the rim at 26 degrees
     theta = np.linspace(0, 2 * np.pi, 720, endpoint=False)

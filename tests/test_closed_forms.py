@@ -7,8 +7,8 @@ import pytest
 
 from flatten_cli.options import Direction, Metric, Options, Split, StripeSettings
 from flatten_cli.pieces import stripe_pieces
-from flatten_cli.pipeline import flatten_surface
 from flatten_cli.stripes import StripeBuilder, approximate
+from flatten_cli.striping import flatten_surface
 from flatten_cli.surface import GridSurface
 
 from .surfaces import cone_frustum, cylinder, sphere
@@ -122,7 +122,7 @@ def test_a_band_whose_image_would_overlap_itself_is_cut_along_rulings():
 
 @pytest.mark.parametrize("radius,tolerance", [(100.0, 0.5), (100.0, 0.1), (50.0, 0.5)])
 def test_stripe_estimate_integrates_the_sagitta_along_the_meridian(radius, tolerance):
-    from flatten_cli.inspect import stripe_estimate
+    from flatten_cli.curvature import stripe_estimate
 
     pts, _, _ = sphere(radius)
     # stripes of width w = sqrt(8 R tol) along a meridian of length pi R

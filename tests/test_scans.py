@@ -16,8 +16,8 @@ from typer.testing import CliRunner
 
 from flatten_cli.cli import app
 from flatten_cli.errors import InputError
+from flatten_cli.meshes.slicing import MeshSlicer, chain_segments
 from flatten_cli.readers import MeshInput, SectionsInput, read_input
-from flatten_cli.slicing import MeshSlicer, chain_segments
 
 from .checking import assert_check_passes
 from .fuzzing import assert_reads_or_input_error, edited

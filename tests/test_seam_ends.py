@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from flatten_cli.meshes.seams import REFINED_SHARE, refine_near_junctions
 from flatten_cli.model import FlatPiece, PieceStats
-from flatten_cli.seam_ends import REFINED_SHARE, refine_near_junctions
 
 STATS = PieceStats((0.0, 1.0), 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, True, 0)
 

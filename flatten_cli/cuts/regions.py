@@ -142,7 +142,7 @@ def cut_division(division: Any, curves: list[CutCurve], options: Any) -> tuple[A
     cut, the regions). Errors (a curve off the surface, one that cannot be laid) name the cut file."""
     from ..meshes.clean import edge_table
     from ..meshes.simplify import Simplified
-    from ..slicing import mesh_components
+    from ..meshes.slicing import mesh_components
 
     facets = division.facets
     v, f = facets.vertices, facets.faces

@@ -79,8 +79,8 @@ def elastic_grid(surface: GridSurface, options: Options,
     reference: (q, 3, 3) the triangles the grid was sampled from (a mesh): every piece is measured
     to them too.
     """
+    from ..meshes.regions import planar_cap
     from ..methods.common import boundary_loop
-    from ..parts import planar_cap
 
     directions = ("v", "u") if options.direction == Direction.auto else (options.direction.value,)
     rim_area = [0.0, 0.0]

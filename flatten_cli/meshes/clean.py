@@ -123,7 +123,7 @@ def _stitch_cracks(v: np.ndarray, f: np.ndarray, gap: float) -> tuple[np.ndarray
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
 
-    from ..slicing import chain_segments
+    from .slicing import chain_segments
 
     a = f.reshape(-1)
     b = np.roll(f, -1, axis=1).reshape(-1)

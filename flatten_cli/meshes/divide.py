@@ -65,7 +65,7 @@ def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options
 
     vertices (n, 3), faces (t, 3): the mesh as read.
     """
-    from ..slicing import mesh_components
+    from .slicing import mesh_components
 
     reference = clean_mesh(vertices, faces)
     if len(reference.faces) == 0:
@@ -101,8 +101,8 @@ def sections_may_serve(division: FacetDivision, axis: np.ndarray, seam: np.ndarr
     """Whether plane sections across the axis can divide this mesh: run on its facets (a coarse
     copy, cheap to slice), they leave no slab uncovered, and every crease runs across the axis
     (the rim of an end face), not along it for more than a tenth of the diagonal."""
-    from ..bodies import mesh_runs
     from ..readers.base import MeshInput
+    from .bodies import mesh_runs
 
     v, f = division.facets.vertices, division.facets.faces
     face, corner = np.nonzero(division.crease_mask)

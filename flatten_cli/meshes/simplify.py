@@ -59,7 +59,7 @@ def _surface_points(mesh: CleanMesh) -> np.ndarray:
 
 def _islands(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """(t,) bool: the faces of parts under ISLAND_FACES triangles and ISLAND_SHARE of the mesh."""
-    from ..slicing import mesh_components
+    from .slicing import mesh_components
 
     _, _, part = mesh_components(len(v), f)
     return (np.bincount(part) < min(ISLAND_FACES, ISLAND_SHARE * len(f)))[part]

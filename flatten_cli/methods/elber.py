@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ..inspect import curvatures
+from ..curvature import curvatures
 from ..options import Direction, Metric, Options
 from ..stripes import Stripe, StripeBuilder
 from ..surface import GridSurface
@@ -89,7 +89,7 @@ def elber_stripes(surface: GridSurface, options: Options, margin: float,
 
 def flatten(surface: GridSurface, options: Options, margin: float) -> MethodResult:
     """Elber's ruled stripes in the chosen direction (auto: the one needing fewer stripes)."""
-    from ..pipeline import _assemble  # the same pieces and shared vertices as the core
+    from ..striping import assemble_pieces  # the same pieces and shared vertices as the core
 
     candidates = {"v": lambda: surface, "u": surface.transposed}
     order = ["v", "u"] if options.direction == Direction.auto else [options.direction.value]
@@ -106,6 +106,6 @@ def flatten(surface: GridSurface, options: Options, margin: float) -> MethodResu
             best = (stripes, counts, name)
     assert best is not None
     stripes, counts, direction = best
-    points_3d, pieces = _assemble(stripes, options)
+    points_3d, pieces = assemble_pieces(stripes, options)
     details: dict[str, Any] = {"rulings": "u' = u (same parameter on both iso-curves)", **counts}
     return MethodResult(points_3d, pieces, direction, stripes=stripes, details=details)

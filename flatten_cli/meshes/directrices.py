@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from ..surface import Directrix, polyline_required_count
 from .slicing import MeshSlicer, Section
-from .surface import Directrix, polyline_required_count
 
 __all__ = ["Track", "SectionSurface", "plane_basis", "align_loop", "resample_polyline", "closest_on_loop",
            "squared_ends", "SQUARE_DEPTH"]
@@ -149,7 +149,7 @@ SQUARE_DEPTH = 1.5  # of the reach: how far from the rim a cap's section turns t
 def _on_mesh(points: np.ndarray, tri: np.ndarray, boxes: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     """(p, 3) the closest point of the mesh to each of a few points (p, 3) close to it.
     tri : (t, 3, 3) the mesh's triangles ; boxes : their (t, 3) lower and upper corners"""
-    from .distance import closest_points_on_triangles
+    from ..distance import closest_points_on_triangles
 
     margin = float(np.ptp(points, axis=0).max()) + 1e-9
     lo, hi = points.min(axis=0) - margin, points.max(axis=0) + margin
@@ -324,7 +324,7 @@ class SectionSurface:
         part: the surface itself, which a stripe is measured against (not its sampled sections).
         The search is built at the first call and kept."""
         if self._search is None:
-            from .distance import TriangleSearch
+            from ..distance import TriangleSearch
 
             faces = self.slicer.faces[self.slicer.face_component == self.track.component]
             self._search = TriangleSearch(self.slicer.vertices[faces])

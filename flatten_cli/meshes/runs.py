@@ -8,15 +8,15 @@ from typing import Any
 
 import numpy as np
 
+from ..distance import points_to_triangles
+from ..errors import InputError
+from ..options import Direction, Options
+from ..readers.base import MeshInput
+from ..stripes import Stripe
 from .bodies import axis_vector, mesh_runs, seam_vector
 from .caps import CURVED_CAP_FRACTION, cap_axis, cap_region, faces_beyond_loop, standout
-from .distance import points_to_triangles
-from .errors import InputError
-from .options import Direction, Options
-from .parts import CapPiece, Part, planar_cap
-from .readers.base import MeshInput
-from .sections import plane_basis
-from .stripes import Stripe
+from .directrices import plane_basis
+from .regions import CapPiece, Part, planar_cap
 
 __all__ = ["mesh_parts"]
 

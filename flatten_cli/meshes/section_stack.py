@@ -13,13 +13,13 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
-from .options import Options
-from .parts import CapPiece, Part, planar_cap
-from .readers.base import SectionsInput
-from .sections import align_loop, plane_basis, resample_polyline
-from .stripes import Stripe
-from .surface import GridSurface
+from ..errors import InputError
+from ..options import Options
+from ..readers.base import SectionsInput
+from ..stripes import Stripe
+from ..surface import GridSurface
+from .directrices import align_loop, plane_basis, resample_polyline
+from .regions import CapPiece, Part, planar_cap
 
 __all__ = ["SMOOTH_FRACTION", "section_grid", "section_parts"]
 

@@ -15,7 +15,7 @@ section stands out of that section's plane by more than CURVED_CAP_FRACTION of t
 Where a section reaches the rim at a slant, it turns to meet the rim square over its last
 stretch (sections.squared_ends): each cap piece then has square corners at the rim instead of a
 sharp one running on along it, and the outlines near those corners are cut into short edges
-(seam_ends.refine_near_junctions), so both sides of every seam have the same length near it.
+(seams.refine_near_junctions), so both sides of every seam have the same length near it.
 
 Where the wall stands above the cap's level at an extreme of the cap along its slicing axis, the
 cap's section there leaves the rim and comes back to the same point, a fold within one piece
@@ -33,10 +33,10 @@ from typing import Any
 
 import numpy as np
 
-from .model import FlatPiece
-from .options import Metric, Options
-from .readers.base import MeshInput
-from .sections import closest_on_loop
+from ..model import FlatPiece
+from ..options import Metric, Options
+from ..readers.base import MeshInput
+from .directrices import closest_on_loop
 from .slicing import clip_beyond
 
 __all__ = ["CURVED_CAP_FRACTION", "SEAM_REACH", "standout", "faces_beyond_loop", "cap_region", "cap_axis",
@@ -210,7 +210,7 @@ def seal_to_rim(piece: FlatPiece, corners: np.ndarray, rim: np.ndarray, rim_ids:
     same length on both sides (the band takes the sections' ends in turn: split_rim_edges). The
     piece's vertices that are rim vertices take the band's vertex ids.
     """
-    from .parts import _triangulate_polygon
+    from .regions import triangulate_polygon
 
     on, position, vertex = on_rim(corners, rim)
     ids = np.asarray(piece.vertex_ids, dtype=np.int64).copy()
@@ -277,7 +277,7 @@ def seal_to_rim(piece: FlatPiece, corners: np.ndarray, rim: np.ndarray, rim_ids:
         left = np.array([-along[1], along[0]])
         away = -np.sign(float((flat[third] - fa) @ left)) * np.sign(extreme)
         lens_flat = fa + st[:, :1] * along + st[:, 1:] * away * left
-        local = _triangulate_polygon(st)
+        local = triangulate_polygon(st)
         if len(np.unique(local)) != len(st):
             continue  # a lens that is no simple polygon: left as is (the checker will tell)
         lf = lens_flat[local]
@@ -307,10 +307,10 @@ def split_rim_edges(piece: FlatPiece, rim_ids: np.ndarray, segment: np.ndarray, 
     rim_ids : (k,) int  the vertex ids of the band's last directrix (the rim), in order
     segment, t, ids : (m,) each  a point rim[segment] + t (rim[segment + 1] - rim[segment]),
               0 < t < 1, and its vertex id
-    The points lie on the edges, so the fans they make (seam_ends.split_outline_edges) lie in
+    The points lie on the edges, so the fans they make (seams.split_outline_edges) lie in
     their triangles' planes and their flat images are exact.
     """
-    from .seam_ends import split_outline_edges
+    from .seams import split_outline_edges
 
     vid = np.asarray(piece.vertex_ids, dtype=np.int64)
     outline = np.asarray(piece.outline, dtype=np.int64)
@@ -342,7 +342,7 @@ def measure_sealed(pieces: list[FlatPiece], corners: list[np.ndarray], surface: 
     their corners, and the mesh's vertices) to the stripe's pieces, and the pieces' vertices,
     triangle centroids and edge midpoints to the cap's mesh; the mean over the surface samples.
     """
-    from .distance import points_to_triangles
+    from ..distance import points_to_triangles
 
     mesh_v, mesh_f = surface.slicer.vertices, surface.slicer.faces
     mesh_tri = mesh_v[mesh_f]

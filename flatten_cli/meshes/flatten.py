@@ -7,112 +7,21 @@ each piece named by its part (B1-S03: run B1, stripe 3; B1-C1: a cap of run B1; 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from ..errors import InputError
+from ..model import FlatPiece, PieceStats
+from ..options import Division, Options
+from ..stripes import Stripe, widen_remainder
+from ..surface import GridSurface
 from .caps import SEAM_REACH
-from .errors import InputError
-from .model import FlatPiece, PieceStats
-from .options import Direction, Division, Options
-from .sections import SectionSurface
-from .stripes import Stripe, widen_remainder
-from .surface import GridSurface
+from .directrices import SectionSurface
+from .regions import CapPiece, Part, PartsResult
 
-__all__ = ["Part", "PartsResult", "flatten_parts", "planar_cap", "CapPiece"]
-
-
-@dataclass
-class CapPiece:
-    """A planar piece: 3D points (k, 3) on its plane, flat (k, 2) the same points in the plane's own
-    coordinates (an exact isometry), triangles (t, 3), outline (k,) the boundary loop."""
-
-    points: np.ndarray
-    flat: np.ndarray
-    triangles: np.ndarray
-    outline: np.ndarray
-    max_deviation: float = 0.0
-    mean_deviation: float = 0.0
-    level: float = 0.0
-
-
-@dataclass
-class Part:
-    """One piece of the division: a surface to cover with stripes, and/or planar caps."""
-
-    name: str
-    kind: str  # band | face | cap
-    surface: Any = None  # GridSurface | SectionSurface
-    direction: Direction | None = None  # fixed direction (sections are the directrices), or None
-    margin: float = 0.0
-    caps: list[tuple[str, str, Any]] = field(default_factory=list)  # (end "lo"/"hi", name, builder)
-    info: dict[str, Any] = field(default_factory=dict)
-    # (band, end "lo"/"hi"): this part is a curved cap sewn to that band's last directrix; it is
-    # flattened after the band (caps.py)
-    rim_of: tuple[Part, str] | None = None
-
-
-@dataclass
-class PartsResult:
-    points_3d: np.ndarray
-    pieces: list[FlatPiece]
-    stripes: list[Stripe]
-    surface: Any
-    direction: str
-    gap: float
-    patch: Callable[[dict[str, Any]], None]
-    complete: bool = True  # every piece within tolerance and nothing left uncovered
-    cuts: dict[str, Any] | None = None  # the report's "cuts" block where the pieces grew between style lines
-    style_lines: list[np.ndarray] = field(default_factory=list)  # those lines as laid, for pictures
-    junctions: int = 0  # where a mesh's sections split or join: seams sewn across a section plane
-
-
-def _triangulate_polygon(xy: np.ndarray) -> np.ndarray:
-    """(t, 3) triangles of a simple polygon (k, 2) by constrained Delaunay, as vertex indices."""
-    import shapely
-    from scipy.spatial import cKDTree
-
-    poly = shapely.Polygon(xy)
-    if not poly.is_valid:
-        poly = shapely.make_valid(poly)
-        poly = max(getattr(poly, "geoms", [poly]), key=lambda g: getattr(g, "area", 0.0))
-    tris = shapely.constrained_delaunay_triangles(poly)
-    coords = np.array([np.asarray(t.exterior.coords)[:3] for t in tris.geoms])  # (t, 3, 2)
-    if len(coords) == 0:
-        return np.zeros((0, 3), dtype=np.int64)
-    _, idx = cKDTree(xy).query(coords.reshape(-1, 2))
-    tri = idx.reshape(-1, 3)
-    tri = tri[(tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])]
-    return tri
-
-
-def planar_cap(loop: np.ndarray, normal: np.ndarray) -> CapPiece:
-    """The flat piece closing a planar loop.
-
-    loop   : (k, 3) float  the boundary, in order, not repeating its first point
-    normal : (3,) the side the piece is seen from (outward), so the flat image is not mirrored
-    The points are projected onto their best plane first, so the piece is exactly flat and
-    its flat image keeps every 3D edge length.
-    """
-    centre = loop.mean(axis=0)
-    _, _, vt = np.linalg.svd(loop - centre, full_matrices=False)
-    n = vt[2] if np.dot(vt[2], normal) >= 0 else -vt[2]
-    e1 = vt[0]
-    e2 = np.cross(n, e1)
-    rel = loop - centre
-    xy = np.column_stack([rel @ e1, rel @ e2])
-    points = centre + xy[:, :1] * e1 + xy[:, 1:] * e2
-    x, y = xy[:, 0], xy[:, 1]
-    area = 0.5 * float((x * np.roll(y, -1) - np.roll(x, -1) * y).sum())
-    outline = np.arange(len(loop)) if area > 0 else np.arange(len(loop))[::-1].copy()
-    tri = _triangulate_polygon(xy)
-    # counter-clockwise in the plane
-    a, b, c = xy[tri[:, 0]], xy[tri[:, 1]], xy[tri[:, 2]]
-    signed = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
-    tri = np.where((signed < 0)[:, None], tri[:, [0, 2, 1]], tri)
-    return CapPiece(points, xy, tri, outline)
+__all__ = ["flatten_parts"]
 
 
 def _cap_flat_piece(name: str, cap: CapPiece, tolerance: float, offset: int) -> FlatPiece:
@@ -168,7 +77,7 @@ def _rim(part: Part, flattened: dict[int, tuple[list[Stripe], np.ndarray, int, r
 
     rim = d.points[:-1]
     gap, at = cKDTree(pts).query(rim)
-    if gap.max() > 0:  # pragma: no cover - _assemble writes every directrix point as it is
+    if gap.max() > 0:  # pragma: no cover - assemble_pieces writes every directrix point as it is
         return None
     return rim, offset + at, band.surface.axis
 
@@ -180,15 +89,15 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
     creases, every slab of it covered, every stripe within tolerance), else into pieces of its
     simplified facets (meshes/), which serve any mesh.
     """
-    from .errors import BudgetError, OptionsError
-    from .options import Division
+    from ..errors import BudgetError, OptionsError
+    from ..options import Division
 
     if options.max_strain > 0:
         return _elastic_parts(data, options)
     if data.kind != "mesh" or options.division == Division.sections:
         return _stripe_parts(data, options)
     from .bodies import axis_vector, seam_vector
-    from .meshes.divide import divide_into_facets, sections_may_serve
+    from .divide import divide_into_facets, sections_may_serve
 
     division = divide_into_facets(data.vertices, data.faces, options, data.path)
     why = "--division facets"
@@ -225,7 +134,7 @@ def _reach(result: PartsResult, mesh: Any) -> float:
     """The largest distance between the pieces and the mesh, both ways (its vertices and centres
     to the pieces, the pieces' corners and centres to the mesh), exact: a check of the sections'
     own measurement, which follows the sections and cannot see what they miss (a fin, a flap)."""
-    from .distance import TriangleSearch
+    from ..distance import TriangleSearch
 
     triangles = np.vstack([result.points_3d[p.vertex_ids][p.triangles] for p in result.pieces])
     v, f = mesh.vertices, mesh.faces
@@ -244,20 +153,20 @@ class _Uncovered(Exception):
 def _stripe_parts(data: Any, options: Options, whole_only: bool = False) -> PartsResult:
     """Stripes and caps of every part of a mesh, sections or STEP input, as one set of pieces.
     whole_only: give up (_Uncovered) as soon as the division of a mesh leaves a slab uncovered."""
-    from .pipeline import _assemble, flatten_surface
+    from ..striping import assemble_pieces, flatten_surface
 
     if data.kind == "mesh":
-        from .mesh_parts import mesh_parts
+        from .runs import mesh_parts
 
         parts, division = mesh_parts(data, options)
         if whole_only and division.get("not_covered"):
             raise _Uncovered()
     elif data.kind == "sections":
-        from .section_parts import section_parts
+        from .section_stack import section_parts
 
         parts, division = section_parts(data, options)
     elif data.kind == "step":
-        from .step_parts import step_parts
+        from .step_faces import step_parts
 
         parts, division = step_parts(data, options)
     else:  # pragma: no cover - the readers make only these kinds
@@ -291,7 +200,7 @@ def _stripe_parts(data: Any, options: Options, whole_only: bool = False) -> Part
                 stripes = widen_remainder(part.surface, stripes, opts, margin)
             directions.append(direction)
             gap = max(gap, margin)
-            pts, group = _assemble(stripes, options)
+            pts, group = assemble_pieces(stripes, options)
             corners = [pts[piece.vertex_ids] for piece in group]
             for piece in group:
                 piece.vertex_ids = piece.vertex_ids + total
@@ -327,7 +236,7 @@ def _stripe_parts(data: Any, options: Options, whole_only: bool = False) -> Part
     if not pieces:
         raise InputError(data.path, "nothing to flatten: no part of the input is a usable surface")
     if sewn_caps:
-        from .seam_ends import refine_near_junctions
+        from .seams import refine_near_junctions
 
         chosen = sorted(sewn_caps)
         table, refined = refine_near_junctions(np.vstack(tables), [pieces[k] for k in chosen], options.tolerance)
@@ -365,7 +274,7 @@ class _MeshFrame:
 
 
 def _facet_parts(data: Any, options: Options, division: Any = None, why: str = "") -> PartsResult:
-    from .meshes.divide import divide_into_facets
+    from .divide import divide_into_facets
 
     if division is None:
         division = divide_into_facets(data.vertices, data.faces, options, data.path)
@@ -375,24 +284,24 @@ def _facet_parts(data: Any, options: Options, division: Any = None, why: str = "
 def _facet_result(data: Any, division: Any, options: Options, why: str, merged: bool) -> PartsResult:
     """The pieces of a mesh's facets: with --cuts the facets split along the style lines first and the
     pieces grown between them (cuts/regions.py); merged: the exact pieces merged within the strain."""
-    from .meshes.divide import facet_pieces
+    from .divide import facet_pieces
 
     regions = None
     if options.cuts:
-        from .cuts.curves import read_cuts
-        from .cuts.regions import cut_division
+        from ..cuts.curves import read_cuts
+        from ..cuts.regions import cut_division
 
         division, regions = cut_division(division, read_cuts(list(options.cuts)), options)
     grown = division.pieces
     if merged:
-        from .elastic.mesh_merge import merge_pieces
+        from ..elastic.mesh_merge import merge_pieces
 
         v, f = division.facets.vertices, division.facets.faces
         grown = merge_pieces(v, f, division.neighbours, division.blocked, grown, options.max_strain,
                              options.max_ease)
     names = None
     if regions is not None:
-        from .cuts.regions import piece_names
+        from ..cuts.regions import piece_names
 
         names = piece_names(regions, grown)
     points, pieces, block = facet_pieces(division, options, grown=grown, names=names)
@@ -405,7 +314,7 @@ def _facet_result(data: Any, division: Any, options: Options, why: str, merged: 
         block["why"] = why
     cuts, lines = None, []
     if regions is not None:
-        from .cuts.regions import region_of_pieces
+        from ..cuts.regions import region_of_pieces
 
         cuts, lines = regions.block(pieces, region_of_pieces(regions, grown)), regions.lines
 
@@ -419,11 +328,11 @@ def _facet_result(data: Any, division: Any, options: Options, why: str, merged: 
 
 def _elastic_parts(data: Any, options: Options) -> PartsResult:
     """Elastic pieces (--max-strain) of every part: bands of each part's grid, its planar caps exact."""
-    from .elastic.pieces import elastic_grid
-    from .errors import OptionsError
+    from ..elastic.pieces import elastic_grid
+    from ..errors import OptionsError
 
     if data.kind == "sections":
-        from .section_parts import _planar_residual, section_parts
+        from .section_stack import _planar_residual, section_parts
 
         parts, division = section_parts(data, options)
         axis = np.asarray(division["axis"], dtype=float)
@@ -431,7 +340,7 @@ def _elastic_parts(data: Any, options: Options) -> PartsResult:
         caps_of = {id(p): tuple(-axis if end == "lo" else axis for end, _, _ in p.caps) for p in parts}
         ends_of = {id(p): [end for end, _, _ in p.caps] for p in parts}
     elif data.kind == "step":
-        from .step_parts import step_parts
+        from .step_faces import step_parts
 
         parts, division = step_parts(data, options)
         if any(not isinstance(p.surface, GridSurface) for p in parts):
@@ -480,7 +389,7 @@ def _elastic_facets(data: Any, options: Options) -> PartsResult:
     """Elastic pieces of a mesh: bands of its sections where they serve it (one smooth body, one
     run, planar ends at most, as the exact division decides), else its exact facet pieces merged
     while within the strain (elastic/mesh_merge.py)."""
-    from .meshes.divide import divide_into_facets
+    from .divide import divide_into_facets
 
     division = divide_into_facets(data.vertices, data.faces, options, data.path)
     why = "--division facets"
@@ -498,10 +407,10 @@ def _elastic_facets(data: Any, options: Options) -> PartsResult:
 def _elastic_sections(data: Any, division: Any, options: Options) -> PartsResult | None:
     """Elastic bands of a mesh that is one run of sections (None where it is not): the run sampled
     as a grid of sections, its planar ends exact caps, every piece measured against the mesh."""
+    from ..elastic.pieces import elastic_grid
     from .bodies import axis_vector, seam_vector
-    from .elastic.pieces import elastic_grid
-    from .mesh_parts import mesh_parts
-    from .meshes.divide import sections_may_serve
+    from .divide import sections_may_serve
+    from .runs import mesh_parts
 
     axis = axis_vector(data.vertices, options.axis.value, data.faces)
     if not sections_may_serve(division, axis, seam_vector(options.seam.value)):

@@ -2,7 +2,7 @@
 
 Near a junction (where three pieces meet: a cap's section ending on the band's rim) and where a
 piece's side leaves a seam at a grazing angle, a piece's outline runs close to a neighbour's
-boundary without lying on it. (parts.py refines the pieces of curved caps and of their bands; a
+boundary without lying on it. (meshes/flatten.py refines the pieces of curved caps and of their bands; a
 neck's junction keeps its own marks, bodies._marked.) There its edges are cut into
 short ones, at most REFINED_SHARE of the tolerance long, so that whatever compares the pieces'
 outlines by proximity (a seam check, a nesting clearance) sees the same length on both sides of a
@@ -19,7 +19,7 @@ import dataclasses
 
 import numpy as np
 
-from .model import FlatPiece
+from ..model import FlatPiece
 
 __all__ = ["NEAR_SHARE", "REFINED_SHARE", "refine_near_junctions", "split_outline_edges"]
 

@@ -26,8 +26,8 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .readers.base import MeshInput
-from .sections import SectionSurface, Track
+from ..readers.base import MeshInput
+from .directrices import SectionSurface, Track
 from .slicing import MeshSlicer, Section, mesh_components
 
 __all__ = ["AXES", "SEAMS", "Run", "axis_vector", "seam_vector", "mesh_runs", "end_face_levels", "join_junctions",
@@ -289,7 +289,7 @@ def facet_gap(vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray) -> floa
 
 def mesh_runs(mesh: MeshInput, axis: np.ndarray, seam: np.ndarray, tolerance: float) -> tuple[list[Run], dict]:
     """Every run of stripes of the mesh along the axis, and a summary of the division."""
-    from .sections import plane_basis
+    from .directrices import plane_basis
 
     v, f = mesh.vertices, mesh.faces
     n_comp, _, face_comp = mesh_components(len(v), f)
@@ -429,7 +429,7 @@ def _split_at_neck(loop: np.ndarray, lobes: list[np.ndarray]) -> tuple[np.ndarra
 
     loop : (k + 1, 3) a closed section, first point repeated ; lobes : two closed sections (m, 3)
     """
-    from .sections import closest_on_loop
+    from .directrices import closest_on_loop
 
     points = loop[:-1]
     excess = closest_on_loop(points, lobes[0][:-1])[0] - closest_on_loop(points, lobes[1][:-1])[0]
@@ -482,7 +482,7 @@ def _marked(points: np.ndarray, neck: np.ndarray, reach: float) -> tuple[np.ndar
 def _with_points(loop: np.ndarray, points: np.ndarray) -> np.ndarray:
     """The closed loop (k + 1, 3) with those of the points (p, 3) that lie on one of its segments,
     but not at a vertex, inserted there in order."""
-    from .sections import closest_on_loop
+    from .directrices import closest_on_loop
 
     ring = loop[:-1]
     gap, segment, t = closest_on_loop(points, ring)
@@ -508,7 +508,7 @@ def join_junctions(runs: list[Run], reach: float) -> list[dict]:
 
     returns one entry per joined junction for the report's division (levels, runs, the chord)
     """
-    from .sections import align_loop
+    from .directrices import align_loop
 
     joined = []
     reseamed: set[str] = set()  # a run's seam is set at its first junction

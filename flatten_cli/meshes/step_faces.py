@@ -6,16 +6,16 @@ from __future__ import annotations
 
 from typing import Any
 
-from .options import Options
-from .parts import Part
-from .readers.base import MeshInput, StepInput, validate_mesh
-from .surface import GridSurface
+from ..options import Options
+from ..readers.base import MeshInput, StepInput, validate_mesh
+from ..surface import GridSurface
+from .regions import Part
 
 __all__ = ["step_parts"]
 
 
 def step_parts(data: StepInput, options: Options) -> tuple[list[Part], dict[str, Any]]:
-    from .mesh_parts import mesh_parts
+    from .runs import mesh_parts
 
     parts: list[Part] = []
     faces_info = []
