@@ -52,7 +52,7 @@ __all__ = [
 
 EXIT_OK, EXIT_OUT_OF_TOLERANCE, EXIT_BAD_INPUT = 0, 1, 3
 EXIT_INTERNAL = 4  # a bug while running one input (its traceback is printed); never a user error
-INPUT_SUFFIXES = (".npz", ".npy", ".csv", ".vts", ".obj", ".stl", ".ply", ".vtp", ".step", ".stp")
+INPUT_SUFFIXES = (".npz", ".npy", ".csv", ".vts", ".obj", ".off", ".stl", ".ply", ".vtp", ".step", ".stp")
 BATCH_REPORT = "batch-report.json"
 STATUSES = ("ok", "out_of_tolerance", "error")
 SCHEDULER_TIMEOUT = "10s"  # how long to keep trying to reach a Dask scheduler

@@ -318,7 +318,7 @@ BAD_FILES: list[tuple[str, bytes, str]] = [
     ("blank.csv", b"\n  \n\n", "only blank lines"),
     ("same.csv", b"i,j,x,y,z\n0,0,1,1,1\n0,1,1,1,1\n1,0,1,1,1\n1,1,1,1,1\n", "all 4 points are identical"),
     ("row.csv", b"i,j,x,y,z\n0,0,1,1,1\n0,1,1,2,1\n", "got shape (1, 2, 3)"),
-    ("surface.txt", b"1 2 3", "unknown file type '.txt'; supported: .csv, .npy, .npz, .obj, .ply, .step, .stl, "
+    ("surface.txt", b"1 2 3", "unknown file type '.txt'; supported: .csv, .npy, .npz, .obj, .off, .ply, .step, .stl, "
      ".stp, .vtp, .vts"),
     ("noext", b"1 2 3", "no file suffix; supported:"),
 ]

@@ -86,6 +86,43 @@ def test_obj_quads_negative_indices_groups_comments(tmp_path: Path) -> None:
     assert sorted(map(tuple, np.sort(mesh.faces[6:8], axis=1).tolist())) == [(2, 3, 6), (3, 6, 7)]
 
 
+CUBE_OFF = """# a unit cube, quads, with colours and comments as CGAL and Geomview write them
+COFF
+8 6 12  # vertices faces edges
+0 0 0 255 0 0 255
+1 0 0 255 0 0 255
+1 1 0 255 0 0 255
+0 1 0 255 0 0 255
+0 0 1 255 0 0 255
+1 0 1 255 0 0 255
+1 1 1 255 0 0 255
+0 1 1 255 0 0 255
+
+4 0 3 2 1
+4 4 5 6 7  0.5 0.5 0.5
+4 0 1 5 4
+4 1 2 6 5
+4 2 3 7 6
+4 3 0 4 7
+"""
+
+
+def test_off_quads_colours_comments(tmp_path: Path) -> None:
+    path = tmp_path / "cube.off"
+    path.write_text(CUBE_OFF)
+    mesh = read_input(path)
+    assert isinstance(mesh, MeshInput)
+    assert mesh.vertices.shape == (8, 3) and mesh.faces.shape == (12, 3)
+    e1 = mesh.vertices[mesh.faces[:, 1]] - mesh.vertices[mesh.faces[:, 0]]
+    e2 = mesh.vertices[mesh.faces[:, 2]] - mesh.vertices[mesh.faces[:, 0]]
+    normals = np.cross(e1, e2)
+    assert 0.5 * np.linalg.norm(normals, axis=1).sum() == pytest.approx(6.0)
+    centres = mesh.vertices[mesh.faces].mean(axis=1) - 0.5
+    assert (np.einsum("ij,ij->i", normals, centres) > 0).all()  # the file's outward orientation kept
+    # the top quad 4 5 6 7 fanned from its first corner; the colour after it is not a corner
+    assert sorted(map(tuple, mesh.faces[2:4].tolist())) == [(4, 5, 6), (4, 6, 7)]
+
+
 def test_stl_binary_and_ascii_agree(tmp_path: Path) -> None:
     v, f = sphere_mesh(10.0, 12)
     tri = v[f].astype("<f4")
@@ -269,6 +306,12 @@ BAD = [
     ("nostep.step", b"hello, I am not STEP", "not a STEP file"),
     ("cut.stp", b"ISO-10303-21;\nHEADER;\nFILE_NAME(", "truncated"),
     ("holes.csv", b"i,j,x,y,z\n0,0,0,0,0\n0,1,1,0,0\n1,0,0,1,0\n", "grid has holes"),
+    ("head.off", b"PLY\n3 1 0\n", "starts with 'PLY', not an OFF header"),
+    ("short.off", b"OFF\n4 2 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n", "declares 4 vertices and 2 faces but"),
+    ("word.off", b"OFF\n3 1 0\n0 0 0\n1 x 0\n0 1 0\n3 0 1 2\n", "line 4: 'x' is not a number"),
+    ("range.off", b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n", "line 6: vertex index 3 is out of range"),
+    ("corners.off", b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n4 0 1 2\n", "face 1 has 4 corners and 3 numbers"),
+    ("binary.off", b"OFF BINARY\n\0\0\0\3", "binary OFF is not supported"),
     ("shape.xyz", b"1 2 3", "unknown file type '.xyz'"),
 ]
 
@@ -325,7 +368,7 @@ FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCh
 
 
 @FUZZ
-@given(data=st.binary(max_size=800), suffix=st.sampled_from([".obj", ".stl", ".ply", ".vtp", ".csv", ".step"]))
+@given(data=st.binary(max_size=800), suffix=st.sampled_from([".obj", ".off", ".stl", ".ply", ".vtp", ".csv", ".step"]))
 def test_random_bytes_only_input_error(data: bytes, suffix: str) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / f"x{suffix}"

@@ -14,7 +14,7 @@ from pathlib import Path
 from ..errors import InputError
 from .base import UNITS, GridInput, MeshInput, SectionsInput, StepFace, StepInput, validate_grid, validate_mesh
 from .csv_files import read_csv
-from .mesh_files import read_obj, read_stl, read_vtp
+from .mesh_files import read_obj, read_off, read_stl, read_vtp
 from .numpy_files import read_npy, read_npz
 from .ply import read_ply
 from .step_files import read_step
@@ -51,6 +51,7 @@ _READERS: dict[str, Reader] = {
     ".obj": read_obj,
     ".stl": read_stl,
     ".ply": read_ply,
+    ".off": read_off,
     ".vtp": read_vtp,
     ".step": read_step,
     ".stp": read_step,

@@ -1,4 +1,4 @@
-"""Triangle meshes: `.obj` and `.stl` decoded here with NumPy (vectorised over the bytes, no loop
+"""Triangle meshes: `.obj`, `.off` and `.stl` decoded here with NumPy (vectorised over the bytes, no loop
 per line), `.ply` in `ply.py` (NumPy too, no VTK), `.vtp` with pyvista after a size check.
 Polygons are fanned into triangles; every reader ends in `validate_mesh`, so all formats fail
 the same way.
@@ -17,7 +17,7 @@ from ..errors import InputError
 from .base import MeshInput, one_line, read_bytes, validate_mesh
 from .ply import read_ply
 
-__all__ = ["read_obj", "read_stl", "read_ply", "read_vtp", "tokens"]
+__all__ = ["read_obj", "read_off", "read_stl", "read_ply", "read_vtp", "tokens"]
 
 _SPACE = np.zeros(256, dtype=bool)
 _SPACE[[9, 11, 12, 13, 32]] = True  # tab, vt, ff, cr, space (newline handled apart)
@@ -190,14 +190,90 @@ def read_obj(path: str | os.PathLike[str]) -> MeshInput:
         raise InputError(p, f"line {line_of[k] + 1}: face index {raw!r} is out of range; the file has vertices "
                             f"1 to {len(verts)}")
     idx = idx - 1
-    # fan every polygon (k corners, starting at offset o) into k - 2 triangles (o, o+i, o+i+1)
-    offsets = np.concatenate([[0], np.cumsum(per_f)[:-1]])
-    n_tri = per_f - 2
-    owner = np.repeat(np.arange(len(per_f)), n_tri)
+    return validate_mesh(p, verts, _fan(idx, per_f))
+
+
+def _fan(idx: np.ndarray, per_face: np.ndarray) -> np.ndarray:
+    """Polygons (k corners each, their indices back to back) fanned into k - 2 triangles (o, o+i, o+i+1)."""
+    offsets = np.concatenate([[0], np.cumsum(per_face)[:-1]])
+    n_tri = per_face - 2
+    owner = np.repeat(np.arange(len(per_face)), n_tri)
     step = np.arange(int(n_tri.sum())) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri) + 1
     base = offsets[owner]
-    faces = np.column_stack([idx[base], idx[base + step], idx[base + step + 1]])
-    return validate_mesh(p, verts, faces)
+    return np.column_stack([idx[base], idx[base + step], idx[base + step + 1]])
+
+
+# ----------------------------------------------------------------------------- OFF
+
+
+def read_off(path: str | os.PathLike[str]) -> MeshInput:
+    """Object File Format (Geomview; the CGAL, Princeton and ModelNet shape sets), ASCII: an `OFF`
+    header (or COFF, NOFF, STOFF, ...), `nv nf ne`, nv vertex lines `x y z [normal, colour, texture]`,
+    then nf face lines `k i1 .. ik [colour]` with 0-based indices; `#` comments are read past."""
+    p = Path(path)
+    data = read_bytes(p)
+    if b"\0" in data[:4096]:
+        raise InputError(p, "binary OFF is not supported; save it as ASCII OFF, PLY or STL")
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(p, f"line {_line_number_of(data, exc.start)}: not UTF-8 text; expected an OFF file") from None
+    tok = _Tokens(data)
+    if len(tok.start) == 0:
+        raise InputError(p, "holds only blank lines; expected an OFF header, counts, vertices and faces")
+    hash_tok = tok.bytes[tok.start] == 35
+    first_hash = np.full(int(tok.line[-1]) + 1, np.iinfo(np.int64).max)
+    np.minimum.at(first_hash, tok.line[hash_tok], tok.rank[hash_tok])
+    live = np.flatnonzero(tok.rank < first_hash[tok.line])
+    if len(live) == 0:
+        raise InputError(p, "holds only comments; expected an OFF header, counts, vertices and faces")
+    head = data[tok.start[live[0]]: tok.end[live[0]]]
+    if not head.endswith(b"OFF") or len(head) > 8:
+        raise InputError(p, f"line {tok.line[live[0]] + 1}: starts with {head[:20].decode('utf-8', 'replace')!r}, "
+                            "not an OFF header")
+    if b"4" in head or b"n" in head:
+        raise InputError(p, f"{head.decode()}: points in other than 3 dimensions are not supported")
+    # the data after the header keyword, one row per line: counts, vertices, faces
+    rest = live[1:]
+    line_ids, row_start = np.unique(tok.line[rest], return_index=True)
+    if len(line_ids) == 0:
+        raise InputError(p, "ends after its header; expected the counts 'vertices faces edges'")
+    row = np.searchsorted(line_ids, tok.line[rest])
+    rank = np.arange(len(rest)) - row_start[row]
+    counts_tok = rest[row == 0]
+    if len(counts_tok) < 2:
+        raise InputError(p, f"line {line_ids[0] + 1}: expected the counts 'vertices faces [edges]'")
+    n_vertices, n_faces = (int(x) for x in _numbers(p, tok, counts_tok[:2], int, "a count"))
+    if n_vertices < 3 or n_faces < 1:
+        raise InputError(p, f"line {line_ids[0] + 1}: {n_vertices} vertices and {n_faces} faces are not a surface")
+    if len(line_ids) < 1 + n_vertices + n_faces:
+        raise InputError(p, f"declares {n_vertices} vertices and {n_faces} faces but has {len(line_ids) - 1} "
+                            "lines of them (truncated?)")
+    in_vertices = (row >= 1) & (row <= n_vertices)
+    per_vertex = np.bincount(row[in_vertices] - 1, minlength=n_vertices)
+    short = np.flatnonzero(per_vertex < 3)
+    if short.size:
+        raise InputError(p, f"line {line_ids[short[0] + 1] + 1}: a vertex needs 3 coordinates x y z, "
+                            f"got {per_vertex[short[0]]}")
+    verts = _numbers(p, tok, rest[in_vertices & (rank < 3)], float, "a number").reshape(-1, 3)
+    in_faces = (row > n_vertices) & (row <= n_vertices + n_faces)
+    face_of = row[in_faces] - n_vertices - 1  # face of each of its tokens
+    corners = _numbers(p, tok, rest[in_faces & (rank == 0)], int, "a corner count")
+    listed = np.bincount(face_of, minlength=n_faces) - 1
+    bad = np.flatnonzero((corners < 3) | (corners > listed))
+    if bad.size:
+        k = int(bad[0])
+        raise InputError(p, f"line {line_ids[n_vertices + 1 + k] + 1}: face {k + 1} has {corners[k]} corners and "
+                            f"{listed[k]} numbers after that count; a face needs at least 3")
+    face_rank = rank[in_faces]
+    corner_tok = rest[in_faces][(face_rank >= 1) & (face_rank <= corners[face_of])]
+    idx = _numbers(p, tok, corner_tok, int, "a vertex index")
+    out = np.flatnonzero((idx < 0) | (idx >= n_vertices))
+    if out.size:
+        k = int(out[0])
+        raise InputError(p, f"line {tok.line[corner_tok[k]] + 1}: vertex index {idx[k]} is out of range; the "
+                            f"file has vertices 0 to {n_vertices - 1}")
+    return validate_mesh(p, verts, _fan(idx, corners))
 
 
 # ----------------------------------------------------------------------------- STL
