@@ -54,33 +54,49 @@ def _curvature_lines(K: np.ndarray, size: float) -> tuple[list[str], float]:
         max(abs(lo), abs(hi))
 
 
-def _facet_plan(data: Any, options: Options) -> str:
-    """One line: the division into pieces of simplified facets at the tolerance."""
+def _mesh_plan(data: Any, options: Options) -> tuple[str, str, str]:
+    """The slicing axis, the sections' estimate and the division by facets, as `flatten run` weighs
+    them: the facets first; sections only where a dry run of them on the facets (a coarse copy, cheap
+    to slice) covers the mesh with no crease along the axis. Three lines."""
     from .errors import BudgetError
-    from .meshes.divide import divide_into_facets
+    from .meshes.bodies import axis_vector, seam_vector
+    from .meshes.divide import divide_into_facets, sections_may_serve
 
+    tol = options.tolerance
     try:
         division = divide_into_facets(data.vertices, data.faces, options, data.path)
     except BudgetError as exc:
-        return f"division by facets at tolerance {options.tolerance:g}: not made: {exc}"
-    return (f"division by facets at tolerance {options.tolerance:g}: {len(division.facets.faces)} facets "
-            f"(deviation {division.facets.deviation:.4g}), {division.creases} crease edge(s) as seams, "
-            f"{division.parts} part(s), {len(division.pieces)} pieces")
+        return ("slicing axis: not estimated", "sections: not estimated",
+                f"division by facets at tolerance {tol:g}: not made: {exc}")
+    facets = (f"division by facets at tolerance {tol:g}: {len(division.facets.faces)} facets "
+              f"(deviation {division.facets.deviation:.4g}), {division.creases} crease edge(s) as seams, "
+              f"{division.parts} part(s), {len(division.pieces)} pieces")
+    try:
+        axis = axis_vector(data.vertices, options.axis.value, data.faces)
+        axis_line = f"slicing axis ({options.axis.value}): [{', '.join(f'{x:.4g}' for x in axis)}]"
+        seam = seam_vector(options.seam.value)
+        if not sections_may_serve(division, axis, seam):
+            return (axis_line, "sections: not used (a dry run of them on the facets leaves part of the mesh "
+                               "uncovered, or creases run along the axis): the run divides it by facets", facets)
+        return axis_line, _sections_estimate(division, axis, seam, tol), facets
+    except Exception as exc:  # noqa: BLE001 - the sections' estimate is advice; the facets serve any mesh
+        return "slicing axis: not estimated", f"sections: not estimated ({exc})", facets
 
 
-def _sections_plan(data: Any, tol: float) -> tuple[np.ndarray, str]:
-    """The slicing axis and one line: the runs of sections along it and their stripe estimate."""
+def _sections_estimate(division: Any, axis: np.ndarray, seam: np.ndarray, tol: float) -> str:
+    """One line: the runs of sections along the axis (on the facets' copy) and their stripe estimate."""
     from .curvature import stripe_estimate
-    from .meshes.bodies import axis_vector, mesh_runs, seam_vector
+    from .meshes.bodies import mesh_runs
+    from .readers.base import MeshInput
 
-    axis = axis_vector(data.vertices, "auto", data.faces)
-    runs, division = mesh_runs(data, axis, seam_vector(Options().seam.value), tol)
+    facets = MeshInput("facets", "mesh", division.facets.vertices, division.facets.faces, None)
+    runs, plan = mesh_runs(facets, axis, seam, tol)
     bands = sum(stripe_estimate(r.surface.points, tol) for r in runs)
     caps = sum(end == "cap" for r in runs for end in r.ends)
-    gaps = len(division.get("not_covered", []))
-    return axis, (f"estimated stripes at tolerance {tol:g}: about {bands + caps} ({len(runs)} run(s) of "
-                  f"sections along the auto axis: {bands} stripes, plus {caps} cap(s)"
-                  + (f"; {gaps} junction(s) they cannot sew, so a run divides it by facets" if gaps else "") + ")")
+    gaps = len(plan.get("not_covered", []))
+    return (f"estimated stripes at tolerance {tol:g}: about {bands + caps} ({len(runs)} run(s) of sections "
+            f"along the axis: {bands} stripes, plus {caps} cap(s)"
+            + (f"; {gaps} junction(s) they cannot sew, so a run divides it by facets" if gaps else "") + ")")
 
 
 def describe_other(path: Any, data: Any, options: Options | None = None) -> list[str]:
@@ -99,15 +115,11 @@ def describe_other(path: Any, data: Any, options: Options | None = None) -> list
         parts, _, _ = mesh_components(len(v), f)
         K, boundary = mesh_curvature(v, f)
         curv, _ = _curvature_lines(K, size)
-        try:
-            axis, sections = _sections_plan(data, tol)
-            axis_line = f"slicing axis (auto): [{', '.join(f'{x:.4g}' for x in axis)}]"
-        except Exception as exc:  # noqa: BLE001 - the sections' estimate is advice; the facets serve any mesh
-            axis_line, sections = "slicing axis (auto): not estimated", f"sections: not estimated ({exc})"
+        axis_line, sections, facets = _mesh_plan(data, options)
         lines += [f"kind: mesh, {len(v)} vertices, {len(f)} triangles, {parts} connected part(s)",
                   f"units: {units}", _box(pts),
                   f"closed: {'yes (no boundary edges)' if boundary == 0 else f'no ({boundary} boundary edges)'}",
-                  axis_line, *curv, sections, _facet_plan(data, options)]
+                  axis_line, *curv, sections, facets]
     elif data.kind == "sections":
         from .meshes.section_stack import section_grid
         from .surface import GridSurface

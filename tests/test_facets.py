@@ -16,6 +16,7 @@ from flatten_cli.cli import app
 from flatten_cli.distance import TriangleSearch
 from flatten_cli.meshes.clean import clean_mesh, edge_table
 from flatten_cli.meshes.simplify import lattice_points, simplify_within
+from flatten_cli.meshes.unfold import TOUCH_SHARE, _touches
 from flatten_cli.options import Division, Options
 from flatten_cli.pipeline import flatten_file
 
@@ -229,3 +230,19 @@ def test_a_scan_with_debris_islands_is_still_simplified() -> None:
     assert len(facets.faces) < 0.05 * len(mesh.faces)
     beads = v[-4 * len(bead_v):]
     assert TriangleSearch(facets.vertices[facets.faces]).distances(beads).max() < 1e-9  # kept as they are
+
+
+def test_a_growing_piece_never_touches_itself():
+    """A facet joins only where its new corner and edges keep clear of the rest of its piece: a corner
+    landing on another facet's edge (not on its corner), or an edge running through another facet's
+    corner, would make the outline touch itself (CGAL's cheese: two self-touching outlines at 1 %)."""
+    placed = np.array([[[0.0, 0.0], [2.0, 0.0], [1.0, 1.0]]])
+    reach = TOUCH_SHARE * 4
+    on_edge = np.array([1.0, 0.0])  # the middle of the placed facet's edge
+    assert _touches(np.array([1.0, -2.0]), on_edge, np.array([3.0, -1.0]), placed, reach)
+    # the new edge p -> r runs through the placed corner (1, 1)
+    assert _touches(np.array([1.0, 3.0]), np.array([1.0, -0.5]), np.array([3.0, 3.0]), placed, reach)
+    # clear of it by a little more than the reach
+    assert not _touches(np.array([1.0, -2.0]), np.array([1.0, -1e-5]), np.array([3.0, -1.0]), placed, reach)
+    # sharing the placed facet's edge (p and q its corners) is how pieces grow, not a touch
+    assert not _touches(np.array([2.0, 0.0]), np.array([1.0, -1.0]), np.array([0.0, 0.0]), placed, reach)

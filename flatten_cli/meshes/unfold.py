@@ -19,6 +19,8 @@ import numpy as np
 
 __all__ = ["GrownPiece", "grow_pieces", "crease_edges", "guide_field"]
 
+TOUCH_SHARE = 1e-6  # of a new facet's two new edges: nearer than this to the rest of its piece, it touches it
+
 
 @dataclass
 class GrownPiece:
@@ -95,11 +97,29 @@ def _overlaps(tri: np.ndarray, others: np.ndarray) -> bool:
     return bool((~separated.any(axis=1)).any())
 
 
-def _touches(point: np.ndarray, others: np.ndarray, reach: float) -> bool:
-    """Whether point (2,) lies within reach of a corner of others (k, 3, 2): the outline would touch itself."""
+def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distances (m, s) of points (m, 2) to the segments a -> b, each (s, 2)."""
+    d = b - a
+    t = np.einsum("msd,sd->ms", points[:, None] - a[None], d) / np.maximum(np.einsum("sd,sd->s", d, d), 1e-300)
+    foot = a[None] + np.clip(t, 0.0, 1.0)[..., None] * d[None]
+    return np.linalg.norm(points[:, None] - foot, axis=-1)
+
+
+def _touches(p: np.ndarray, r: np.ndarray, q: np.ndarray, others: np.ndarray, reach: float) -> bool:
+    """Whether the new corner r, laid on the outline edge p -> q, comes within reach of the piece's
+    other triangles (k, 3, 2): r on or near one of their edges, or one of their corners (other than p
+    and q) on or near the new edges p -> r, r -> q. The outline would touch itself there (a piece
+    wrapping round a hole in a flat face closes on itself exactly)."""
     if len(others) == 0:
         return False
-    return bool((np.linalg.norm(others.reshape(-1, 2) - point, axis=1) <= reach).any())
+    starts = others.reshape(-1, 2)
+    ends = np.roll(others, -1, axis=1).reshape(-1, 2)
+    if _segment_distance(r[None], starts, ends).min() <= reach:
+        return True
+    corners = starts[(np.linalg.norm(starts - p, axis=1) > reach) & (np.linalg.norm(starts - q, axis=1) > reach)]
+    if len(corners) == 0:
+        return False
+    return bool(_segment_distance(corners, np.array([p, r]), np.array([r, q])).min() <= reach)
 
 
 class _Cells:
@@ -228,7 +248,7 @@ def _grow(seed: int, label: int, vertices: np.ndarray, faces: np.ndarray, open_n
         else:
             new = np.array([flat[p], pr, flat[q]])
             near = cells.near(new)
-            if _overlaps(new, near) or _touches(pr, near, 1e-7 * (lpr + lrq)):
+            if _overlaps(new, near) or _touches(flat[p], pr, flat[q], near, TOUCH_SHARE * (lpr + lrq)):
                 continue
             flat[r] = pr
             nxt[p], nxt[r] = r, q
