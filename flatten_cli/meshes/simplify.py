@@ -27,6 +27,8 @@ STUCK_SHARE = 0.2  # an open mesh keeping more of its triangles is tried with bo
 ISLAND_FACES = 200  # a part of the mesh with fewer triangles (and under ISLAND_SHARE of them) is not simplified
 ISLAND_SHARE = 0.01  # (a model built of small parts, a low-poly ant's legs, is simplified as a whole)
 _PROBE = 120_000  # points of the input measured during the bisection (all of them at the end)
+_FLIP_ROUNDS = 8  # rounds of sliver flips (a flip can leave a sliver beside it, flipped the next round)
+_FLIP_FACING = 0.5  # a flip of a non-convex quadrangle: both new facets within 60 degrees of the neighbour's normal
 
 
 @dataclass(frozen=True)
@@ -109,13 +111,19 @@ def flip_slivers(v: np.ndarray, f: np.ndarray, min_height: float) -> np.ndarray:
 
     Such a corner moves less than min_height off the surface, but its two short edges would run
     along the neighbour's edge a hair apart: no seam could be sewn there. All slivers are judged
-    at once; a facet wanted by two flips waits for the next round.
+    at once; where two flips want one facet (or make one edge), the thinner sliver's flip goes
+    first and the other waits for the next round (were both to wait, they would wait for ever).
+
+    The flip may not fold the facets over: the quadrangle is convex in its mean plane, or the two
+    new facets face the way the neighbour does (a sliver standing up from the neighbour along a
+    scan's rim, folded back over it, makes no convex quadrangle, but its flip lays two facets
+    beside its corner in the neighbour's plane).
     """
     from .clean import edge_table
 
     f = f.copy()
     n = len(v) + 1
-    for _ in range(8):
+    for _ in range(_FLIP_ROUNDS):
         p = v[f]
         lengths = np.linalg.norm(np.roll(p, -1, axis=1) - p, axis=2)  # edge k: corner k -> k + 1
         area2 = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
@@ -133,17 +141,33 @@ def flip_slivers(v: np.ndarray, f: np.ndarray, min_height: float) -> np.ndarray:
         d = other[np.arange(len(g)), np.argmax((other != a[:, None]) & (other != b[:, None]), axis=1)]
         existing = edges[:, 0] * n + edges[:, 1]  # sorted pairs, each once
         key = np.minimum(c, d) * n + np.maximum(c, d)
-        ok = ~np.isin(key, existing) & _convex(v[a], v[d], v[b], v[c])
         first = np.array([[a, d, c], [d, b, c]]).transpose(2, 0, 1)  # (m, 2, 3)
         q = v[first]
-        new_height = np.linalg.norm(np.cross(q[..., 1, :] - q[..., 0, :], q[..., 2, :] - q[..., 0, :]), axis=-1) / (
-            np.linalg.norm(np.roll(q, -1, axis=2) - q, axis=-1).max(axis=-1))
+        normal = np.cross(q[..., 1, :] - q[..., 0, :], q[..., 2, :] - q[..., 0, :])  # (m, 2, 3)
+        new_height = np.linalg.norm(normal, axis=-1) / (np.linalg.norm(np.roll(q, -1, axis=2) - q, axis=-1).max(axis=-1))
+        unit = normal / np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-300)
+        pg = v[other]
+        ng = np.cross(pg[:, 1] - pg[:, 0], pg[:, 2] - pg[:, 0])
+        ng /= np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-300)
+        facing = (np.einsum("ij,ij->i", unit[:, 0], ng) > _FLIP_FACING) & (
+            np.einsum("ij,ij->i", unit[:, 1], ng) > _FLIP_FACING)
+        ok = ~np.isin(key, existing) & (_convex(v[a], v[d], v[b], v[c]) | facing)
         ok &= new_height.min(axis=1) > height[sliver]
-        # a facet in two flips, or a new edge made twice, waits
-        faces_used = np.bincount(np.concatenate([sliver[ok], g[ok]]), minlength=len(f))
-        keys_used = np.unique(key[ok], return_counts=True)
-        twice = keys_used[0][keys_used[1] > 1]
-        ok &= (faces_used[sliver] == 1) & (faces_used[g] == 1) & ~np.isin(key, twice)
+        # one flip per facet and per new edge: the thinnest sliver first (ties by its index)
+        rank = np.empty(len(sliver), dtype=np.int64)
+        rank[np.lexsort((sliver, height[sliver]))] = np.arange(len(sliver))
+        big = np.iinfo(np.int64).max
+        claim = np.full(len(f), big, dtype=np.int64)
+        cand = np.flatnonzero(ok)
+        np.minimum.at(claim, sliver[cand], rank[cand])
+        np.minimum.at(claim, g[cand], rank[cand])
+        ok &= (claim[sliver] == rank) & (claim[g] == rank)
+        cand = np.flatnonzero(ok)
+        if len(cand):
+            ukey, inverse = np.unique(key[cand], return_inverse=True)
+            key_claim = np.full(len(ukey), big, dtype=np.int64)
+            np.minimum.at(key_claim, inverse, rank[cand])
+            ok[cand] = key_claim[inverse] == rank[cand]
         if not ok.any():
             break
         f[sliver[ok]] = first[ok, 0]
@@ -258,7 +282,8 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
         if not np.array_equal(flipped, f2):
             after = (float(search.distances(lattice_points(v2, flipped)).max()),
                      float(TriangleSearch(v2[flipped]).distances(points).max()))
-            if max(after) <= budget:  # else the facets stay as they were measured
+            # (facets kept over budget, within the tolerance, need not get worse to be flipped)
+            if max(after) <= max(budget, to_surface, from_surface):  # else they stay as they were measured
                 f2, (to_surface, from_surface) = flipped, after
     used, f2 = np.unique(f2, return_inverse=True)
     return Simplified(v2[used], f2.reshape(-1, 3), max(to_surface, from_surface), to_surface, from_surface)
