@@ -16,8 +16,11 @@ import numpy as np
 from ..distance import TriangleSearch
 from .clean import CleanMesh
 
-__all__ = ["Simplified", "simplify_within", "lattice_points", "flip_slivers", "BUDGET"]
+__all__ = ["Simplified", "simplify_within", "lattice_points", "flip_slivers", "snap_to_rim", "BUDGET"]
 
+RIM_FRACTION = 0.25  # a corner of the facets' rim farther than this share of the tolerance out past the input's rim is put on it
+_RIM_STEPS = np.array([1.0, 0.75, 0.5, 0.25])  # shares of the way a corner is moved, tried in turn
+RIM_NEAR = 1.1  # ... where the input's rim is at most this many times as far as the input itself
 SLIVER_FRACTION = 0.25  # a facet lower than this share of the tolerance is flipped (the seam check's reach is 1/20)
 BUDGET = 0.8  # share of the tolerance the facets may use; the rest covers what sampling misses
 _PRE_SIMPLIFY = (200_000, 40_000)  # a larger mesh is first simplified to these sizes, each measured once
@@ -175,6 +178,79 @@ def flip_slivers(v: np.ndarray, f: np.ndarray, min_height: float) -> np.ndarray:
     return f
 
 
+def snap_to_rim(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, search: TriangleSearch, reach: float) -> np.ndarray:
+    """Vertices (n, 3): each corner on the facets' rim that lies farther than ``reach`` from the
+    input, out past the input's rim (its nearest point of the input is on that rim), moved to
+    that nearest point; v itself where none moves.
+
+    A quadric collapse with boundary constraints places a ragged scan rim's corners where the
+    constraint planes of its spikes meet: up to most of the budget out in the air, on corners
+    that hold a square millimetre of facets between them. The pattern's largest deviation is
+    then a point that surface sampling rarely comes near (a range scan at 0.5 %: 0.96 mm exact,
+    0.65 to 0.82 mm by 200k samples, by the seed). A corner moved back on the rim leaves its
+    facets nearer the input; where a facet would turn over, its corners stay.
+    """
+    from scipy.spatial import cKDTree
+
+    rim = _rim_edges(f)
+    ring = _rim_edges(mesh.faces)
+    if len(rim) == 0 or len(ring) == 0:
+        return v
+    corner = np.unique(rim)
+    gap = search.distances(v[corner])
+    corner, gap = corner[gap > reach], gap[gap > reach]
+    if len(corner) == 0:
+        return v
+    a, b = mesh.vertices[ring[:, 0]], mesh.vertices[ring[:, 1]]
+    k = min(16, len(ring))
+    _, idx = cKDTree(0.5 * (a + b)).query(v[corner], k=k)
+    idx = idx.reshape(len(corner), k)
+    best, target = np.full(len(corner), np.inf), v[corner].copy()
+    for j in range(k):
+        p, q = a[idx[:, j]], b[idx[:, j]]
+        t = np.clip(np.einsum("ij,ij->i", v[corner] - p, q - p) / np.maximum(np.einsum("ij,ij->i", q - p, q - p),
+                                                                             1e-300), 0.0, 1.0)
+        point = p + t[:, None] * (q - p)
+        dist = np.linalg.norm(v[corner] - point, axis=1)
+        nearer = dist < best
+        best[nearer], target[nearer] = dist[nearer], point[nearer]
+    on_rim = best <= RIM_NEAR * gap  # the input's nearest point is on its rim, or just inside it
+    corner, target = corner[on_rim], target[on_rim]
+    if len(corner) == 0:
+        return v
+    # each corner goes as far toward its point as no facet of it turns by 60 degrees or more
+    before = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    before /= np.maximum(np.linalg.norm(before, axis=1, keepdims=True), 1e-300)
+    step = np.zeros(len(v), dtype=np.int64)  # into _RIM_STEPS, per vertex
+    share = np.append(_RIM_STEPS, 0.0)
+    while True:  # (a facet turns only by a corner that moves, and every round one moves less)
+        out = v.copy()
+        out[corner] += share[step[corner]][:, None] * (target - v[corner])
+        after = np.cross(out[f[:, 1]] - out[f[:, 0]], out[f[:, 2]] - out[f[:, 0]])
+        after /= np.maximum(np.linalg.norm(after, axis=1, keepdims=True), 1e-300)
+        turned = np.einsum("ij,ij->i", before, after) < 0.5
+        if not turned.any():
+            break
+        back = np.zeros(len(v), dtype=bool)
+        back[f[turned].ravel()] = True
+        back[corner] &= step[corner] < len(_RIM_STEPS)
+        if not back[corner].any():  # (a facet of no area turns by itself)
+            break
+        step[back] += 1
+    if not (step[corner] < len(_RIM_STEPS)).any():
+        return v
+    return out
+
+
+def _rim_edges(f: np.ndarray) -> np.ndarray:
+    """(e, 2) the edges of only one facet."""
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    n = int(f.max()) + 1
+    key, counts = np.unique(e[:, 0] * n + e[:, 1], return_counts=True)
+    key = key[counts == 1]
+    return np.column_stack([key // n, key % n])
+
+
 def _convex(a: np.ndarray, d: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """(m,) bool: whether each quadrangle a, d, b, c (m, 3 each; in this order around) is convex in
     its mean plane: its diagonals a-b and d-c cross."""
@@ -277,6 +353,13 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
             v2, f2, to_surface, from_surface = v, f, 0.0, 0.0
     else:
         to_surface = from_surface = 0.0
+    if f2 is not f:  # corners out past the input's rim put back on it: measured again
+        snapped = snap_to_rim(v2, f2, mesh, search, RIM_FRACTION * tolerance)
+        if snapped is not v2:
+            after = (float(search.distances(lattice_points(snapped, f2)).max()),
+                     float(TriangleSearch(snapped[f2]).distances(points).max()))
+            if max(after) <= max(to_surface, from_surface):  # else the facets stay as they were measured
+                v2, (to_surface, from_surface) = snapped, after
     if f2 is not f:  # slivers flipped with their neighbours: measured again
         flipped = flip_slivers(v2, f2, SLIVER_FRACTION * tolerance)
         if not np.array_equal(flipped, f2):
