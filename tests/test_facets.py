@@ -229,3 +229,63 @@ def test_a_scan_with_debris_islands_is_still_simplified() -> None:
     assert len(facets.faces) < 0.05 * len(mesh.faces)
     beads = v[-4 * len(bead_v):]
     assert TriangleSearch(facets.vertices[facets.faces]).distances(beads).max() < 1e-9  # kept as they are
+
+
+def _heights(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    p = v[f]
+    return np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1) / np.linalg.norm(
+        np.roll(p, -1, axis=1) - p, axis=2).max(axis=1)
+
+
+def test_two_slivers_on_one_facet_are_both_flipped() -> None:
+    """Two slivers whose longest edges are two edges of one facet both want it: the thinner is
+    flipped first, the other the next round (were both to wait, neither would ever be)."""
+    from flatten_cli.meshes.simplify import flip_slivers
+
+    out = np.array([2.0, 1.0]) / np.sqrt(5.0)  # outward across edge 1 -> 2
+    v = np.array([[0, 0, 0], [2, 0, 0], [1, 2, 0], [1, -0.05, 0], [1.5 + 0.06 * out[0], 1 + 0.06 * out[1], 0]])
+    f = np.array([[0, 1, 2], [1, 0, 3], [2, 1, 4]])
+    assert (_heights(v, f) < 0.1).sum() == 2
+    flipped = flip_slivers(v, f, 0.5)
+    assert _heights(v, flipped).min() > 0.1
+    assert len({tuple(sorted(t)) for t in flipped.tolist()}) == 3  # still three facets, none twice
+    _, _, nb = edge_table(flipped)
+    assert (nb >= 0).sum() == 4  # two inner edges, oriented alike on both sides
+
+
+def test_a_sliver_folded_back_over_its_neighbour_is_flipped() -> None:
+    """A rim sliver standing up from its neighbour and leaning back over it (its quadrangle is not
+    convex in its mean plane): the flip lays two facets beside its corner, facing the neighbour's way."""
+    from flatten_cli.meshes.simplify import flip_slivers
+
+    v = np.array([[0, 0, 0], [2, 0, 0], [1, 2, 0], [1, 0.05, 0.2]])
+    f = np.array([[0, 1, 2], [1, 0, 3]])
+    assert _heights(v, f)[1] < 0.25
+    flipped = flip_slivers(v, f, 0.5)
+    assert _heights(v, flipped).min() > 0.25
+    n = np.cross(v[flipped[:, 1]] - v[flipped[:, 0]], v[flipped[:, 2]] - v[flipped[:, 0]])
+    assert (n[:, 2] / np.linalg.norm(n, axis=1) > 0.9).all()
+
+
+def test_a_rim_corner_out_in_the_air_is_put_back_on_the_rim() -> None:
+    """A corner of the facets' rim 0.4 out past a flat scan's rim is moved onto the rim; a corner
+    over the inside of the scan stays where the simplification put it."""
+    from flatten_cli.meshes.simplify import snap_to_rim
+
+    x, y = np.meshgrid(np.linspace(0, 10, 21), np.linspace(0, 10, 21), indexing="ij")
+    fine_v = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
+    i, j = np.meshgrid(np.arange(20), np.arange(20), indexing="ij")
+    p = (i * 21 + j).ravel()
+    fine = clean_mesh(fine_v, np.vstack([np.column_stack([p, p + 21, p + 22]), np.column_stack([p, p + 22, p + 1])]))
+    x, y = np.meshgrid(np.linspace(0, 10, 3), np.linspace(0, 10, 3), indexing="ij")
+    v = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
+    v[7] = [10.4, 5.0, 0.0]  # out past the rim x = 10
+    v[4] = [5.0, 5.0, 0.4]  # above the inside
+    i, j = np.meshgrid(np.arange(2), np.arange(2), indexing="ij")
+    p = (i * 3 + j).ravel()
+    f = np.vstack([np.column_stack([p, p + 3, p + 4]), np.column_stack([p, p + 4, p + 1])])
+    search = TriangleSearch(fine.vertices[fine.faces])
+    snapped = snap_to_rim(v, f, fine, search, 0.25)
+    assert np.allclose(snapped[7], [10.0, 5.0, 0.0])
+    assert np.array_equal(np.delete(snapped, 7, axis=0), np.delete(v, 7, axis=0))
+    assert snap_to_rim(snapped, f, fine, search, 0.25) is snapped  # nothing left out there
