@@ -16,8 +16,11 @@ import numpy as np
 from ..distance import TriangleSearch
 from .clean import CleanMesh
 
-__all__ = ["Simplified", "simplify_within", "lattice_points", "flip_slivers", "BUDGET"]
+__all__ = ["Simplified", "simplify_within", "lattice_points", "flip_slivers", "snap_to_rim", "BUDGET"]
 
+RIM_FRACTION = 0.25  # a facets' rim corner farther than this share of the tolerance out past the input's rim goes on it
+_RIM_STEPS = np.array([1.0, 0.75, 0.5, 0.25])  # shares of the way a corner is moved, tried in turn
+RIM_NEAR = 1.1  # ... where the input's rim is at most this many times as far as the input itself
 SLIVER_FRACTION = 0.25  # a facet lower than this share of the tolerance is flipped (the seam check's reach is 1/20)
 BUDGET = 0.8  # share of the tolerance the facets may use; the rest covers what sampling misses
 _PRE_SIMPLIFY = (200_000, 40_000)  # a larger mesh is first simplified to these sizes, each measured once
@@ -27,6 +30,8 @@ STUCK_SHARE = 0.2  # an open mesh keeping more of its triangles is tried with bo
 ISLAND_FACES = 200  # a part of the mesh with fewer triangles (and under ISLAND_SHARE of them) is not simplified
 ISLAND_SHARE = 0.01  # (a model built of small parts, a low-poly ant's legs, is simplified as a whole)
 _PROBE = 120_000  # points of the input measured during the bisection (all of them at the end)
+_FLIP_ROUNDS = 8  # rounds of sliver flips (a flip can leave a sliver beside it, flipped the next round)
+_FLIP_FACING = 0.5  # a flip of a non-convex quadrangle: both new facets within 60 degrees of the neighbour's normal
 
 
 @dataclass(frozen=True)
@@ -109,13 +114,19 @@ def flip_slivers(v: np.ndarray, f: np.ndarray, min_height: float) -> np.ndarray:
 
     Such a corner moves less than min_height off the surface, but its two short edges would run
     along the neighbour's edge a hair apart: no seam could be sewn there. All slivers are judged
-    at once; a facet wanted by two flips waits for the next round.
+    at once; where two flips want one facet (or make one edge), the thinner sliver's flip goes
+    first and the other waits for the next round (were both to wait, they would wait for ever).
+
+    The flip may not fold the facets over: the quadrangle is convex in its mean plane, or the two
+    new facets face the way the neighbour does (a sliver standing up from the neighbour along a
+    scan's rim, folded back over it, makes no convex quadrangle, but its flip lays two facets
+    beside its corner in the neighbour's plane).
     """
     from .clean import edge_table
 
     f = f.copy()
     n = len(v) + 1
-    for _ in range(8):
+    for _ in range(_FLIP_ROUNDS):
         p = v[f]
         lengths = np.linalg.norm(np.roll(p, -1, axis=1) - p, axis=2)  # edge k: corner k -> k + 1
         area2 = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
@@ -133,22 +144,112 @@ def flip_slivers(v: np.ndarray, f: np.ndarray, min_height: float) -> np.ndarray:
         d = other[np.arange(len(g)), np.argmax((other != a[:, None]) & (other != b[:, None]), axis=1)]
         existing = edges[:, 0] * n + edges[:, 1]  # sorted pairs, each once
         key = np.minimum(c, d) * n + np.maximum(c, d)
-        ok = ~np.isin(key, existing) & _convex(v[a], v[d], v[b], v[c])
         first = np.array([[a, d, c], [d, b, c]]).transpose(2, 0, 1)  # (m, 2, 3)
         q = v[first]
-        new_height = np.linalg.norm(np.cross(q[..., 1, :] - q[..., 0, :], q[..., 2, :] - q[..., 0, :]), axis=-1) / (
-            np.linalg.norm(np.roll(q, -1, axis=2) - q, axis=-1).max(axis=-1))
+        normal = np.cross(q[..., 1, :] - q[..., 0, :], q[..., 2, :] - q[..., 0, :])  # (m, 2, 3)
+        longest = np.linalg.norm(np.roll(q, -1, axis=2) - q, axis=-1).max(axis=-1)
+        new_height = np.linalg.norm(normal, axis=-1) / longest
+        unit = normal / np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-300)
+        pg = v[other]
+        ng = np.cross(pg[:, 1] - pg[:, 0], pg[:, 2] - pg[:, 0])
+        ng /= np.maximum(np.linalg.norm(ng, axis=1, keepdims=True), 1e-300)
+        facing = (np.einsum("ij,ij->i", unit[:, 0], ng) > _FLIP_FACING) & (
+            np.einsum("ij,ij->i", unit[:, 1], ng) > _FLIP_FACING)
+        ok = ~np.isin(key, existing) & (_convex(v[a], v[d], v[b], v[c]) | facing)
         ok &= new_height.min(axis=1) > height[sliver]
-        # a facet in two flips, or a new edge made twice, waits
-        faces_used = np.bincount(np.concatenate([sliver[ok], g[ok]]), minlength=len(f))
-        keys_used = np.unique(key[ok], return_counts=True)
-        twice = keys_used[0][keys_used[1] > 1]
-        ok &= (faces_used[sliver] == 1) & (faces_used[g] == 1) & ~np.isin(key, twice)
+        # one flip per facet and per new edge: the thinnest sliver first (ties by its index)
+        rank = np.empty(len(sliver), dtype=np.int64)
+        rank[np.lexsort((sliver, height[sliver]))] = np.arange(len(sliver))
+        big = np.iinfo(np.int64).max
+        claim = np.full(len(f), big, dtype=np.int64)
+        cand = np.flatnonzero(ok)
+        np.minimum.at(claim, sliver[cand], rank[cand])
+        np.minimum.at(claim, g[cand], rank[cand])
+        ok &= (claim[sliver] == rank) & (claim[g] == rank)
+        cand = np.flatnonzero(ok)
+        if len(cand):
+            ukey, inverse = np.unique(key[cand], return_inverse=True)
+            key_claim = np.full(len(ukey), big, dtype=np.int64)
+            np.minimum.at(key_claim, inverse, rank[cand])
+            ok[cand] = key_claim[inverse] == rank[cand]
         if not ok.any():
             break
         f[sliver[ok]] = first[ok, 0]
         f[g[ok]] = first[ok, 1]
     return f
+
+
+def snap_to_rim(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, search: TriangleSearch, reach: float) -> np.ndarray:
+    """Vertices (n, 3): each corner on the facets' rim that lies farther than ``reach`` from the
+    input, out past the input's rim (its nearest point of the input is on that rim), moved to
+    that nearest point; v itself where none moves.
+
+    A quadric collapse with boundary constraints places a ragged scan rim's corners where the
+    constraint planes of its spikes meet: up to most of the budget out in the air, on corners
+    that hold a square millimetre of facets between them. The pattern's largest deviation is
+    then a point that surface sampling rarely comes near (a range scan at 0.5 %: 0.96 mm exact,
+    0.65 to 0.82 mm by 200k samples, by the seed). A corner moved back on the rim leaves its
+    facets nearer the input; where a facet would turn over, its corners stay.
+    """
+    from scipy.spatial import cKDTree
+
+    rim = _rim_edges(f)
+    ring = _rim_edges(mesh.faces)
+    if len(rim) == 0 or len(ring) == 0:
+        return v
+    corner = np.unique(rim)
+    gap = search.distances(v[corner])
+    corner, gap = corner[gap > reach], gap[gap > reach]
+    if len(corner) == 0:
+        return v
+    a, b = mesh.vertices[ring[:, 0]], mesh.vertices[ring[:, 1]]
+    k = min(16, len(ring))
+    _, idx = cKDTree(0.5 * (a + b)).query(v[corner], k=k)
+    idx = idx.reshape(len(corner), k)
+    best, target = np.full(len(corner), np.inf), v[corner].copy()
+    for j in range(k):
+        p, q = a[idx[:, j]], b[idx[:, j]]
+        t = np.clip(np.einsum("ij,ij->i", v[corner] - p, q - p) / np.maximum(np.einsum("ij,ij->i", q - p, q - p),
+                                                                             1e-300), 0.0, 1.0)
+        point = p + t[:, None] * (q - p)
+        dist = np.linalg.norm(v[corner] - point, axis=1)
+        nearer = dist < best
+        best[nearer], target[nearer] = dist[nearer], point[nearer]
+    on_rim = best <= RIM_NEAR * gap  # the input's nearest point is on its rim, or just inside it
+    corner, target = corner[on_rim], target[on_rim]
+    if len(corner) == 0:
+        return v
+    # each corner goes as far toward its point as no facet of it turns by 60 degrees or more
+    before = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    before /= np.maximum(np.linalg.norm(before, axis=1, keepdims=True), 1e-300)
+    step = np.zeros(len(v), dtype=np.int64)  # into _RIM_STEPS, per vertex
+    share = np.append(_RIM_STEPS, 0.0)
+    while True:  # (a facet turns only by a corner that moves, and every round one moves less)
+        out = v.copy()
+        out[corner] += share[step[corner]][:, None] * (target - v[corner])
+        after = np.cross(out[f[:, 1]] - out[f[:, 0]], out[f[:, 2]] - out[f[:, 0]])
+        after /= np.maximum(np.linalg.norm(after, axis=1, keepdims=True), 1e-300)
+        turned = np.einsum("ij,ij->i", before, after) < 0.5
+        if not turned.any():
+            break
+        back = np.zeros(len(v), dtype=bool)
+        back[f[turned].ravel()] = True
+        back[corner] &= step[corner] < len(_RIM_STEPS)
+        if not back[corner].any():  # (a facet of no area turns by itself)
+            break
+        step[back] += 1
+    if not (step[corner] < len(_RIM_STEPS)).any():
+        return v
+    return out
+
+
+def _rim_edges(f: np.ndarray) -> np.ndarray:
+    """(e, 2) the edges of only one facet."""
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    n = int(f.max()) + 1
+    key, counts = np.unique(e[:, 0] * n + e[:, 1], return_counts=True)
+    key = key[counts == 1]
+    return np.column_stack([key // n, key % n])
 
 
 def _convex(a: np.ndarray, d: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -253,12 +354,20 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
             v2, f2, to_surface, from_surface = v, f, 0.0, 0.0
     else:
         to_surface = from_surface = 0.0
+    if f2 is not f:  # corners out past the input's rim put back on it: measured again
+        snapped = snap_to_rim(v2, f2, mesh, search, RIM_FRACTION * tolerance)
+        if snapped is not v2:
+            after = (float(search.distances(lattice_points(snapped, f2)).max()),
+                     float(TriangleSearch(snapped[f2]).distances(points).max()))
+            if max(after) <= max(to_surface, from_surface):  # else the facets stay as they were measured
+                v2, (to_surface, from_surface) = snapped, after
     if f2 is not f:  # slivers flipped with their neighbours: measured again
         flipped = flip_slivers(v2, f2, SLIVER_FRACTION * tolerance)
         if not np.array_equal(flipped, f2):
             after = (float(search.distances(lattice_points(v2, flipped)).max()),
                      float(TriangleSearch(v2[flipped]).distances(points).max()))
-            if max(after) <= budget:  # else the facets stay as they were measured
+            # (facets kept over budget, within the tolerance, need not get worse to be flipped)
+            if max(after) <= max(budget, to_surface, from_surface):  # else they stay as they were measured
                 f2, (to_surface, from_surface) = flipped, after
     used, f2 = np.unique(f2, return_inverse=True)
     return Simplified(v2[used], f2.reshape(-1, 3), max(to_surface, from_surface), to_surface, from_surface)
