@@ -335,6 +335,8 @@ def _stripe_parts(data: Any, options: Options, whole_only: bool = False) -> Part
         for k, piece in zip(chosen, refined, strict=True):
             pieces[k] = piece
     surface = next((p.surface for p in parts if p.surface is not None), None)
+    if surface is None:  # only exact pieces (the faces of a CAD part): the report reads their points
+        surface = _MeshFrame(np.vstack(tables)[:, None, :])
     direction = directions[0] if directions and len(set(directions)) == 1 else ("v" if not directions else "mixed")
     division["parts"] = [{"id": p.name, "kind": p.kind, **p.info} for p in parts]
 

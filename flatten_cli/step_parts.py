@@ -1,38 +1,82 @@
-"""A STEP file divided into its faces: each face is flattened on its own, in its own (u, v) when
-its trim curves leave the whole parameter box, else as the sections of its own mesh (only the
-part inside the trim curves). Pieces are named by face: F4-S01 is stripe 1 of face 4."""
+"""A STEP file divided into its faces: each face is flattened on its own. Planes, cylinders and
+cones are unrolled exactly, each one piece (cad_faces.py; a face with holes is cut across them
+into pieces without holes); other faces are covered with stripes, in their own (u, v) when their
+trim curves leave the whole parameter box, else as the sections of their own mesh (only the part
+inside the trim curves). Pieces are named by face: F4-S01 is stripe 1 of face 4, F7-P1 the
+exact piece of face 7."""
 
 from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from .options import Options
-from .parts import Part
+from .parts import CapPiece, Part
 from .readers.base import MeshInput, StepInput, validate_mesh
 from .surface import GridSurface
 
 __all__ = ["step_parts"]
 
+GRID_FACES = False  # untrimmed freeform faces as stripes of their (u, v) grid, else as facets of their mesh
+SEAM_REACH_SHARE = 1e-3  # a vertex this share of the tolerance from a neighbour's edge lies on it
+
+
+def _built(cap: CapPiece):
+    return lambda stripes, end: cap
+
+
+def _facet_caps(path: str, face: Any, options: Options) -> list[CapPiece]:
+    """A trimmed freeform face as exactly developable pieces of its own mesh's simplified facets
+    (meshes/divide.py), each within the tolerance of the mesh."""
+    from .meshes.divide import divide_into_facets, facet_pieces
+
+    mesh: MeshInput = validate_mesh(path, face.mesh_vertices, face.mesh_triangles)
+    division = divide_into_facets(mesh.vertices, mesh.faces, options, path)
+    v3, pieces, _ = facet_pieces(division, options)
+    return [CapPiece(v3[p.vertex_ids], p.flat, p.triangles, p.outline, max_deviation=p.stats.max_deviation,
+                     mean_deviation=p.stats.mean_deviation) for p in pieces]
+
 
 def step_parts(data: StepInput, options: Options) -> tuple[list[Part], dict[str, Any]]:
-    from .mesh_parts import mesh_parts
+    from .cad_faces import EXACT_KINDS, exact_pieces
 
     parts: list[Part] = []
     faces_info = []
     for face in data.faces:
         name = f"F{face.tag}"
-        if face.inside.all():
+        exact = exact_pieces(face, options.tolerance) if face.kind in EXACT_KINDS else None
+        if exact:
+            caps = [("lo", f"P{k}", _built(cap)) for k, cap in enumerate(exact, start=1)]
+            parts.append(Part(name, "face", None, None, caps=caps,
+                              info={"face": face.tag, "type": face.kind, "sampled": "unrolled exactly"}))
+            faces_info.append({"face": face.tag, "type": face.kind, "as": "exact", "pieces": len(exact)})
+            continue
+        if face.inside.all() and GRID_FACES:
             surface = GridSurface(face.grid)
             parts.append(Part(name, "face", surface, None, margin=surface.interpolation_gap(),
                               info={"face": face.tag, "type": face.kind, "sampled": "grid in (u, v)"}))
             faces_info.append({"face": face.tag, "type": face.kind, "as": "grid"})
             continue
-        mesh: MeshInput = validate_mesh(data.path, face.mesh_vertices, face.mesh_triangles)
-        sub, _ = mesh_parts(mesh, options)
-        for k, part in enumerate(sub, start=1):
-            part.name = f"{name}B{k}" if len(sub) > 1 else name
-            part.kind = "face"
-            part.info.update({"face": face.tag, "type": face.kind, "sampled": "trimmed: sections of its mesh"})
-            parts.append(part)
-        faces_info.append({"face": face.tag, "type": face.kind, "as": "trimmed mesh", "runs": len(sub)})
+        facets = _facet_caps(data.path, face, options)
+        caps = [("lo", f"P{k}", _built(cap)) for k, cap in enumerate(facets, start=1)]
+        parts.append(Part(name, "face", None, None, caps=caps,
+                          info={"face": face.tag, "type": face.kind, "sampled": "trimmed: facets of its mesh"}))
+        faces_info.append({"face": face.tag, "type": face.kind, "as": "trimmed: facets", "pieces": len(facets)})
+    _sew(parts, data, options)
     return parts, {"faces": faces_info, "units": data.units}
+
+
+def _sew(parts: list[Part], data: StepInput, options: Options) -> None:
+    """The seams between the faces' pieces made to run through the same points (cad_faces.sew_seams)."""
+    from .cad_faces import sew_seams
+
+    caps = [(part, k, build(None, end)) for part in parts for k, (end, _, build) in enumerate(part.caps)]
+    if not caps:
+        return
+    pts = data.points.reshape(-1, 3)
+    diagonal = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
+    sewn = sew_seams([c for _, _, c in caps], max(SEAM_REACH_SHARE * options.tolerance, 1e-9 * diagonal))
+    for (part, k, _), cap in zip(caps, sewn, strict=True):
+        end, name, _ = part.caps[k]
+        part.caps[k] = (end, name, _built(cap))

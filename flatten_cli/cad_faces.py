@@ -1,0 +1,409 @@
+"""Exact pieces of the developable faces of a CAD part: planes, cylinders and cones, unrolled in
+their own (u, v) with no stripes.
+
+A plane is its own development. A cylinder or cone is replaced by the prism or pyramid inscribed
+through rulings at every u where its mesh's boundary has a node (so its trim curves, and the seams
+with the neighbouring faces, keep their 3D points exactly) and wherever the chord's sagitta would
+exceed SAGITTA_SHARE of the tolerance: each strip between two rulings is planar, so the piece's
+flat image is an exact isometry of its 3D triangles, and they lie within the sagitta of the face.
+
+A face with holes cannot be one simple outline: it is cut across its holes by the fewest parallel
+lines that cross every hole (over a few directions), into pieces without holes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .parts import CapPiece
+from .readers.step_files import boundary_loops, evaluate
+
+__all__ = ["EXACT_KINDS", "exact_pieces"]
+
+EXACT_KINDS = ("Plane", "Cylinder", "Cone")
+SAGITTA_SHARE = 0.25  # a strip's chord stays within this share of the tolerance of its face
+CUT_DIRECTIONS = 12  # directions tried for the lines across a face's holes (every 15 degrees)
+_MAX_RULINGS = 20_000
+
+
+@dataclass
+class _Development:
+    """A face's development: its (u, v) boundary points to the plane, the strips of the plane
+    (polygons, each mapped to 3D by one affine map) and the largest sagitta."""
+
+    kind: str
+    params: dict[str, Any]
+    rulings: np.ndarray  # (k,) u of the rulings, increasing; empty for a plane
+    flat_at: np.ndarray  # (k,) the rulings' place in the plane: x (cylinder), angle (cone)
+    sagitta: float
+
+    def to_flat(self, uv: np.ndarray) -> np.ndarray:
+        u, v = uv[:, 0], uv[:, 1]
+        if self.kind == "Plane":
+            return uv.copy()
+        if self.kind == "Cylinder":
+            return np.column_stack([np.interp(u, self.rulings, self.flat_at), v])
+        rho = v + self.params["radius"] / np.sin(self.params["semi_angle"])
+        phi = np.interp(u, self.rulings, self.flat_at)
+        return np.column_stack([rho * np.cos(phi), rho * np.sin(phi)])
+
+    def strips(self, bounds: tuple[float, float, float, float]) -> np.ndarray:
+        """Polygons (s,) covering the piece's bounding box, one per strip between two rulings."""
+        import shapely
+
+        x0, y0, x1, y1 = bounds
+        pad = 1e-6 * max(x1 - x0, y1 - y0, 1e-9)
+        if self.kind == "Plane":
+            return np.array([shapely.box(x0 - pad, y0 - pad, x1 + pad, y1 + pad)])
+        a, b = self.flat_at[:-1], self.flat_at[1:]
+        if self.kind == "Cylinder":
+            return shapely.box(a, y0 - pad, b, y1 + pad)
+        reach = 2.0 * max(abs(x0), abs(x1), abs(y0), abs(y1)) + 1.0
+        tri = np.stack([np.zeros((len(a), 2)), reach * np.column_stack([np.cos(a), np.sin(a)]),
+                        reach * np.column_stack([np.cos(b), np.sin(b)])], axis=1)
+        return shapely.polygons(tri)
+
+    def to_3d(self, flat: np.ndarray) -> np.ndarray:
+        if self.kind == "Plane":
+            return evaluate("Plane", self.params, flat[:, 0], flat[:, 1])
+        if self.kind == "Cylinder":
+            x = flat[:, 0]
+            i = np.clip(np.searchsorted(self.flat_at, x, side="right") - 1, 0, len(self.rulings) - 2)
+            t = (x - self.flat_at[i]) / (self.flat_at[i + 1] - self.flat_at[i])
+            a = evaluate("Cylinder", self.params, self.rulings[i], flat[:, 1])
+            b = evaluate("Cylinder", self.params, self.rulings[i + 1], flat[:, 1])
+            return (1 - t)[:, None] * a + t[:, None] * b
+        # cone: each sector between two rulings maps linearly (through the apex) onto its plane
+        p = self.params
+        s = np.sin(p["semi_angle"])
+        apex = evaluate("Cone", p, np.zeros(1), np.array([-p["radius"] / s]))[0]
+        phi = np.arctan2(flat[:, 1], flat[:, 0])
+        lo = self.flat_at[0]
+        phi = lo + np.mod(phi - lo + 1e-12, 2 * np.pi) - 1e-12
+        i = np.clip(np.searchsorted(self.flat_at, phi, side="right") - 1, 0, len(self.rulings) - 2)
+        rho_units = 1.0
+        da = evaluate("Cone", p, self.rulings[i], rho_units - p["radius"] / s) - apex
+        db = evaluate("Cone", p, self.rulings[i + 1], rho_units - p["radius"] / s) - apex
+        ea = np.column_stack([np.cos(self.flat_at[i]), np.sin(self.flat_at[i])])
+        eb = np.column_stack([np.cos(self.flat_at[i + 1]), np.sin(self.flat_at[i + 1])])
+        # flat = alpha * ea + beta * eb  ->  3D = apex + alpha * da + beta * db
+        det = ea[:, 0] * eb[:, 1] - ea[:, 1] * eb[:, 0]
+        alpha = (flat[:, 0] * eb[:, 1] - flat[:, 1] * eb[:, 0]) / det
+        beta = (ea[:, 0] * flat[:, 1] - ea[:, 1] * flat[:, 0]) / det
+        return apex + alpha[:, None] * da + beta[:, None] * db
+
+
+def _rulings(u_nodes: np.ndarray, max_step: float) -> np.ndarray:
+    """The boundary nodes' u (near-equal ones merged), with more between them where a gap exceeds max_step."""
+    u = np.unique(u_nodes)
+    span = float(u[-1] - u[0]) if len(u) else 0.0
+    if len(u) > 1:
+        keep = np.concatenate([[True], np.diff(u) > 1e-9 * max(span, 1.0)])
+        u = u[keep]
+    gaps = np.diff(u)
+    extra = np.maximum(np.ceil(gaps / max_step).astype(np.int64) - 1, 0)
+    if extra.sum() + len(u) > _MAX_RULINGS:
+        raise ValueError("too many rulings")
+    pieces = [np.linspace(a, b, k + 2)[:-1] for a, b, k in zip(u[:-1], u[1:], extra, strict=True)]
+    return np.concatenate([*pieces, u[-1:]])
+
+
+def _development(face: Any, uv_boundary: np.ndarray, tolerance: float) -> _Development:
+    kind, p = face.kind, face.params
+    if kind == "Plane":
+        return _Development(kind, p, np.zeros(0), np.zeros(0), 0.0)
+    sag = SAGITTA_SHARE * tolerance
+    if kind == "Cylinder":
+        radius = p["radius"]
+        step = 2.0 * np.arccos(max(1.0 - sag / radius, -1.0))
+        rulings = _rulings(uv_boundary[:, 0], step)
+        d = np.diff(rulings)
+        flat_at = np.concatenate([[0.0], np.cumsum(2.0 * radius * np.sin(d / 2))])
+        sagitta = float(radius * (1 - np.cos(d / 2)).max()) if len(d) else 0.0
+        return _Development(kind, p, rulings, flat_at, sagitta)
+    # cone: the sagitta grows with the distance from the apex
+    s = np.sin(p["semi_angle"])
+    rho = uv_boundary[:, 1] + p["radius"] / s
+    widest = float(np.abs(rho).max() * abs(s))
+    step = 2.0 * np.arccos(max(1.0 - sag / max(widest, 1e-12), -1.0))
+    rulings = _rulings(uv_boundary[:, 0], step)
+    d = np.diff(rulings)
+    theta = 2.0 * np.arcsin(np.clip(abs(s) * np.sin(d / 2), -1.0, 1.0))
+    flat_at = np.concatenate([[0.0], np.cumsum(theta)])
+    if flat_at[-1] >= 2 * np.pi - 1e-9:
+        raise ValueError("the cone's development wraps around")
+    sagitta = float(widest * (1 - np.cos(d / 2)).max()) if len(d) else 0.0
+    return _Development(kind, p, rulings, flat_at, sagitta)
+
+
+def _boundary_uv(uv: np.ndarray, loop: np.ndarray, rulings: np.ndarray) -> np.ndarray:
+    """A boundary loop's (u, v) points, with a point inserted wherever a segment crosses a ruling
+    (v interpolated along it), so that in the plane each piece of it lies within one strip."""
+    pts = uv[loop]
+    if len(rulings) == 0:
+        return pts
+    nxt = np.roll(pts, -1, axis=0)
+    out = []
+    for a, b in zip(pts, nxt, strict=True):
+        out.append(a[None])
+        lo, hi = sorted((a[0], b[0]))
+        i0, i1 = np.searchsorted(rulings, [lo, hi], side="left")
+        inner = rulings[i0:i1]
+        inner = inner[(inner > lo) & (inner < hi)]
+        if len(inner):
+            t = (inner - a[0]) / (b[0] - a[0])
+            if b[0] < a[0]:
+                t = t[::-1] if t[0] > t[-1] else t
+            t = np.sort(t)
+            out.append(a + t[:, None] * (b - a))
+    return np.vstack(out)
+
+
+def _stab(intervals: np.ndarray) -> list[float]:
+    """The fewest positions that fall strictly inside every interval (k, 2) (greedy by right end)."""
+    order = np.argsort(intervals[:, 1])
+    lines: list[float] = []
+    lo_group, hi_group = None, None
+    for lo, hi in intervals[order]:
+        if hi_group is not None and lo < hi_group:
+            lo_group = max(lo_group, lo)
+            hi_group = min(hi_group, hi)
+            continue
+        if hi_group is not None:
+            lines.append(0.5 * (lo_group + hi_group))
+        lo_group, hi_group = lo, hi
+    if hi_group is not None:
+        lines.append(0.5 * (lo_group + hi_group))
+    return lines
+
+
+def _without_holes(poly: Any, depth: int = 0) -> list[Any]:
+    """Polygons without holes that make up poly: cut along the fewest parallel lines across its holes."""
+    import shapely
+
+    if poly.is_empty:
+        return []
+    if len(poly.interiors) == 0 or depth > 3:
+        return [poly]
+    holes = [np.asarray(r.coords) for r in poly.interiors]
+    shell = np.asarray(poly.exterior.coords)
+    best = None
+    for k in range(CUT_DIRECTIONS):
+        angle = np.pi * k / CUT_DIRECTIONS + 0.01 * depth
+        normal = np.array([-np.sin(angle), np.cos(angle)])
+        intervals = np.array([[(h @ normal).min(), (h @ normal).max()] for h in holes])
+        lines = _stab(intervals)
+        if best is None or len(lines) < len(best[1]):
+            best = (angle, lines)
+    angle, lines = best
+    d = np.array([np.cos(angle), np.sin(angle)])
+    n = np.array([-np.sin(angle), np.cos(angle)])
+    s_reach = np.abs(shell @ d).max() * 2 + 1
+    t_all = shell @ n
+    cuts = [t_all.min() - 1.0, *lines, t_all.max() + 1.0]
+    bands = []
+    for t0, t1 in zip(cuts[:-1], cuts[1:], strict=True):
+        corners = np.array([[-s_reach, t0], [s_reach, t0], [s_reach, t1], [-s_reach, t1]])
+        bands.append(shapely.Polygon(corners[:, :1] * d + corners[:, 1:] * n))
+    out = []
+    for part in shapely.get_parts(shapely.intersection(poly, np.array(bands, dtype=object))):
+        for g in shapely.get_parts(part):
+            if g.geom_type == "Polygon" and g.area > 0:
+                out += _without_holes(g, depth + 1)
+    return out
+
+
+def _region(loops_flat: list[np.ndarray]) -> Any:
+    """The face's region in the plane from its boundary loops (even-odd)."""
+    import shapely
+
+    region = None
+    for pts in loops_flat:
+        ring = shapely.make_valid(shapely.Polygon(pts))
+        region = ring if region is None else shapely.symmetric_difference(region, ring)
+    return region
+
+
+def _triangulate(poly: Any, dev: _Development) -> tuple[np.ndarray, np.ndarray] | None:
+    """(flat vertices (n, 2), triangles (t, 3)) of a polygon without holes, every triangle within one strip."""
+    import shapely
+    from scipy.spatial import cKDTree
+
+    strips = dev.strips(poly.bounds)
+    if len(strips) > 1:
+        tree = shapely.STRtree(strips)
+        hit = tree.query(poly, predicate="intersects")
+        strips = strips[np.sort(hit)]
+    parts = shapely.intersection(poly, strips)
+    parts = shapely.get_parts(parts)
+    parts = parts[(shapely.get_type_id(parts) == 3) & (shapely.area(parts) > 0)]
+    if not len(parts):
+        return None
+    tris = shapely.get_parts(shapely.constrained_delaunay_triangles(parts))
+    if not len(tris):
+        return None
+    corners = shapely.get_coordinates(shapely.get_exterior_ring(tris)).reshape(len(tris), 4, 2)[:, :3]
+    pts = corners.reshape(-1, 2)
+    scale = max(poly.bounds[2] - poly.bounds[0], poly.bounds[3] - poly.bounds[1], 1e-12)
+    tree = cKDTree(pts)
+    groups = tree.query_ball_point(pts, 1e-9 * scale)
+    rep = np.array([min(g) for g in groups], dtype=np.int64)
+    uniq, inverse = np.unique(rep, return_inverse=True)
+    flat = pts[uniq]
+    tri = inverse.reshape(-1, 3)
+    tri = tri[(tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])]
+    a, b, c = flat[tri[:, 0]], flat[tri[:, 1]], flat[tri[:, 2]]
+    signed = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    tri = np.where((signed < 0)[:, None], tri[:, [0, 2, 1]], tri)
+    tri = tri[np.abs(signed) > 1e-14 * scale * scale]
+    used = np.unique(tri)
+    remap = np.full(len(flat), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return flat[used], remap[tri]
+
+
+def _outward(face: Any, points: np.ndarray) -> np.ndarray:
+    """The face's outward normal (3,) near the given points: its mesh's mean triangle normal there."""
+    v, f = face.mesh_vertices, face.mesh_triangles
+    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    from scipy.spatial import cKDTree
+
+    _, k = cKDTree(v[f].mean(axis=1)).query(points.mean(axis=0))
+    return n[k]
+
+
+def exact_pieces(face: Any, tolerance: float) -> list[CapPiece] | None:
+    """The exact pieces of a plane, cylinder or cone face, or None where it cannot be unrolled
+    this way (then it goes to the stripes)."""
+    if face.kind not in EXACT_KINDS or face.params is None or face.mesh_uv is None:
+        return None
+    uv, tri = face.mesh_uv, face.mesh_triangles
+    loops = boundary_loops(tri)
+    if not loops:
+        return None
+    try:
+        dev = _development(face, uv[np.concatenate(loops)], tolerance)
+    except ValueError:
+        return None
+    region = _region([dev.to_flat(_boundary_uv(uv, loop, dev.rulings)) for loop in loops])
+    if region is None or region.is_empty:
+        return None
+    import shapely
+
+    polys = [g for g in shapely.get_parts(region) if g.geom_type == "Polygon" and g.area > 0]
+    area3 = float(0.5 * np.linalg.norm(np.cross(face.mesh_vertices[tri[:, 1]] - face.mesh_vertices[tri[:, 0]],
+                                                face.mesh_vertices[tri[:, 2]] - face.mesh_vertices[tri[:, 0]]),
+                                       axis=1).sum())
+    pieces: list[CapPiece] = []
+    for poly in polys:
+        for part in _without_holes(poly):
+            done = _triangulate(part, dev)
+            if done is None:
+                return None
+            flat, t = done
+            loops_flat = boundary_loops(t)
+            if len(loops_flat) != 1:
+                return None
+            points = dev.to_3d(flat)
+            # seen from outside: mirror the flat image where its triangles face inward
+            p3 = points[t]
+            normal = np.cross(p3[:, 1] - p3[:, 0], p3[:, 2] - p3[:, 0]).sum(axis=0)
+            outline = loops_flat[0]
+            if float(normal @ _outward(face, points)) < 0:
+                flat = flat * np.array([-1.0, 1.0])
+                t = t[:, [0, 2, 1]]
+                outline = outline[::-1].copy()
+            pieces.append(CapPiece(points, flat, t, outline, max_deviation=dev.sagitta,
+                                   mean_deviation=dev.sagitta / 2))
+    flat_area = sum(float(shapely.area(shapely.Polygon(p.flat[p.outline]))) for p in pieces)
+    if not pieces or abs(flat_area - area3) > 0.02 * area3 + 1e-9:
+        return None  # the development lost part of the face (a degenerate trim): the stripes take it
+    return pieces
+
+
+def sew_seams(pieces: list[CapPiece], reach: float) -> list[CapPiece]:
+    """Insert into every piece's boundary edges the other pieces' boundary vertices lying on them
+    (within reach, away from the edge's ends), so both sides of a seam run through the same points:
+    a face cut across its holes, or a strip's ruling, puts vertices on the edges of its neighbours.
+    The triangle on a split edge is fanned from its third corner; the new flat points divide the
+    flat edge as the 3D ones divide the 3D edge, so every piece stays an exact isometry."""
+    from scipy.spatial import cKDTree
+
+    if len(pieces) < 2:
+        return pieces
+    ends = [p.points[p.outline] for p in pieces]
+    owner = np.concatenate([np.full(len(e), k) for k, e in enumerate(ends)])
+    q = np.vstack(ends)
+    tree = cKDTree(q)
+    out = []
+    for k, piece in enumerate(pieces):
+        loop = piece.outline
+        a, b = piece.points[loop], piece.points[np.roll(loop, -1)]
+        length = np.linalg.norm(b - a, axis=1)
+        mid = 0.5 * (a + b)
+        near = tree.query_ball_point(mid, 0.5 * length + reach)
+        inserts: dict[int, list[tuple[float, np.ndarray]]] = {}
+        for e, cand in enumerate(near):
+            if not cand or length[e] <= 2 * reach:
+                continue
+            c = np.asarray(cand)
+            c = c[owner[c] != k]
+            if not len(c):
+                continue
+            ab = b[e] - a[e]
+            t = ((q[c] - a[e]) @ ab) / (length[e] ** 2)
+            d = np.linalg.norm(q[c] - (a[e] + t[:, None] * ab), axis=1)
+            ok = (d <= reach) & (t * length[e] > reach) & ((1 - t) * length[e] > reach)
+            if ok.any():
+                ts = np.unique(np.round(t[ok], 12))
+                inserts[e] = [(float(x), a[e] + x * ab) for x in ts]
+        if not inserts:
+            out.append(piece)
+            continue
+        out.append(_split_edges(piece, inserts))
+    return out
+
+
+def _split_edges(piece: CapPiece, inserts: dict[int, list[tuple[float, np.ndarray]]]) -> CapPiece:
+    loop = piece.outline
+    points, flat = list(piece.points), list(piece.flat)
+    tri = piece.triangles
+    # the triangle holding each boundary edge (a -> b, in the outline's direction or against it)
+    edge_tri: dict[tuple[int, int], int] = {}
+    for i, (x, y, z) in enumerate(tri.tolist()):
+        for s, t in ((x, y), (y, z), (z, x)):
+            edge_tri[(s, t)] = i
+    new_loop: list[int] = []
+    drop: set[int] = set()
+    extra: list[list[int]] = []
+    n = len(loop)
+    for e in range(n):
+        va, vb = int(loop[e]), int(loop[(e + 1) % n])
+        new_loop.append(va)
+        if e not in inserts:
+            continue
+        ids = []
+        fa, fb = piece.flat[va], piece.flat[vb]
+        for t, p3 in inserts[e]:
+            points.append(p3)
+            flat.append(fa + t * (fb - fa))
+            ids.append(len(points) - 1)
+        new_loop += ids
+        i = edge_tri.get((va, vb))
+        forward = i is not None
+        if i is None:
+            i = edge_tri.get((vb, va))
+        if i is None:  # pragma: no cover - an outline edge always belongs to a triangle
+            continue
+        corner = [v for v in tri[i].tolist() if v not in (va, vb)][0]
+        chain = [va, *ids, vb]
+        drop.add(i)
+        for s, t in zip(chain[:-1], chain[1:], strict=True):
+            extra.append([s, t, corner] if forward else [t, s, corner])
+    keep = np.array([i for i in range(len(tri)) if i not in drop], dtype=np.int64)
+    triangles = np.vstack([tri[keep], np.array(extra, dtype=np.int64).reshape(-1, 3)])
+    return CapPiece(np.array(points), np.array(flat), triangles, np.array(new_loop, dtype=np.int64),
+                    piece.max_deviation, piece.mean_deviation, piece.level)
