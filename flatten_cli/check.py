@@ -681,7 +681,7 @@ def surface_reference(path: Path) -> Reference:
 
     Grids are triangulated cell by cell; their chord error is a grid's largest second difference
     along rows, columns and diagonals over 8 (the sagitta of a chord). Meshes are their own
-    triangles; STEP faces carry their own mesh (gmsh's). Cross-sections have no triangulation.
+    triangles; STEP faces carry their own mesh (OpenCASCADE's). Cross-sections have no triangulation.
     """
     from .readers import GridInput, MeshInput, StepInput, read_input
 
@@ -702,7 +702,7 @@ def surface_reference(path: Path) -> Reference:
     if isinstance(data, StepInput):
         tri = np.concatenate([f.mesh_vertices[f.mesh_triangles] for f in data.faces])
         points = np.concatenate([f.mesh_vertices for f in data.faces])
-        return Reference(tri, points, 0.0, f"{len(data.faces)} STEP face(s) meshed by gmsh, {len(tri)} triangles")
+        return Reference(tri, points, 0.0, f"{len(data.faces)} STEP face(s) meshed by OpenCASCADE, {len(tri)} triangles")
     return Reference(None, data.points.reshape(-1, 3), 0.0, f"cross-sections ({data.kind})")
 
 

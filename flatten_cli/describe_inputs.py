@@ -3,6 +3,8 @@ Gaussian curvature, developability and an estimate of the stripe count."""
 
 from __future__ import annotations
 
+from collections import Counter
+
 from typing import Any
 
 import numpy as np
@@ -126,18 +128,26 @@ def describe_other(path: Any, data: Any, options: Options | None = None) -> list
     else:
         from .surface import GridSurface
 
-        allK = []
+        from .cad_faces import EXACT_KINDS
+
+        allK = [np.zeros(1)]
         est = 0
         kinds = []
+        exact = 0
         for face in data.faces:
-            K, _, _ = curvatures(GridSurface(face.grid))
-            allK.append(K[1:-1, 1:-1][face.inside[1:-1, 1:-1]])
-            est += stripe_estimate(face.grid, tol)
             kinds.append(face.kind)
+            if face.kind in EXACT_KINDS:  # developable: no curvature, one exact piece (cad_faces.py)
+                exact += 1
+                continue
+            K, _, k_v = curvatures(GridSurface(face.grid))
+            allK.append(K[1:-1, 1:-1][face.inside[1:-1, 1:-1]])
+            est += stripe_estimate(face.grid, tol, k_v)
         curv, _ = _curvature_lines(np.concatenate(allK), size)
         trimmed = sum(1 for f in data.faces if not f.inside.all())
-        lines += [f"kind: step, {len(data.faces)} faces ({', '.join(sorted(set(kinds)))}), {trimmed} trimmed",
+        counts = ", ".join(f"{n} {k}" for k, n in sorted(Counter(kinds).items(), key=lambda kv: -kv[1]))
+        lines += [f"kind: step, {len(data.faces)} faces ({counts}), {trimmed} trimmed",
                   f"units: {units} (OpenCASCADE converts the file's unit)", _box(pts),
                   "closed: each face flattened on its own", *curv,
-                  f"estimated stripes at tolerance {tol:g}: about {est}"]
+                  f"exact pieces: {exact} planes, cylinders and cones, about one piece each",
+                  f"estimated stripes at tolerance {tol:g}: about {est} for the other {len(kinds) - exact} faces"]
     return lines

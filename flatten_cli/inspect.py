@@ -37,14 +37,15 @@ def curvatures(surface: GridSurface) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return K, k_u, k_v
 
 
-def stripe_estimate(grid: np.ndarray, tol: float) -> int:
+def stripe_estimate(grid: np.ndarray, tol: float, k_v: np.ndarray | None = None) -> int:
     """Stripes across a (nv, nu, 3) grid, its directrices along its rows: a stripe of width w
     deviates by about k w^2 / 8, so the count is the integral of sqrt(k / (8 tol)) along v, with k
     at each level the largest normal curvature across the rows there (edge rows, with one-sided
-    differences, take their neighbour's)."""
+    differences, take their neighbour's); k_v: those curvatures where the caller has them."""
     if min(grid.shape[:2]) < 3:
         return 1
-    _, _, k_v = curvatures(GridSurface(grid))
+    if k_v is None:
+        _, _, k_v = curvatures(GridSurface(grid))
     k = np.nan_to_num(np.abs(k_v), nan=0.0)
     k[[0, -1]] = k[[1, -2]]
     k[:, [0, -1]] = k[:, [1, -2]]

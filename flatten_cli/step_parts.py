@@ -27,13 +27,27 @@ def _built(cap: CapPiece):
 
 
 def _facet_caps(path: str, face: Any, options: Options) -> list[CapPiece]:
-    """A trimmed freeform face as exactly developable pieces of its own mesh's simplified facets
-    (meshes/divide.py), each within the tolerance of the mesh."""
+    """A freeform face as exactly developable pieces of its own mesh's simplified facets
+    (meshes/divide.py), each within the tolerance of the mesh. A face small against the tolerance
+    (its mesh would collapse whole) is simplified at a tenth of its own size instead."""
+    import dataclasses
+
     from .meshes.divide import divide_into_facets, facet_pieces
 
     mesh: MeshInput = validate_mesh(path, face.mesh_vertices, face.mesh_triangles)
-    division = divide_into_facets(mesh.vertices, mesh.faces, options, path)
-    v3, pieces, _ = facet_pieces(division, options)
+    size = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
+    tolerances = [options.tolerance] + [t for t in (0.1 * size, 0.01 * size) if t < options.tolerance]
+    for k, tol in enumerate(tolerances):
+        opts = options if tol == options.tolerance else dataclasses.replace(options, tolerance=tol)
+        try:
+            division = divide_into_facets(mesh.vertices, mesh.faces, opts, path)
+            v3, pieces, _ = facet_pieces(division, opts)
+        except ValueError:  # every facet collapsed
+            if k == len(tolerances) - 1:
+                raise
+            continue
+        if pieces:
+            break
     return [CapPiece(v3[p.vertex_ids], p.flat, p.triangles, p.outline, max_deviation=p.stats.max_deviation,
                      mean_deviation=p.stats.mean_deviation) for p in pieces]
 

@@ -28,11 +28,12 @@ from .base import StepFace, StepInput, one_line, read_bytes
 
 __all__ = ["read_step", "CadFace", "CadInput", "GRID_SAMPLES", "DEFLECTION_SHARE", "boundary_loops", "evaluate"]
 
-GRID_SAMPLES = 97  # samples per face direction
-FREEFORM_SAMPLES = 49  # per direction for faces evaluated point by point (B-spline, offset, ...)
+GRID_SAMPLES = 17  # samples per face direction (the grid serves `flatten info`'s curvature and estimate)
+FREEFORM_SAMPLES = 17  # per direction for faces evaluated point by point (B-spline, offset, ...)
+FLAT_SAMPLES = 9  # planes, cylinders and cones: unrolled exactly, their grid is only a sketch
 DEFLECTION_SHARE = 1e-4  # BRepMesh's linear deflection, a share of the bounding-box diagonal
 MIN_DEFLECTION = 1e-3  # mm
-ANGULAR_DEFLECTION = 0.35  # rad
+ANGULAR_DEFLECTION = 0.6  # rad: the linear deflection governs from radii of about 3 mm
 _UNIT = re.compile(rb"SI_UNIT\s*\(\s*\.(\w+)\.\s*,\s*\.METRE\.\s*\)")
 
 # OpenCASCADE's GeomAbs_SurfaceType names, as the reports and `flatten info` spell them
@@ -160,9 +161,9 @@ def _xyz(p: Any) -> np.ndarray:
     return np.array([p.X(), p.Y(), p.Z()], dtype=float)
 
 
-def _triangulation(face: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """(vertices (n, 3), (u, v) (n, 2), triangles (t, 3)) of a face's mesh, in place (its location
-    applied) and counter-clockwise seen from outside the material (its orientation applied)."""
+def _triangulation(face: Any, with_uv: bool = True) -> tuple[np.ndarray, np.ndarray | None, np.ndarray] | None:
+    """(vertices (n, 3), (u, v) (n, 2) or None, triangles (t, 3)) of a face's mesh, in place (its
+    location applied) and counter-clockwise seen from outside the material (its orientation applied)."""
     from OCP.BRep import BRep_Tool
     from OCP.TopAbs import TopAbs_REVERSED
     from OCP.TopLoc import TopLoc_Location
@@ -174,7 +175,7 @@ def _triangulation(face: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | Non
     n, t = tri.NbNodes(), tri.NbTriangles()
     node, uvnode, triangle = tri.Node, tri.UVNode, tri.Triangle
     xyz = np.array([node(i).Coord() for i in range(1, n + 1)], dtype=float).reshape(n, 3)
-    uv = np.array([uvnode(i).Coord() for i in range(1, n + 1)], dtype=float).reshape(n, 2)
+    uv = np.array([uvnode(i).Coord() for i in range(1, n + 1)], dtype=float).reshape(n, 2) if with_uv else None
     triangles = np.array([triangle(i).Get() for i in range(1, t + 1)], dtype=np.int64).reshape(t, 3) - 1
     if not loc.IsIdentity():
         trsf = loc.Transformation()
@@ -237,7 +238,8 @@ def evaluate(kind: str, params: dict[str, Any], u: np.ndarray, v: np.ndarray) ->
 def _grid(kind: str, params: dict[str, Any] | None, adaptor: Any, box: np.ndarray) -> np.ndarray:
     (u0, v0), (u1, v1) = box
     if params is not None:
-        uu, vv = np.meshgrid(np.linspace(u0, u1, GRID_SAMPLES), np.linspace(v0, v1, GRID_SAMPLES))
+        n = FLAT_SAMPLES if kind in ("Plane", "Cylinder", "Cone") else GRID_SAMPLES
+        uu, vv = np.meshgrid(np.linspace(u0, u1, n), np.linspace(v0, v1, n))
         return evaluate(kind, params, uu, vv)
     value = adaptor.Value
     n = FREEFORM_SAMPLES
@@ -277,38 +279,41 @@ def boundary_loops(triangles: np.ndarray) -> list[np.ndarray]:
 
 
 def _inside(uv: np.ndarray, loops: list[np.ndarray], uu: np.ndarray, vv: np.ndarray) -> np.ndarray:
-    """(nv, nu) bool: the samples inside the face's boundary loops in (u, v) (even-odd), or on them
-    (within a thousandth of the parameter box)."""
+    """(nv, nu) bool: the samples inside the face's boundary loops in (u, v) (the even-odd rule).
+    A face whose loops enclose its whole parameter box is inside everywhere, its border included."""
     import shapely
 
-    span = float(np.linalg.norm(np.ptp(uv, axis=0)))
-    region = None
+    x, y = uv[:, 0], uv[:, 1]
+    area = sum(0.5 * float(np.dot(x[lp], np.roll(y[lp], -1)) - np.dot(np.roll(x[lp], -1), y[lp])) for lp in loops)
+    box = float(np.ptp(x) * np.ptp(y))
+    if abs(abs(area) - box) <= 1e-6 * box:
+        return np.ones(uu.shape, dtype=bool)
+    inside = np.zeros(uu.shape, dtype=bool)
     for loop in loops:
-        ring = shapely.make_valid(shapely.polygons(uv[loop]))
-        region = ring if region is None else shapely.symmetric_difference(region, ring)
-    if region is None:
-        return np.zeros(uu.shape, dtype=bool)
-    return np.asarray(shapely.contains_xy(shapely.buffer(region, 1e-3 * span), uu, vv))
+        inside ^= np.asarray(shapely.contains_xy(shapely.polygons(uv[loop]), uu, vv))
+    return inside
 
 
 def _face(face: Any, tag: int) -> StepFace | None:
     from OCP.BRepAdaptor import BRepAdaptor_Surface
 
-    mesh = _triangulation(face)
-    if mesh is None:
-        return None
-    vertices, uv, triangles = mesh
     adaptor = BRepAdaptor_Surface(face)
     kind = _kind(adaptor)
     params = _analytic(kind, adaptor)
+    mesh = _triangulation(face, with_uv=kind != "Plane")
+    if mesh is None:
+        return None
+    vertices, uv, triangles = mesh
+    if uv is None:  # a plane's (u, v) are its points' coordinates in its frame
+        rel = vertices - params["origin"]
+        uv = np.column_stack([rel @ params["x"], rel @ params["y"]])
     (u0, v0), (u1, v1) = uv.min(axis=0), uv.max(axis=0)
     if not (u1 > u0 and v1 > v0):
         return None
     grid = _grid(kind, params, adaptor, np.array([[u0, v0], [u1, v1]]))
     nv, nu = grid.shape[:2]
     uu, vv = np.meshgrid(np.linspace(u0, u1, nu), np.linspace(v0, v1, nv))
-    loops = boundary_loops(triangles)
-    inside = _inside(uv, loops, uu, vv)
+    inside = _inside(uv, boundary_loops(triangles), uu, vv)
     reversed_ = str(face.Orientation()).endswith("REVERSED")
     return CadFace(tag=int(tag), kind=kind, grid=grid, inside=inside, mesh_vertices=vertices,
-                    mesh_triangles=triangles, mesh_uv=uv, params=params, reversed=reversed_)
+                   mesh_triangles=triangles, mesh_uv=uv, params=params, reversed=reversed_)
