@@ -21,10 +21,12 @@ import numpy as np
 from .parts import CapPiece
 from .readers.step_files import boundary_loops, evaluate
 
-__all__ = ["EXACT_KINDS", "exact_pieces"]
+__all__ = ["EXACT_KINDS", "BANDED_KINDS", "exact_pieces", "sew_seams"]
 
 EXACT_KINDS = ("Plane", "Cylinder", "Cone")
+BANDED_KINDS = ("Torus", "Sphere")  # untrimmed: bands of cones between parallels
 SAGITTA_SHARE = 0.25  # a strip's chord stays within this share of the tolerance of its face
+BAND_SHARE = 0.5  # a band's chord across the meridian arc stays within this share of the tolerance
 CUT_DIRECTIONS = 12  # directions tried for the lines across a face's holes (every 15 degrees)
 _MAX_RULINGS = 20_000
 
@@ -275,29 +277,18 @@ def _outward(face: Any, points: np.ndarray) -> np.ndarray:
     return n[k]
 
 
-def exact_pieces(face: Any, tolerance: float) -> list[CapPiece] | None:
-    """The exact pieces of a plane, cylinder or cone face, or None where it cannot be unrolled
-    this way (then it goes to the stripes)."""
-    if face.kind not in EXACT_KINDS or face.params is None or face.mesh_uv is None:
-        return None
-    uv, tri = face.mesh_uv, face.mesh_triangles
-    loops = boundary_loops(tri)
-    if not loops:
-        return None
-    try:
-        dev = _development(face, uv[np.concatenate(loops)], tolerance)
-    except ValueError:
-        return None
-    region = _region([dev.to_flat(_boundary_uv(uv, loop, dev.rulings)) for loop in loops])
-    if region is None or region.is_empty:
-        return None
+def _mesh_area(face: Any) -> float:
+    v, f = face.mesh_vertices, face.mesh_triangles
+    return float(0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1).sum())
+
+
+def _pieces_of(region: Any, dev: _Development, face: Any, deviation: float) -> list[CapPiece] | None:
+    """The pieces without holes of a developed region, triangulated strip by strip, in 3D through
+    the development, seen from outside the face."""
     import shapely
 
-    polys = [g for g in shapely.get_parts(region) if g.geom_type == "Polygon" and g.area > 0]
-    area3 = float(0.5 * np.linalg.norm(np.cross(face.mesh_vertices[tri[:, 1]] - face.mesh_vertices[tri[:, 0]],
-                                                face.mesh_vertices[tri[:, 2]] - face.mesh_vertices[tri[:, 0]]),
-                                       axis=1).sum())
     pieces: list[CapPiece] = []
+    polys = [g for g in shapely.get_parts(region) if g.geom_type == "Polygon" and g.area > 0]
     for poly in polys:
         for part in _without_holes(poly):
             done = _triangulate(part, dev)
@@ -316,12 +307,144 @@ def exact_pieces(face: Any, tolerance: float) -> list[CapPiece] | None:
                 flat = flat * np.array([-1.0, 1.0])
                 t = t[:, [0, 2, 1]]
                 outline = outline[::-1].copy()
-            pieces.append(CapPiece(points, flat, t, outline, max_deviation=dev.sagitta,
-                                   mean_deviation=dev.sagitta / 2))
-    flat_area = sum(float(shapely.area(shapely.Polygon(p.flat[p.outline]))) for p in pieces)
-    if not pieces or abs(flat_area - area3) > 0.02 * area3 + 1e-9:
-        return None  # the development lost part of the face (a degenerate trim): the stripes take it
+            pieces.append(CapPiece(points, flat, t, outline, max_deviation=deviation,
+                                   mean_deviation=deviation / 2))
     return pieces
+
+
+def _area_kept(pieces: list[CapPiece] | None, face: Any, area3: float | None = None) -> bool:
+    """Whether the pieces cover the face's area, or the area given (a development that lost part of
+    a degenerate trim does not)."""
+    import shapely
+
+    if not pieces:
+        return False
+    area3 = _mesh_area(face) if area3 is None else area3
+    flat_area = sum(float(shapely.area(shapely.Polygon(p.flat[p.outline]))) for p in pieces)
+    return abs(flat_area - area3) <= 0.02 * area3 + 1e-9
+
+
+def exact_pieces(face: Any, tolerance: float) -> list[CapPiece] | None:
+    """The exact pieces of a plane, cylinder or cone face, or of an untrimmed torus or sphere
+    (bands of cones), or None where it cannot be unrolled this way (then its mesh's facets serve)."""
+    if face.params is None or face.mesh_uv is None:
+        return None
+    if face.kind in BANDED_KINDS:
+        return _banded_pieces(face, tolerance)
+    if face.kind not in EXACT_KINDS:
+        return None
+    uv, tri = face.mesh_uv, face.mesh_triangles
+    loops = boundary_loops(tri)
+    if not loops:
+        return None
+    try:
+        dev = _development(face, uv[np.concatenate(loops)], tolerance)
+    except ValueError:
+        return None
+    region = _region([dev.to_flat(_boundary_uv(uv, loop, dev.rulings)) for loop in loops])
+    if region is None or region.is_empty:
+        return None
+    pieces = _pieces_of(region, dev, face, dev.sagitta)
+    return pieces if _area_kept(pieces, face) else None
+
+
+def _torus_distance(params: dict[str, Any], points: np.ndarray) -> np.ndarray:
+    """Distances of points (n, 3) from a torus (a sphere: major radius 0)."""
+    rel = points - params["origin"]
+    h = rel @ params["z"]
+    rho = np.linalg.norm(rel - h[:, None] * params["z"], axis=1)
+    major = params.get("major", 0.0)
+    minor = params.get("minor", params.get("radius"))
+    return np.abs(np.hypot(rho - major, h) - minor)
+
+
+def _banded_pieces(face: Any, tolerance: float) -> list[CapPiece] | None:
+    """An untrimmed torus or sphere face as bands between parallels, each band the cone (or
+    cylinder) through its two circles, unrolled exactly: a band's chord stays within BAND_SHARE of
+    the tolerance of the meridian arc, its rulings within SAGITTA_SHARE (the face's boundary
+    circles keep their 3D points, so the seams with the neighbouring faces hold)."""
+    import shapely
+
+    if not face.inside.all():
+        return None
+    p = face.params
+    major = p.get("major", 0.0)
+    minor = p.get("minor", p.get("radius"))
+    uv = face.mesh_uv
+    loops = boundary_loops(face.mesh_triangles)
+    if not loops:
+        return None
+    (u0, v0), (u1, v1) = uv.min(axis=0), uv.max(axis=0)
+    if face.kind == "Sphere":  # ElSLib: P = O + r (cos v (cos u X + sin u Y) + sin v Z)
+        pass
+    step_v = 2.0 * np.arccos(max(1.0 - BAND_SHARE * tolerance / minor, -1.0))
+    bands = max(1, int(np.ceil((v1 - v0) / step_v - 1e-9)))
+    levels = np.linspace(v0, v1, bands + 1)
+    widest = float((major + minor * np.cos(levels)).max())
+    sag = SAGITTA_SHARE * tolerance
+    step_u = 2.0 * np.arccos(max(1.0 - sag / max(widest, 1e-12), -1.0))
+    boundary = uv[np.concatenate(loops)]
+    try:
+        rulings = _rulings(np.concatenate([boundary[:, 0], [u0, u1]]), step_u)
+    except ValueError:
+        return None
+    pieces: list[CapPiece] = []
+    o, z = p["origin"], p["z"]
+    frusta = 0.0  # the bands' own area: the chord surfaces are smaller than the face
+    for va, vb in zip(levels[:-1], levels[1:], strict=True):
+        ra, rb = major + minor * np.cos(va), major + minor * np.cos(vb)
+        ha, hb = minor * np.sin(va), minor * np.sin(vb)
+        if rb < ra:  # the cone's v runs from its narrow end
+            ra, rb, ha, hb = rb, ra, hb, ha
+        length = float(np.hypot(rb - ra, hb - ha))
+        if length <= 0:
+            continue
+        frusta += 0.5 * (ra + rb) * length * float(u1 - u0)
+        s, c = (rb - ra) / length, (hb - ha) / length
+        if s < 1e-9:  # a cylinder band (the torus's outer or inner equator)
+            zz = z if hb >= ha else -z
+            params = {"origin": o + ha * z, "x": p["x"], "y": p["y"], "z": zz, "radius": ra}
+            dev = _cylinder_dev(params, rulings)
+        else:
+            params = {"origin": o + ha * z, "x": p["x"], "y": p["y"], "z": z, "radius": ra,
+                      "semi_angle": float(np.arctan2(s, c))}
+            dev = _cone_dev(params, rulings, length)
+            if dev is None:
+                return None
+        top = np.column_stack([rulings, np.full(len(rulings), length if s >= 1e-9 else abs(hb - ha))])
+        bottom = np.column_stack([rulings, np.zeros(len(rulings))])
+        ring = np.vstack([bottom, top[::-1]])
+        region = shapely.make_valid(shapely.Polygon(dev.to_flat(ring)))
+        chord = float(minor * (1 - np.cos((vb - va) / 2)))
+        done = _pieces_of(region, dev, face, chord + dev.sagitta)
+        if not done:
+            return None
+        for piece in done:  # the band's deviation from the face, measured at its corners, edges and centres
+            tri = piece.points[piece.triangles]
+            probe = np.vstack([piece.points, tri.mean(axis=1), 0.5 * (tri[:, 0] + tri[:, 1]),
+                               0.5 * (tri[:, 1] + tri[:, 2]), 0.5 * (tri[:, 2] + tri[:, 0])])
+            d = _torus_distance(p, probe)
+            piece.max_deviation, piece.mean_deviation = float(d.max()), float(d.mean())
+        pieces += done
+    return pieces if _area_kept(pieces, face, frusta) else None
+
+
+def _cylinder_dev(params: dict[str, Any], rulings: np.ndarray) -> _Development:
+    radius = params["radius"]
+    d = np.diff(rulings)
+    flat_at = np.concatenate([[0.0], np.cumsum(2.0 * radius * np.sin(d / 2))])
+    return _Development("Cylinder", params, rulings, flat_at, float(radius * (1 - np.cos(d / 2)).max()))
+
+
+def _cone_dev(params: dict[str, Any], rulings: np.ndarray, length: float) -> _Development | None:
+    s = np.sin(params["semi_angle"])
+    d = np.diff(rulings)
+    theta = 2.0 * np.arcsin(np.clip(abs(s) * np.sin(d / 2), -1.0, 1.0))
+    flat_at = np.concatenate([[0.0], np.cumsum(theta)])
+    if flat_at[-1] >= 2 * np.pi - 1e-6:  # a flat ring: no simple outline in one piece
+        return None
+    widest = params["radius"] + length * s
+    return _Development("Cone", params, rulings, flat_at, float(widest * (1 - np.cos(d / 2)).max()))
 
 
 def sew_seams(pieces: list[CapPiece], reach: float) -> list[CapPiece]:

@@ -53,13 +53,13 @@ def _facet_caps(path: str, face: Any, options: Options) -> list[CapPiece]:
 
 
 def step_parts(data: StepInput, options: Options) -> tuple[list[Part], dict[str, Any]]:
-    from .cad_faces import EXACT_KINDS, exact_pieces
+    from .cad_faces import BANDED_KINDS, EXACT_KINDS, exact_pieces
 
     parts: list[Part] = []
     faces_info = []
     for face in data.faces:
         name = f"F{face.tag}"
-        exact = exact_pieces(face, options.tolerance) if face.kind in EXACT_KINDS else None
+        exact = exact_pieces(face, options.tolerance) if face.kind in EXACT_KINDS + BANDED_KINDS else None
         if exact:
             caps = [("lo", f"P{k}", _built(cap)) for k, cap in enumerate(exact, start=1)]
             parts.append(Part(name, "face", None, None, caps=caps,
@@ -75,8 +75,8 @@ def step_parts(data: StepInput, options: Options) -> tuple[list[Part], dict[str,
         facets = _facet_caps(data.path, face, options)
         caps = [("lo", f"P{k}", _built(cap)) for k, cap in enumerate(facets, start=1)]
         parts.append(Part(name, "face", None, None, caps=caps,
-                          info={"face": face.tag, "type": face.kind, "sampled": "trimmed: facets of its mesh"}))
-        faces_info.append({"face": face.tag, "type": face.kind, "as": "trimmed: facets", "pieces": len(facets)})
+                          info={"face": face.tag, "type": face.kind, "sampled": "facets of its mesh"}))
+        faces_info.append({"face": face.tag, "type": face.kind, "as": "facets", "pieces": len(facets)})
     _sew(parts, data, options)
     return parts, {"faces": faces_info, "units": data.units}
 

@@ -3,7 +3,7 @@ and measurements: a plate with filleted bosses, filleted holes, slots with round
 (B-spline) rib and an extruded spline wall. ``bracket(columns)`` scales the face count: about 60
 faces at columns=1, about 1000 at columns=38.
 
-    python -m tests.step_models OUT.step [COLUMNS [ROWS]]
+    python -m tests.step_models OUT.step [COLUMNS [ROWS] | boss]
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-__all__ = ["bracket", "write_step", "face_types"]
+__all__ = ["bracket", "boss_plate", "write_step", "face_types"]
 
 
 def _compound(shapes):
@@ -156,16 +156,59 @@ def bracket(columns: int = 1, rows: int = 2, pitch: float = 26.0, thickness: flo
     return _compound([body, wall])
 
 
+def boss_plate():
+    """A TopoDS_Shape of about 20 faces: a 60 x 40 x 8 mm plate with rounded corners (cylinders),
+    a boss (cylinder) with a filleted base (torus) and a chamfered top (cone), a hole through the
+    boss and two through the plate (cylinders), and a lofted knob underneath (B-spline)."""
+    from OCP.BRepAlgoAPI import BRepAlgoAPI_Cut, BRepAlgoAPI_Fuse
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeWire
+    from OCP.BRepFilletAPI import BRepFilletAPI_MakeChamfer, BRepFilletAPI_MakeFillet
+    from OCP.BRepOffsetAPI import BRepOffsetAPI_ThruSections
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox, BRepPrimAPI_MakeCylinder
+    from OCP.GC import GC_MakeCircle
+    from OCP.gp import gp_Ax2, gp_Circ, gp_Dir, gp_Pnt
+
+    up = gp_Dir(0, 0, 1)
+    plate = BRepPrimAPI_MakeBox(gp_Pnt(0, 0, 0), 60.0, 40.0, 8.0).Shape()
+    fil = BRepFilletAPI_MakeFillet(plate)
+    for e in _line_edges_along_z(plate):
+        fil.Add(4.0, e)
+    plate = fil.Shape()
+    boss = BRepPrimAPI_MakeCylinder(gp_Ax2(gp_Pnt(30, 20, 7), up), 8.0, 7.0).Shape()
+    body = BRepAlgoAPI_Fuse(plate, boss).Shape()
+    fil = BRepFilletAPI_MakeFillet(body)
+    for e in _circle_edges_at(body, 8.0, 8.0):
+        fil.Add(2.0, e)
+    body = fil.Shape()
+    cham = BRepFilletAPI_MakeChamfer(body)
+    for e in _circle_edges_at(body, 14.0, 8.0):
+        cham.Add(1.5, e)
+    body = cham.Shape()
+    holes = [BRepPrimAPI_MakeCylinder(gp_Ax2(gp_Pnt(x, y, -1), up), r, 20.0).Shape()
+             for x, y, r in ((30, 20, 3.0), (10, 30, 2.5), (50, 10, 2.5))]
+    body = BRepAlgoAPI_Cut(body, _compound(holes)).Shape()
+    knob = BRepOffsetAPI_ThruSections(True, False)
+    for z, r in ((0.5, 6.0), (-4.0, 4.0), (-7.0, 2.0)):
+        circ = gp_Circ(gp_Ax2(gp_Pnt(15, 12, z), up), r)
+        knob.AddWire(BRepBuilderAPI_MakeWire(BRepBuilderAPI_MakeEdge(GC_MakeCircle(circ).Value()).Edge()).Wire())
+    knob.Build()
+    return BRepAlgoAPI_Fuse(body, knob.Shape()).Shape()
+
+
 def write_step(shape, path: str | Path) -> Path:
     from OCP.IFSelect import IFSelect_RetDone
     from OCP.Interface import Interface_Static
     from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
 
-    writer = STEPControl_Writer()
-    Interface_Static.SetCVal_s("write.step.unit", "MM")
-    writer.Transfer(shape, STEPControl_AsIs)
+    from flatten_cli.readers.step_files import _quiet
+
     path = Path(path)
-    if writer.Write(str(path)) != IFSelect_RetDone:
+    with _quiet():
+        writer = STEPControl_Writer()
+        Interface_Static.SetCVal_s("write.step.unit", "MM")
+        writer.Transfer(shape, STEPControl_AsIs)
+        status = writer.Write(str(path))
+    if status != IFSelect_RetDone:
         raise RuntimeError(f"could not write {path}")
     return path
 
@@ -191,7 +234,10 @@ if __name__ == "__main__":
 
     t = time.perf_counter()
     out = sys.argv[1]
-    shape = bracket(int(sys.argv[2]) if len(sys.argv) > 2 else 1, int(sys.argv[3]) if len(sys.argv) > 3 else 2)
+    if len(sys.argv) > 2 and sys.argv[2] == "boss":
+        shape = boss_plate()
+    else:
+        shape = bracket(int(sys.argv[2]) if len(sys.argv) > 2 else 1, int(sys.argv[3]) if len(sys.argv) > 3 else 2)
     write_step(shape, out)
     types = face_types(shape)
     print(f"{out}: {sum(types.values())} faces {types} in {time.perf_counter() - t:.1f} s")

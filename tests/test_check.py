@@ -99,7 +99,7 @@ def test_a_sections_run_passes(tmp_path: Path) -> None:
 @pytest.mark.parametrize("sample", ["saddle.vts", "cone.csv", "hull_panel.step"])
 def test_other_input_kinds_pass(sample: str, tmp_path: Path) -> None:
     if sample.endswith(".step"):
-        pytest.importorskip("gmsh")
+        pytest.importorskip("OCP")
     run = flatten(SAMPLES / sample, tmp_path, 0.5)
     result = check(run, "--surface", str(SAMPLES / sample))
     assert_passes(result)

@@ -203,17 +203,20 @@ SECTION = "section,x,y,z\n" + "".join(f"0,{np.cos(t):.4f},{np.sin(t):.4f},0\n" f
 
 
 def _step_without_faces(path: Path) -> bytes:
-    import gmsh
+    """A STEP file of two vertices and no face, written by OpenCASCADE."""
+    from OCP.BRep import BRep_Builder
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeVertex
+    from OCP.gp import gp_Pnt
+    from OCP.TopoDS import TopoDS_Compound
 
-    gmsh.initialize(readConfigFiles=False)
-    try:
-        gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.model.occ.addPoint(0, 0, 0)
-        gmsh.model.occ.addPoint(1, 0, 0)
-        gmsh.model.occ.synchronize()
-        gmsh.write(str(path))
-    finally:
-        gmsh.finalize()
+    from .step_models import write_step
+
+    comp = TopoDS_Compound()
+    builder = BRep_Builder()
+    builder.MakeCompound(comp)
+    for x in (0.0, 1.0):
+        builder.Add(comp, BRepBuilderAPI_MakeVertex(gp_Pnt(x, 0, 0)).Vertex())
+    write_step(comp, path)
     return path.read_bytes()
 
 
