@@ -127,8 +127,10 @@ def bracket(columns: int = 1, rows: int = 2, pitch: float = 26.0, thickness: flo
         body = fil.Shape()
     # a lofted rib (B-spline faces) along the underside
     sections = []
-    for k, (x, r) in enumerate(((length * 0.25, 6.0), (length * 0.5, 9.0), (length * 0.75, 5.0))):
-        circ = gp_Circ(gp_Ax2(gp_Pnt(x, width / 2, 0.0), gp_Dir(1, 0, 0)), r * (1.0 + 0.3 * (k % 2)))
+    # (in the corridor between a row of bosses and the holes between them: no feature grazes another)
+    rib_y = 30.0 + 40.0 * ((rows - 1) // 2)
+    for x, r in ((length * 0.25, 3.0), (length * 0.5, 4.2), (length * 0.75, 2.5)):
+        circ = gp_Circ(gp_Ax2(gp_Pnt(x, rib_y, 0.0), gp_Dir(1, 0, 0)), r)
         edge = BRepBuilderAPI_MakeEdge(GC_MakeCircle(circ).Value()).Edge()
         sections.append(BRepBuilderAPI_MakeWire(edge).Wire())
     loft = BRepOffsetAPI_ThruSections(True, False)
@@ -195,7 +197,8 @@ def boss_plate():
     return BRepAlgoAPI_Fuse(body, knob.Shape()).Shape()
 
 
-def write_step(shape, path: str | Path) -> Path:
+def write_step(shape, path: str | Path, unit: str = "MM") -> Path:
+    """Write shape as STEP (AP214) in the given length unit (MM, M, INCH, ...)."""
     from OCP.IFSelect import IFSelect_RetDone
     from OCP.Interface import Interface_Static
     from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
@@ -205,7 +208,7 @@ def write_step(shape, path: str | Path) -> Path:
     path = Path(path)
     with _quiet():
         writer = STEPControl_Writer()
-        Interface_Static.SetCVal_s("write.step.unit", "MM")
+        Interface_Static.SetCVal_s("write.step.unit", unit)
         writer.Transfer(shape, STEPControl_AsIs)
         status = writer.Write(str(path))
     if status != IFSelect_RetDone:

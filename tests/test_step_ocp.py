@@ -1,0 +1,133 @@
+"""STEP parts read by OpenCASCADE (cadquery-ocp): the faces by type in mm, seams shared between
+neighbouring faces, planes, cylinders and cones unrolled exactly as one piece each, a run that
+passes both checkers, and corrupt files that fail in one line. The part is built by OCP itself
+(tests/step_models.py, 19 faces)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("OCP")
+
+from typer.testing import CliRunner  # noqa: E402
+
+from flatten_cli.cli import app  # noqa: E402
+from flatten_cli.options import Options  # noqa: E402
+from flatten_cli.readers import read_input  # noqa: E402
+from flatten_cli.readers.step_files import boundary_loops  # noqa: E402
+
+from .checking import assert_check_passes  # noqa: E402
+from .step_models import boss_plate, write_step  # noqa: E402
+
+BOSS_FACES = {"Plane": 8, "Cylinder": 8, "Torus": 1, "Cone": 1, "BSpline surface": 1}
+
+
+@pytest.fixture(scope="module")
+def boss(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return write_step(boss_plate(), tmp_path_factory.mktemp("step") / "boss.step")
+
+
+@pytest.fixture(scope="module")
+def boss_data(boss: Path):
+    return read_input(boss)
+
+
+def _ply(data, path: Path) -> Path:
+    """The faces' own triangulation as one PLY, for the shared checker (which reads no STEP)."""
+    import pyvista as pv
+
+    offsets = np.cumsum([0] + [len(f.mesh_vertices) for f in data.faces])
+    v = np.vstack([f.mesh_vertices for f in data.faces])
+    f = np.vstack([fc.mesh_triangles + o for fc, o in zip(data.faces, offsets, strict=False)])
+    pv.PolyData(v, np.hstack([np.full((len(f), 1), 3), f]).ravel()).save(str(path))
+    return path
+
+
+def test_faces_by_type_in_millimetres(boss: Path, boss_data, tmp_path: Path) -> None:
+    assert boss_data.kind == "step" and boss_data.units == "mm"
+    assert Counter(f.kind for f in boss_data.faces) == BOSS_FACES
+    pts = boss_data.points.reshape(-1, 3)
+    np.testing.assert_allclose(pts.min(axis=0), [0, 0, -7], atol=1e-5)
+    np.testing.assert_allclose(pts.max(axis=0), [60, 40, 14], atol=1e-5)
+    # the same part written in metres reads the same, in mm
+    metres = read_input(write_step(boss_plate(), tmp_path / "boss_m.step", unit="M"))
+    np.testing.assert_allclose(metres.points.reshape(-1, 3).max(axis=0), [60, 40, 14], atol=1e-5)
+    # a cylinder's mesh lies on it: its points are at its radius from its axis
+    for face in boss_data.faces:
+        if face.kind == "Cylinder":
+            rel = face.mesh_vertices - face.params["origin"]
+            radial = rel - np.outer(rel @ face.params["z"], face.params["z"])
+            np.testing.assert_allclose(np.linalg.norm(radial, axis=1), face.params["radius"], rtol=1e-9)
+
+
+def test_neighbouring_faces_share_their_seam_points(boss_data) -> None:
+    """BRepMesh discretises every edge once: each boundary point of a face's mesh is a boundary
+    point of the face across that edge too (or of its own other side, on a periodic face's seam)."""
+    from scipy.spatial import cKDTree
+
+    points = np.vstack([f.mesh_vertices[np.concatenate(boundary_loops(f.mesh_triangles))]
+                        for f in boss_data.faces])
+    twins = cKDTree(points).query(points, k=2)[0][:, 1]
+    assert twins.max() < 1e-9
+
+
+def test_planes_cylinders_and_cones_are_exact_pieces(boss_data) -> None:
+    from flatten_cli.step_parts import step_parts
+
+    parts, division = step_parts(boss_data, Options(tolerance=0.5))
+    by_face = {f["face"]: f for f in division["faces"]}
+    for face in boss_data.faces:
+        info = by_face[face.tag]
+        holes = len(boundary_loops(face.mesh_triangles)) - 1
+        if face.kind in ("Cylinder", "Cone") or (face.kind == "Plane" and holes == 0):
+            assert info["as"] == "exact" and info["pieces"] == 1, info
+        elif face.kind == "Plane":  # cut across its holes into pieces without holes
+            assert info["as"] == "exact" and 2 <= info["pieces"] <= holes + 1, info
+    for part in parts:
+        for end, _, build in part.caps:
+            cap = build(None, end)
+            tri = cap.points[cap.triangles]
+            flat = cap.flat[cap.triangles]
+            l3 = np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2)
+            l2 = np.linalg.norm(flat - np.roll(flat, 1, axis=1), axis=2)
+            assert np.abs(l3 - l2).max() <= 1e-9 * l3.max()  # an exact isometry
+            if part.info["type"] == "Plane":
+                assert cap.max_deviation == 0.0
+
+
+def test_a_run_passes_both_checkers(boss: Path, boss_data, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    run = subprocess.run([sys.executable, "-m", "flatten_cli", "run", str(boss), "-o", str(out), "-t", "0.5%",
+                          "--quiet"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    report = json.loads((out / "boss" / "boss.report.json").read_text())
+    assert report["summary"]["within_tolerance"] is True
+    assert Counter(f["as"] for f in report["surface"]["division"]["faces"]) == {"exact": 18, "facets": 1}
+    assert_check_passes(out / "boss", boss, tolerance=report["tolerance"],
+                        shared_surface=_ply(boss_data, tmp_path / "boss.ply"))
+
+
+def test_corrupt_step_exits_3_in_one_line(boss: Path, tmp_path: Path) -> None:
+    good = boss.read_bytes()
+    cases = {"garbled.step": good[:3000] + b"\n#99999 = GARBAGE(((;\nENDSEC;\nEND-ISO-10303-21;\n",
+             "nodata.step": b"ISO-10303-21;\nHEADER;\nENDSEC;\nDATA;\nnot step\nENDSEC;\nEND-ISO-10303-21;\n"}
+    runner = CliRunner()
+    for name, data in cases.items():
+        path = tmp_path / name
+        path.write_bytes(data)
+        result = runner.invoke(app, ["info", str(path)])
+        assert result.exit_code == 3, result.output
+        lines = [line for line in result.stderr.splitlines() if line.strip()]
+        assert len(lines) == 1 and str(path) in lines[0] and "Traceback" not in result.output, result.stderr
+
+
+def test_help_does_not_import_opencascade() -> None:
+    code = "import sys, flatten_cli.cli; assert 'OCP' not in sys.modules and 'gmsh' not in sys.modules"
+    assert subprocess.run([sys.executable, "-c", code]).returncode == 0
