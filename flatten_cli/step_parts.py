@@ -73,6 +73,8 @@ def step_parts(data: StepInput, options: Options) -> tuple[list[Part], dict[str,
             faces_info.append({"face": face.tag, "type": face.kind, "as": "grid"})
             continue
         facets = _facet_caps(data.path, face, options)
+        for cap in facets:
+            cap.level = -float(face.tag)  # (a facet piece: measured again against the whole part, _remeasure)
         caps = [("lo", f"P{k}", _built(cap)) for k, cap in enumerate(facets, start=1)]
         parts.append(Part(name, "face", None, None, caps=caps,
                           info={"face": face.tag, "type": face.kind, "sampled": "facets of its mesh"}))
@@ -82,7 +84,8 @@ def step_parts(data: StepInput, options: Options) -> tuple[list[Part], dict[str,
 
 
 def _sew(parts: list[Part], data: StepInput, options: Options) -> None:
-    """The seams between the faces' pieces made to run through the same points (cad_faces.sew_seams)."""
+    """The seams between the faces' pieces made to run through the same points (cad_faces.sew_seams),
+    and the facet pieces measured against the whole part (_remeasure)."""
     from .cad_faces import sew_seams
 
     caps = [(part, k, build(None, end)) for part in parts for k, (end, _, build) in enumerate(part.caps)]
@@ -91,6 +94,39 @@ def _sew(parts: list[Part], data: StepInput, options: Options) -> None:
     pts = data.points.reshape(-1, 3)
     diagonal = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
     sewn = sew_seams([c for _, _, c in caps], max(SEAM_REACH_SHARE * options.tolerance, 1e-9 * diagonal))
+    _remeasure(sewn, data)
     for (part, k, _), cap in zip(caps, sewn, strict=True):
         end, name, _ = part.caps[k]
         part.caps[k] = (end, name, _built(cap))
+
+
+def _remeasure(caps: list[CapPiece], data: StepInput) -> None:
+    """A facet piece's deviation as the checkers measure it: its points (corners, edge midpoints,
+    centres) to the whole part, and its own face's mesh points to the nearest piece of any face
+    (the facets of a face measured against that face alone over-state it where they cut a
+    corner towards the face's neighbour). Exact pieces keep their own, exact figure."""
+    from .distance import TriangleSearch
+
+    facet = [c for c in caps if c.level < 0]
+    if not facet:
+        return
+    offsets = np.cumsum([0] + [len(f.mesh_vertices) for f in data.faces])
+    v = np.vstack([f.mesh_vertices for f in data.faces])
+    t = np.vstack([f.mesh_triangles + o for f, o in zip(data.faces, offsets, strict=False)])
+    part = TriangleSearch(v[t])
+    pieces = TriangleSearch(np.vstack([c.points[c.triangles] for c in caps]))
+    faces = {f.tag: f for f in data.faces}
+    cover: dict[int, float] = {}
+    for cap in facet:
+        tag = int(-cap.level)
+        if tag not in cover:
+            face = faces[tag]
+            fv, ft = face.mesh_vertices, face.mesh_triangles
+            cover[tag] = float(pieces.distances(np.vstack([fv, fv[ft].mean(axis=1)])).max())
+        tri = cap.points[cap.triangles]
+        probe = np.vstack([cap.points, tri.mean(axis=1), 0.5 * (tri[:, 0] + tri[:, 1]),
+                           0.5 * (tri[:, 1] + tri[:, 2]), 0.5 * (tri[:, 2] + tri[:, 0])])
+        hug = part.distances(probe)
+        cap.max_deviation = max(float(hug.max()), min(cover[tag], cap.max_deviation))
+        cap.mean_deviation = float(hug.mean())
+        cap.level = 0.0
