@@ -23,12 +23,14 @@ from .readers.step_files import boundary_loops, evaluate
 
 __all__ = ["EXACT_KINDS", "BANDED_KINDS", "exact_pieces", "sew_seams"]
 
-EXACT_KINDS = ("Plane", "Cylinder", "Cone")
+EXACT_KINDS = ("Plane", "Cylinder", "Cone", "Surface of extrusion")
 BANDED_KINDS = ("Torus", "Sphere")  # untrimmed: bands of cones between parallels
 SAGITTA_SHARE = 0.25  # a strip's chord stays within this share of the tolerance of its face
+SNAP_SHARE = 0.125  # a cut across holes bends through a boundary point this share of the tolerance away
 BAND_SHARE = 0.5  # a band's chord across the meridian arc stays within this share of the tolerance
 CUT_DIRECTIONS = 12  # directions tried for the lines across a face's holes (every 15 degrees)
 _MAX_RULINGS = 20_000
+EXTRUSION_SAMPLES = 1025  # samples of an extrusion's curve, for its rulings
 
 
 @dataclass
@@ -41,11 +43,15 @@ class _Development:
     rulings: np.ndarray  # (k,) u of the rulings, increasing; empty for a plane
     flat_at: np.ndarray  # (k,) the rulings' place in the plane: x (cylinder), angle (cone)
     sagitta: float
+    across: np.ndarray | None = None  # extrusion: (k, 3) the curve at the rulings, across the direction
+    along: np.ndarray | None = None  # extrusion: (k,) the curve's offset along the direction there
 
     def to_flat(self, uv: np.ndarray) -> np.ndarray:
         u, v = uv[:, 0], uv[:, 1]
         if self.kind == "Plane":
             return uv.copy()
+        if self.kind == "Surface of extrusion":
+            return np.column_stack([np.interp(u, self.rulings, self.flat_at), v + np.interp(u, self.rulings, self.along)])
         if self.kind == "Cylinder":
             return np.column_stack([np.interp(u, self.rulings, self.flat_at), v])
         rho = v + self.params["radius"] / np.sin(self.params["semi_angle"])
@@ -61,7 +67,7 @@ class _Development:
         if self.kind == "Plane":
             return np.array([shapely.box(x0 - pad, y0 - pad, x1 + pad, y1 + pad)])
         a, b = self.flat_at[:-1], self.flat_at[1:]
-        if self.kind == "Cylinder":
+        if self.kind in ("Cylinder", "Surface of extrusion"):
             return shapely.box(a, y0 - pad, b, y1 + pad)
         reach = 2.0 * max(abs(x0), abs(x1), abs(y0), abs(y1)) + 1.0
         tri = np.stack([np.zeros((len(a), 2)), reach * np.column_stack([np.cos(a), np.sin(a)]),
@@ -71,6 +77,12 @@ class _Development:
     def to_3d(self, flat: np.ndarray) -> np.ndarray:
         if self.kind == "Plane":
             return evaluate("Plane", self.params, flat[:, 0], flat[:, 1])
+        if self.kind == "Surface of extrusion":
+            x = flat[:, 0]
+            i = np.clip(np.searchsorted(self.flat_at, x, side="right") - 1, 0, len(self.rulings) - 2)
+            t = (x - self.flat_at[i]) / (self.flat_at[i + 1] - self.flat_at[i])
+            base = (1 - t)[:, None] * self.across[i] + t[:, None] * self.across[i + 1]
+            return base + flat[:, 1:2] * self.params["direction"]
         if self.kind == "Cylinder":
             x = flat[:, 0]
             i = np.clip(np.searchsorted(self.flat_at, x, side="right") - 1, 0, len(self.rulings) - 2)
@@ -113,11 +125,50 @@ def _rulings(u_nodes: np.ndarray, max_step: float) -> np.ndarray:
     return np.concatenate([*pieces, u[-1:]])
 
 
+def _extrusion(p: dict[str, Any], u_nodes: np.ndarray, sag: float) -> _Development:
+    """A surface of linear extrusion P(u, v) = C(u) + v D: rulings along D at the boundary nodes'
+    u and wherever the curve (across D) strays more than sag from its chord (Douglas-Peucker on
+    EXTRUSION_SAMPLES samples); each strip between two rulings is planar."""
+    d = p["direction"] / np.linalg.norm(p["direction"])
+    nodes = np.unique(u_nodes)
+    dense = np.unique(np.concatenate([nodes, np.linspace(nodes[0], nodes[-1], EXTRUSION_SAMPLES)]))
+    c = p["curve"](dense)
+    across = c - np.outer(c @ d, d)
+    keep = np.isin(dense, nodes)
+    stack = list(zip(np.flatnonzero(keep)[:-1], np.flatnonzero(keep)[1:], strict=True))
+    worst = 0.0
+    while stack:
+        i, j = stack.pop()
+        if j - i < 2:
+            continue
+        a, b = across[i], across[j]
+        ab = b - a
+        m = across[i + 1:j] - a
+        t = np.clip((m @ ab) / max(float(ab @ ab), 1e-300), 0.0, 1.0)
+        dist = np.linalg.norm(m - t[:, None] * ab, axis=1)
+        k = int(np.argmax(dist))
+        if dist[k] > sag:
+            keep[i + 1 + k] = True
+            stack += [(i, i + 1 + k), (i + 1 + k, j)]
+        else:
+            worst = max(worst, float(dist[k]))
+    if keep.sum() > _MAX_RULINGS:
+        raise ValueError("too many rulings")
+    rulings, across, c = dense[keep], across[keep], c[keep]
+    flat_at = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(across, axis=0), axis=1))])
+    if np.any(np.diff(flat_at) <= 0):
+        raise ValueError("the curve runs along the direction")
+    params = {**p, "direction": d}
+    return _Development("Surface of extrusion", params, rulings, flat_at, worst, across, c @ d)
+
+
 def _development(face: Any, uv_boundary: np.ndarray, tolerance: float) -> _Development:
     kind, p = face.kind, face.params
     if kind == "Plane":
         return _Development(kind, p, np.zeros(0), np.zeros(0), 0.0)
     sag = SAGITTA_SHARE * tolerance
+    if kind == "Surface of extrusion":
+        return _extrusion(p, uv_boundary[:, 0], sag)
     if kind == "Cylinder":
         radius = p["radius"]
         step = 2.0 * np.arccos(max(1.0 - sag / radius, -1.0))
@@ -164,26 +215,51 @@ def _boundary_uv(uv: np.ndarray, loop: np.ndarray, rulings: np.ndarray) -> np.nd
     return np.vstack(out)
 
 
-def _stab(intervals: np.ndarray) -> list[float]:
-    """The fewest positions that fall strictly inside every interval (k, 2) (greedy by right end)."""
+def _stab(intervals: np.ndarray) -> list[list[int]]:
+    """Groups of intervals (k, 2) that the fewest positions can each fall strictly inside (greedy by
+    right end): the holes one line cuts across."""
     order = np.argsort(intervals[:, 1])
-    lines: list[float] = []
-    lo_group, hi_group = None, None
-    for lo, hi in intervals[order]:
+    groups: list[list[int]] = []
+    hi_group = None
+    for k in order:
+        lo, hi = intervals[k]
         if hi_group is not None and lo < hi_group:
-            lo_group = max(lo_group, lo)
+            groups[-1].append(int(k))
             hi_group = min(hi_group, hi)
             continue
-        if hi_group is not None:
-            lines.append(0.5 * (lo_group + hi_group))
-        lo_group, hi_group = lo, hi
-    if hi_group is not None:
-        lines.append(0.5 * (lo_group + hi_group))
-    return lines
+        groups.append([int(k)])
+        hi_group = hi
+    return groups
 
 
-def _without_holes(poly: Any, depth: int = 0) -> list[Any]:
-    """Polygons without holes that make up poly: cut along the fewest parallel lines across its holes."""
+def _line_at(heights: list[np.ndarray], snap: float) -> float:
+    """Where a line across holes (their boundary points' heights across it) runs: through boundary
+    points where it can (a row of like holes shares them), never within snap of one it misses,
+    nearest a hole's middle, else in the middle of the range all the holes span."""
+    lo = max(float(h.min()) for h in heights)
+    hi = min(float(h.max()) for h in heights)
+    middle = 0.5 * (lo + hi)
+    margin = 0.1 * (hi - lo)
+    every = np.concatenate(heights)
+    candidates = np.unique(every[(every > lo + margin) & (every < hi - margin)])
+    if snap <= 0 or not len(candidates):
+        return middle
+    candidates = np.append(candidates, middle)
+    misses = np.zeros(len(candidates))
+    for h in heights:
+        gap = np.abs(h[None, :] - candidates[:, None]).min(axis=1)
+        misses += (gap > 1e-9 * max(1.0, abs(middle))) & (gap < snap)
+    # through a hole's middle its boundary crosses the line square, the same on both sides of the cut
+    centres = np.array([0.5 * (float(h.min()) + float(h.max())) for h in heights])
+    off_centre = np.abs(candidates[:, None] - centres[None, :]).min(axis=1)
+    best = np.lexsort((np.abs(candidates - middle), off_centre, misses))[0]
+    return float(candidates[best])
+
+
+def _without_holes(poly: Any, snap: float = 0.0, depth: int = 0) -> list[Any]:
+    """Polygons without holes that make up poly: cut along the fewest parallel lines across its holes.
+    A line runs through the holes' boundary points where it can, and never within snap of one it
+    misses (a sliver of an edge beside the cut looks like a second seam to a seam checker)."""
     import shapely
 
     if poly.is_empty:
@@ -197,12 +273,13 @@ def _without_holes(poly: Any, depth: int = 0) -> list[Any]:
         angle = np.pi * k / CUT_DIRECTIONS + 0.01 * depth
         normal = np.array([-np.sin(angle), np.cos(angle)])
         intervals = np.array([[(h @ normal).min(), (h @ normal).max()] for h in holes])
-        lines = _stab(intervals)
-        if best is None or len(lines) < len(best[1]):
-            best = (angle, lines)
-    angle, lines = best
+        groups = _stab(intervals)
+        if best is None or len(groups) < len(best[1]):
+            best = (angle, groups)
+    angle, groups = best
     d = np.array([np.cos(angle), np.sin(angle)])
     n = np.array([-np.sin(angle), np.cos(angle)])
+    lines = sorted(_line_at([holes[k] @ n for k in group], snap) for group in groups)
     s_reach = np.abs(shell @ d).max() * 2 + 1
     t_all = shell @ n
     cuts = [t_all.min() - 1.0, *lines, t_all.max() + 1.0]
@@ -214,7 +291,7 @@ def _without_holes(poly: Any, depth: int = 0) -> list[Any]:
     for part in shapely.get_parts(shapely.intersection(poly, np.array(bands, dtype=object))):
         for g in shapely.get_parts(part):
             if g.geom_type == "Polygon" and g.area > 0:
-                out += _without_holes(g, depth + 1)
+                out += _without_holes(g, snap, depth + 1)
     return out
 
 
@@ -282,7 +359,8 @@ def _mesh_area(face: Any) -> float:
     return float(0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1).sum())
 
 
-def _pieces_of(region: Any, dev: _Development, face: Any, deviation: float) -> list[CapPiece] | None:
+def _pieces_of(region: Any, dev: _Development, face: Any, deviation: float, tolerance: float
+               ) -> list[CapPiece] | None:
     """The pieces without holes of a developed region, triangulated strip by strip, in 3D through
     the development, seen from outside the face."""
     import shapely
@@ -290,7 +368,10 @@ def _pieces_of(region: Any, dev: _Development, face: Any, deviation: float) -> l
     pieces: list[CapPiece] = []
     polys = [g for g in shapely.get_parts(region) if g.geom_type == "Polygon" and g.area > 0]
     for poly in polys:
-        for part in _without_holes(poly):
+        rings = [np.asarray(poly.exterior.coords), *(np.asarray(r.coords) for r in poly.interiors)]
+        edges = np.concatenate([np.linalg.norm(np.diff(r, axis=0), axis=1) for r in rings])
+        snap = min(SNAP_SHARE * tolerance, 0.4 * float(np.median(edges))) if len(rings) > 1 else 0.0
+        for part in _without_holes(poly, snap):
             done = _triangulate(part, dev)
             if done is None:
                 return None
@@ -344,7 +425,7 @@ def exact_pieces(face: Any, tolerance: float) -> list[CapPiece] | None:
     region = _region([dev.to_flat(_boundary_uv(uv, loop, dev.rulings)) for loop in loops])
     if region is None or region.is_empty:
         return None
-    pieces = _pieces_of(region, dev, face, dev.sagitta)
+    pieces = _pieces_of(region, dev, face, dev.sagitta, tolerance)
     return pieces if _area_kept(pieces, face) else None
 
 
@@ -359,12 +440,11 @@ def _torus_distance(params: dict[str, Any], points: np.ndarray) -> np.ndarray:
 
 
 def _banded_pieces(face: Any, tolerance: float) -> list[CapPiece] | None:
-    """An untrimmed torus or sphere face as bands between parallels, each band the cone (or
-    cylinder) through its two circles, unrolled exactly: a band's chord stays within BAND_SHARE of
-    the tolerance of the meridian arc, its rulings within SAGITTA_SHARE (the face's boundary
-    circles keep their 3D points, so the seams with the neighbouring faces hold)."""
-    import shapely
-
+    """An untrimmed torus or sphere face as bands between parallels, each a strip of triangles
+    between two circles' polylines, unrolled exactly (a strip has no inner vertex): its boundary
+    circles keep the face's own mesh nodes, so the seams with the neighbouring faces are the same
+    points; a band's chord across the meridian arc stays within BAND_SHARE of the tolerance, the
+    polylines of the inner circles within SAGITTA_SHARE."""
     if not face.inside.all():
         return None
     p = face.params
@@ -374,59 +454,106 @@ def _banded_pieces(face: Any, tolerance: float) -> list[CapPiece] | None:
     loops = boundary_loops(face.mesh_triangles)
     if not loops:
         return None
+    nodes = np.unique(np.concatenate(loops))
     (u0, v0), (u1, v1) = uv.min(axis=0), uv.max(axis=0)
-    if face.kind == "Sphere":  # ElSLib: P = O + r (cos v (cos u X + sin u Y) + sin v Z)
-        pass
+    eps = 1e-7 * max(v1 - v0, 1e-12)
+    circles = []
+    for level in (v0, v1):
+        on = nodes[np.abs(uv[nodes, 1] - level) <= eps]
+        order = np.argsort(uv[on, 0], kind="stable")
+        on = on[order]
+        if len(on) < 2 or uv[on[0], 0] > u0 + 1e-9 or uv[on[-1], 0] < u1 - 1e-9:
+            return None  # not a band between two parallels over the whole u range
+        circles.append(on)
     step_v = 2.0 * np.arccos(max(1.0 - BAND_SHARE * tolerance / minor, -1.0))
     bands = max(1, int(np.ceil((v1 - v0) / step_v - 1e-9)))
     levels = np.linspace(v0, v1, bands + 1)
+    inner_u = np.unique(np.concatenate([uv[circles[0], 0], uv[circles[1], 0]]))
     widest = float((major + minor * np.cos(levels)).max())
-    sag = SAGITTA_SHARE * tolerance
-    step_u = 2.0 * np.arccos(max(1.0 - sag / max(widest, 1e-12), -1.0))
-    boundary = uv[np.concatenate(loops)]
+    step_u = 2.0 * np.arccos(max(1.0 - SAGITTA_SHARE * tolerance / max(widest, 1e-12), -1.0))
     try:
-        rulings = _rulings(np.concatenate([boundary[:, 0], [u0, u1]]), step_u)
+        inner_u = _rulings(inner_u, step_u)
     except ValueError:
         return None
+    lines = [(face.mesh_vertices[circles[0]], uv[circles[0], 0])]
+    for level in levels[1:-1]:
+        lines.append((evaluate(face.kind, p, inner_u, np.full(len(inner_u), level)), inner_u))
+    lines.append((face.mesh_vertices[circles[1]], uv[circles[1], 0]))
     pieces: list[CapPiece] = []
-    o, z = p["origin"], p["z"]
-    frusta = 0.0  # the bands' own area: the chord surfaces are smaller than the face
-    for va, vb in zip(levels[:-1], levels[1:], strict=True):
-        ra, rb = major + minor * np.cos(va), major + minor * np.cos(vb)
-        ha, hb = minor * np.sin(va), minor * np.sin(vb)
-        if rb < ra:  # the cone's v runs from its narrow end
-            ra, rb, ha, hb = rb, ra, hb, ha
-        length = float(np.hypot(rb - ra, hb - ha))
-        if length <= 0:
-            continue
-        frusta += 0.5 * (ra + rb) * length * float(u1 - u0)
-        s, c = (rb - ra) / length, (hb - ha) / length
-        if s < 1e-9:  # a cylinder band (the torus's outer or inner equator)
-            zz = z if hb >= ha else -z
-            params = {"origin": o + ha * z, "x": p["x"], "y": p["y"], "z": zz, "radius": ra}
-            dev = _cylinder_dev(params, rulings)
-        else:
-            params = {"origin": o + ha * z, "x": p["x"], "y": p["y"], "z": z, "radius": ra,
-                      "semi_angle": float(np.arctan2(s, c))}
-            dev = _cone_dev(params, rulings, length)
-            if dev is None:
-                return None
-        top = np.column_stack([rulings, np.full(len(rulings), length if s >= 1e-9 else abs(hb - ha))])
-        bottom = np.column_stack([rulings, np.zeros(len(rulings))])
-        ring = np.vstack([bottom, top[::-1]])
-        region = shapely.make_valid(shapely.Polygon(dev.to_flat(ring)))
-        chord = float(minor * (1 - np.cos((vb - va) / 2)))
-        done = _pieces_of(region, dev, face, chord + dev.sagitta)
-        if not done:
+    for (lo, ulo), (hi, uhi) in zip(lines[:-1], lines[1:], strict=True):
+        piece = _strip_piece(lo, ulo, hi, uhi)
+        if piece is None:
             return None
-        for piece in done:  # the band's deviation from the face, measured at its corners, edges and centres
-            tri = piece.points[piece.triangles]
-            probe = np.vstack([piece.points, tri.mean(axis=1), 0.5 * (tri[:, 0] + tri[:, 1]),
-                               0.5 * (tri[:, 1] + tri[:, 2]), 0.5 * (tri[:, 2] + tri[:, 0])])
-            d = _torus_distance(p, probe)
-            piece.max_deviation, piece.mean_deviation = float(d.max()), float(d.mean())
-        pieces += done
-    return pieces if _area_kept(pieces, face, frusta) else None
+        tri = piece.points[piece.triangles]
+        probe = np.vstack([tri.mean(axis=1), 0.5 * (tri[:, 0] + tri[:, 1]), 0.5 * (tri[:, 1] + tri[:, 2]),
+                           0.5 * (tri[:, 2] + tri[:, 0]), piece.points])
+        d = _torus_distance(p, probe)
+        piece.max_deviation, piece.mean_deviation = float(d.max()), float(d.mean())
+        normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]).sum(axis=0)
+        if float(normal @ _outward(face, piece.points)) < 0:
+            piece.flat = piece.flat * np.array([-1.0, 1.0])
+            piece.triangles = piece.triangles[:, [0, 2, 1]]
+            piece.outline = piece.outline[::-1].copy()
+        pieces.append(piece)
+    return pieces
+
+
+def _strip_piece(lo: np.ndarray, ulo: np.ndarray, hi: np.ndarray, uhi: np.ndarray) -> CapPiece | None:
+    """The strip of triangles between two polylines (m, 3) and (n, 3), ordered by u, unrolled
+    triangle by triangle (each new corner placed from its two edges, across the edge it shares
+    with the last one): an exact isometry; None where the flat strip overlaps itself."""
+    import shapely
+
+    m, n = len(lo), len(hi)
+    points = np.vstack([lo, hi])
+    tris, behind = [], []  # each triangle, and its corner the next one does not share
+    i = j = 0
+    while i < m - 1 or j < n - 1:
+        if i < m - 1 and (j == n - 1 or ulo[i + 1] <= uhi[j + 1]):
+            tris.append((i, i + 1, m + j))
+            behind.append(i)
+            i += 1
+        else:
+            tris.append((i, m + j + 1, m + j))
+            behind.append(m + j)
+            j += 1
+    flat = np.full((m + n, 2), np.nan)
+    flat[0] = (0.0, 0.0)
+    flat[m] = (0.0, float(np.linalg.norm(hi[0] - lo[0])))
+    if flat[m, 1] <= 0:
+        return None
+    previous = None
+    for (a, b, c), left in zip(tris, behind, strict=True):
+        known = [k for k in (a, b, c) if not np.isnan(flat[k, 0])]
+        (new,) = [k for k in (a, b, c) if np.isnan(flat[k, 0])]
+        pk, qk = known
+        pf, qf = flat[pk], flat[qk]
+        d = float(np.linalg.norm(qf - pf))
+        ra, rb = float(np.linalg.norm(points[new] - points[pk])), float(np.linalg.norm(points[new] - points[qk]))
+        e = (qf - pf) / d
+        nrm = np.array([-e[1], e[0]])
+        x = (ra * ra - rb * rb + d * d) / (2 * d)
+        y = np.sqrt(max(ra * ra - x * x, 0.0))
+        side = 1.0
+        if previous is not None:
+            side = -1.0 if float((flat[previous] - pf) @ nrm) > 0 else 1.0
+        flat[new] = pf + x * e + side * y * nrm
+        previous = left  # the next triangle's new corner goes across the edge from this one
+    tri = np.array(tris, dtype=np.int64)
+    f = flat[tri]
+    signed = (f[:, 1, 0] - f[:, 0, 0]) * (f[:, 2, 1] - f[:, 0, 1]) - (f[:, 1, 1] - f[:, 0, 1]) * (f[:, 2, 0] - f[:, 0, 0])
+    if np.any(np.sign(signed) != np.sign(signed[0])):
+        return None
+    if signed[0] < 0:
+        tri = tri[:, [0, 2, 1]]
+    outline = np.concatenate([np.arange(m), m + np.arange(n)[::-1]])
+    ring = flat[outline]
+    x, y = ring[:, 0], ring[:, 1]
+    if 0.5 * float((x * np.roll(y, -1) - np.roll(x, -1) * y).sum()) < 0:
+        outline = outline[::-1].copy()
+    if not shapely.LinearRing(flat[outline]).is_simple:
+        return None
+    return CapPiece(points, flat, tri, outline)
 
 
 def _cylinder_dev(params: dict[str, Any], rulings: np.ndarray) -> _Development:

@@ -66,7 +66,7 @@ def _line_edges_along_z(shape, eps: float = 1e-6):
 def bracket(columns: int = 1, rows: int = 2, pitch: float = 26.0, thickness: float = 12.0):
     """A TopoDS_Shape: a plate (columns * pitch + 80) x (rows * 40 + 20) x thickness mm with
     rows x columns filleted bosses (hole through each), holes between them, slots, a lofted rib
-    and an extruded spline wall."""
+    and a wavy rail (an extruded spline) fused along the back."""
     from OCP.BRepAlgoAPI import BRepAlgoAPI_Cut, BRepAlgoAPI_Fuse
     from OCP.BRepFilletAPI import BRepFilletAPI_MakeFillet
     from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeWire, BRepBuilderAPI_MakeFace
@@ -148,14 +148,23 @@ def bracket(columns: int = 1, rows: int = 2, pitch: float = 26.0, thickness: flo
         knob.Build()
         ribs.append(knob.Shape())
     body = BRepAlgoAPI_Fuse(body, _compound(ribs)).Shape()
-    # an extruded spline wall (a surface of linear extrusion) standing on the plate
+    # a wavy rail along the back (a surface of linear extrusion, fused on the plate)
     pts = TColgp_Array1OfPnt(1, 6)
     for k in range(6):
-        pts.SetValue(k + 1, gp_Pnt(20.0 + k * (length - 40.0) / 5, width - 6.0 + 3.0 * (-1) ** k, thickness))
+        pts.SetValue(k + 1, gp_Pnt(20.0 + k * (length - 40.0) / 5, width - 9.0 + 2.0 * (-1) ** k, thickness))
     curve = GeomAPI_PointsToBSpline(pts).Curve()
-    wire = BRepBuilderAPI_MakeWire(BRepBuilderAPI_MakeEdge(curve).Edge()).Wire()
-    wall = BRepPrimAPI_MakePrism(wire, gp_Vec(0, 0, 10.0)).Shape()
-    return _compound([body, wall])
+    a, b = gp_Pnt(length - 20.0, width - 3.0, thickness), gp_Pnt(20.0, width - 3.0, thickness)
+    first, last = curve.Value(curve.FirstParameter()), curve.Value(curve.LastParameter())
+    edges = [BRepBuilderAPI_MakeEdge(curve).Edge(), BRepBuilderAPI_MakeEdge(last, a).Edge(),
+             BRepBuilderAPI_MakeEdge(a, b).Edge(), BRepBuilderAPI_MakeEdge(b, first).Edge()]
+    wire = BRepBuilderAPI_MakeWire()
+    for e in edges:
+        wire.Add(e)
+    profile = BRepBuilderAPI_MakeFace(wire.Wire()).Face()
+    rail = BRepPrimAPI_MakePrism(profile, gp_Vec(0, 0, 10.0)).Shape()
+    fuse = BRepAlgoAPI_Fuse(body, rail)
+    fuse.SimplifyResult()
+    return fuse.Shape()
 
 
 def boss_plate():

@@ -34,6 +34,7 @@ FLAT_SAMPLES = 9  # planes, cylinders and cones: unrolled exactly, their grid is
 DEFLECTION_SHARE = 1e-4  # BRepMesh's linear deflection, a share of the bounding-box diagonal
 MIN_DEFLECTION = 1e-3  # mm
 ANGULAR_DEFLECTION = 0.6  # rad: the linear deflection governs from radii of about 3 mm
+ANALYTIC = ("Plane", "Cylinder", "Cone", "Sphere", "Torus")  # evaluated in closed form (`evaluate`)
 _UNIT = re.compile(rb"SI_UNIT\s*\(\s*\.(\w+)\.\s*,\s*\.METRE\.\s*\)")
 
 # OpenCASCADE's GeomAbs_SurfaceType names, as the reports and `flatten info` spell them
@@ -213,6 +214,14 @@ def _analytic(kind: str, adaptor: Any) -> dict[str, Any] | None:
     if kind == "Torus":
         s = adaptor.Torus()
         return {**_frame(s.Position()), "major": s.MajorRadius(), "minor": s.MinorRadius()}
+    if kind == "Surface of extrusion":  # P(u, v) = C(u) + v D: the curve is evaluated where it is needed
+        curve = adaptor.BasisCurve()
+        value = curve.Value
+
+        def points(u: np.ndarray) -> np.ndarray:
+            return np.array([value(float(x)).Coord() for x in np.ravel(u)], dtype=float).reshape(-1, 3)
+
+        return {"direction": _xyz(adaptor.Direction()), "curve": points}
     return None
 
 
@@ -237,7 +246,7 @@ def evaluate(kind: str, params: dict[str, Any], u: np.ndarray, v: np.ndarray) ->
 
 def _grid(kind: str, params: dict[str, Any] | None, adaptor: Any, box: np.ndarray) -> np.ndarray:
     (u0, v0), (u1, v1) = box
-    if params is not None:
+    if params is not None and kind in ANALYTIC:
         n = FLAT_SAMPLES if kind in ("Plane", "Cylinder", "Cone") else GRID_SAMPLES
         uu, vv = np.meshgrid(np.linspace(u0, u1, n), np.linspace(v0, v1, n))
         return evaluate(kind, params, uu, vv)
