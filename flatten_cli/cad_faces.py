@@ -51,7 +51,9 @@ class _Development:
         if self.kind == "Plane":
             return uv.copy()
         if self.kind == "Surface of extrusion":
-            return np.column_stack([np.interp(u, self.rulings, self.flat_at), v + np.interp(u, self.rulings, self.along)])
+            assert self.along is not None
+            x = np.interp(u, self.rulings, self.flat_at)
+            return np.column_stack([x, v + np.interp(u, self.rulings, self.along)])
         if self.kind == "Cylinder":
             return np.column_stack([np.interp(u, self.rulings, self.flat_at), v])
         rho = v + self.params["radius"] / np.sin(self.params["semi_angle"])
@@ -78,6 +80,7 @@ class _Development:
         if self.kind == "Plane":
             return evaluate("Plane", self.params, flat[:, 0], flat[:, 1])
         if self.kind == "Surface of extrusion":
+            assert self.across is not None
             x = flat[:, 0]
             i = np.clip(np.searchsorted(self.flat_at, x, side="right") - 1, 0, len(self.rulings) - 2)
             t = (x - self.flat_at[i]) / (self.flat_at[i + 1] - self.flat_at[i])
@@ -276,6 +279,7 @@ def _without_holes(poly: Any, snap: float = 0.0, depth: int = 0) -> list[Any]:
         groups = _stab(intervals)
         if best is None or len(groups) < len(best[1]):
             best = (angle, groups)
+    assert best is not None
     angle, groups = best
     d = np.array([np.cos(angle), np.sin(angle)])
     n = np.array([-np.sin(angle), np.cos(angle)])
@@ -541,7 +545,8 @@ def _strip_piece(lo: np.ndarray, ulo: np.ndarray, hi: np.ndarray, uhi: np.ndarra
         previous = left  # the next triangle's new corner goes across the edge from this one
     tri = np.array(tris, dtype=np.int64)
     f = flat[tri]
-    signed = (f[:, 1, 0] - f[:, 0, 0]) * (f[:, 2, 1] - f[:, 0, 1]) - (f[:, 1, 1] - f[:, 0, 1]) * (f[:, 2, 0] - f[:, 0, 0])
+    e1, e2 = f[:, 1] - f[:, 0], f[:, 2] - f[:, 0]
+    signed = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
     if np.any(np.sign(signed) != np.sign(signed[0])):
         return None
     if signed[0] < 0:
@@ -642,12 +647,13 @@ def _split_edges(piece: CapPiece, inserts: dict[int, list[tuple[float, np.ndarra
             flat.append(fa + t * (fb - fa))
             ids.append(len(points) - 1)
         new_loop += ids
-        i = edge_tri.get((va, vb))
-        forward = i is not None
-        if i is None:
-            i = edge_tri.get((vb, va))
-        if i is None:  # pragma: no cover - an outline edge always belongs to a triangle
+        found = edge_tri.get((va, vb))
+        forward = found is not None
+        if found is None:
+            found = edge_tri.get((vb, va))
+        if found is None:  # pragma: no cover - an outline edge always belongs to a triangle
             continue
+        i = found
         corner = [v for v in tri[i].tolist() if v not in (va, vb)][0]
         chain = [va, *ids, vb]
         drop.add(i)

@@ -4,7 +4,6 @@ Gaussian curvature, developability and an estimate of the stripe count."""
 from __future__ import annotations
 
 from collections import Counter
-
 from typing import Any
 
 import numpy as np
@@ -126,9 +125,8 @@ def describe_other(path: Any, data: Any, options: Options | None = None) -> list
                   f"estimated stripes at tolerance {tol:g}: about {bands + caps}"
                   + (f" ({bands} stripes, plus {caps} end caps)" if caps else "")]
     else:
-        from .surface import GridSurface
-
         from .cad_faces import EXACT_KINDS
+        from .surface import GridSurface
 
         allK = [np.zeros(1)]
         est = 0

@@ -314,6 +314,7 @@ def _face(face: Any, tag: int) -> StepFace | None:
         return None
     vertices, uv, triangles = mesh
     if uv is None:  # a plane's (u, v) are its points' coordinates in its frame
+        assert params is not None
         rel = vertices - params["origin"]
         uv = np.column_stack([rel @ params["x"], rel @ params["y"]])
     (u0, v0), (u1, v1) = uv.min(axis=0), uv.max(axis=0)
