@@ -68,13 +68,13 @@ def bracket(columns: int = 1, rows: int = 2, pitch: float = 26.0, thickness: flo
     rows x columns filleted bosses (hole through each), holes between them, slots, a lofted rib
     and a wavy rail (an extruded spline) fused along the back."""
     from OCP.BRepAlgoAPI import BRepAlgoAPI_Cut, BRepAlgoAPI_Fuse
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeFace, BRepBuilderAPI_MakeWire
     from OCP.BRepFilletAPI import BRepFilletAPI_MakeFillet
-    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeWire, BRepBuilderAPI_MakeFace
     from OCP.BRepOffsetAPI import BRepOffsetAPI_ThruSections
     from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox, BRepPrimAPI_MakeCylinder, BRepPrimAPI_MakePrism
+    from OCP.collections import Array1_gp_Pnt as TColgp_Array1OfPnt
     from OCP.GC import GC_MakeCircle
     from OCP.GeomAPI import GeomAPI_PointsToBSpline
-    from OCP.collections import Array1_gp_Pnt as TColgp_Array1OfPnt
     from OCP.gp import gp_Ax2, gp_Circ, gp_Dir, gp_Pnt, gp_Vec
 
     length = columns * pitch + 80.0
