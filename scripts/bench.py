@@ -130,6 +130,10 @@ def public_meshes() -> list[Path]:
         found += [p for p in (Path(spec.origin).parent / folder / n for n in names) if p.exists()]
     gmsh_docs = Path(sys.prefix) / "share" / "doc" / "gmsh"
     found += [p for p in (gmsh_docs / n for n in GMSH_MESHES) if p.exists()]
+    # any folder of meshes besides, e.g. CGAL's data set (README: "Meshes none of us made")
+    extra = os.environ.get("FLATTEN_BENCH_MESHES")
+    if extra:
+        found += sorted(p for p in Path(extra).iterdir() if p.suffix.lower() in (".off", ".ply", ".stl", ".obj"))
     return found
 
 

@@ -10,6 +10,7 @@ cross-sections and STEP parts. The modules, in the order the data flows through 
                  runs        a mesh's runs and caps as Parts
                  caps        curved end faces, striped along an axis in their own plane
                  section_stack, step_faces   the Parts of a cross-section stack and of a STEP file
+                 cad_faces   a STEP part's planes, cylinders, cones and fillets unrolled exactly
     directrices  directrices SectionSurface: a run's sections as directrices, the GridSurface protocol
     stripes      ..striping  the core, unchanged: stripes over each region and their flat pieces
     seams        seams       outlines cut finely where pieces meet, so both sides measure the same
