@@ -306,3 +306,39 @@ def test_a_rim_corner_out_in_the_air_is_put_back_on_the_rim() -> None:
     assert np.allclose(snapped[7], [10.0, 5.0, 0.0])
     assert np.array_equal(np.delete(snapped, 7, axis=0), np.delete(v, 7, axis=0))
     assert snap_to_rim(snapped, f, fine, search, 0.25) is snapped  # nothing left out there
+
+
+def _tube_of_two_patches() -> tuple[np.ndarray, np.ndarray]:
+    """An open tube R=40, H=80 made of two patches that meet at z = 40 without sharing their
+    vertices there: 64 columns below, 48 above (a T-junction at most vertices of the joint, each
+    within a chord's sagitta, 0.09 mm, of the other side's edge), as CAD exports leave them."""
+    verts, faces = [], []
+    for n, z0, z1 in ((64, 0.0, 40.0), (48, 40.0, 80.0)):
+        a, z = np.meshgrid(np.linspace(0, 2 * np.pi, n, endpoint=False), np.linspace(z0, z1, 11), indexing="ij")
+        base = sum(len(x) for x in verts)
+        verts.append(np.column_stack([40 * np.cos(a.ravel()), 40 * np.sin(a.ravel()), z.ravel()]))
+        i, j = np.meshgrid(np.arange(n), np.arange(10), indexing="ij")
+        p, q = base + i * 11 + j, base + ((i + 1) % n) * 11 + j
+        faces += [np.column_stack([p.ravel(), q.ravel(), q.ravel() + 1]),
+                  np.column_stack([p.ravel(), q.ravel() + 1, p.ravel() + 1])]
+    return np.vstack(verts), np.vstack(faces)
+
+
+def test_two_patches_meeting_at_t_junctions_are_zipped_into_one_seam(tmp_path: Path) -> None:
+    import pyvista as pv
+
+    v, f = _tube_of_two_patches()
+    welded = clean_mesh(v, f)
+    _, _, neighbours = edge_table(welded.faces)
+    assert (neighbours < 0).sum() == 2 * 64 + 2 * 48  # the joint is open on both sides
+    zipped = clean_mesh(v, f, crack=0.125)
+    _, _, neighbours = edge_table(zipped.faces)
+    assert (neighbours < 0).sum() == 64 + 48  # only the tube's two ends are open
+    path = tmp_path / "tube.ply"
+    pv.PolyData(v, np.hstack([np.full((len(f), 1), 3), f]).ravel()).save(path)
+    tolerance = 0.5
+    result = flatten_file(path, tmp_path / "out", Options(tolerance=tolerance, division=Division.facets))
+    _pieces_keep_their_shape(result.pattern, tolerance)
+    z = [result.pattern.points_3d[piece.vertex_ids][:, 2] for piece in result.pattern.pieces]
+    assert any(h.min() < 39 and h.max() > 41 for h in z)  # pieces run across the joint (47 pieces, 25 now)
+    assert_check_passes(tmp_path / "out", path, tolerance)

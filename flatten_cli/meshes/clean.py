@@ -35,6 +35,8 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, crack: float = 0.0) -> C
     v = v[first]
     if crack > 0:
         v, f = _stitch_cracks(v, f, crack)
+        f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+        f = _zip_t_junctions(v, f, crack)
     f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
     area2 = np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1)
     f = f[area2 > 1e-14 * diag * diag]
@@ -159,6 +161,89 @@ def _stitch_cracks(v: np.ndarray, f: np.ndarray, gap: float) -> tuple[np.ndarray
     np.add.at(sums, label, v)
     size = np.bincount(label)
     return sums / size[:, None], label[f]
+
+
+def _rim_loops(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The boundary half-edges (their indices into the faces' corners) and, per vertex, its boundary loop (-1
+    off the boundary) and arc length along it; each loop's length; each corner's edge from, to."""
+    from .slicing import chain_segments
+
+    a = f.reshape(-1)
+    b = np.roll(f, -1, axis=1).reshape(-1)
+    key = np.minimum(a, b) * (len(v) + 1) + np.maximum(a, b)
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    single = np.flatnonzero(counts[inverse] == 1)
+    loop_of = np.full(len(v), -1, dtype=np.int64)
+    arc = np.zeros(len(v))
+    loop_length = []
+    for k, (nodes, closed) in enumerate(chain_segments(a[single], b[single], len(v))):
+        steps = np.linalg.norm(np.diff(v[nodes], axis=0), axis=1)
+        loop_of[nodes] = k
+        arc[nodes] = np.concatenate([[0.0], np.cumsum(steps)])
+        total = float(steps.sum()) + (float(np.linalg.norm(v[nodes[0]] - v[nodes[-1]])) if closed else np.inf)
+        loop_length.append(total)
+    return single, loop_of, arc, np.array(loop_length + [np.inf]), a, b
+
+
+def _zip_t_junctions(v: np.ndarray, f: np.ndarray, gap: float) -> np.ndarray:
+    """Faces with each boundary vertex that lies within ``gap`` of the middle of a boundary edge
+    on the other side of a crack (another loop, or at least 4 x gap away along its own) put into
+    that edge: its triangle is split in a fan through the vertices on it.
+
+    Meshes made of patches meet along rims whose vertices do not match (a T-junction at every
+    vertex of the finer side): welding vertices leaves those rims open, each running within a
+    hair of the other, and pieces on the two sides would have outlines along each other without
+    sharing a point. With the vertices put into the coarser side's edges, the rims are one seam.
+    """
+    from scipy.spatial import cKDTree
+
+    for _ in range(3):  # (a vertex put into an edge can put its far side's vertices into another)
+        single, loop_of, arc, loop_length, a, b = _rim_loops(v, f)
+        if len(single) < 2:
+            return f
+        ea, eb, face = a[single], b[single], single // 3
+        pa, pb = v[ea], v[eb]
+        length = np.linalg.norm(pb - pa, axis=1)
+        step = np.maximum(np.ceil(length / gap).astype(np.int64), 1)
+        edge_of = np.repeat(np.arange(len(ea)), step + 1)
+        t = np.concatenate([np.linspace(0.0, 1.0, s + 1) for s in step])
+        samples = pa[edge_of] + t[:, None] * (pb - pa)[edge_of]
+        rim = np.flatnonzero(loop_of >= 0)
+        hits = cKDTree(samples).query_ball_point(v[rim], r=1.5 * gap)
+        cut: dict[int, list[tuple[float, int]]] = {}
+        for w, found in zip(rim, hits):
+            for e in set(edge_of[found].tolist()):
+                x, y = ea[e], eb[e]
+                if x == w or y == w:
+                    continue
+                d = pb[e] - pa[e]
+                s = float((v[w] - pa[e]) @ d) / max(float(d @ d), 1e-300)
+                if not 0.0 < s < 1.0:
+                    continue
+                foot = pa[e] + s * d
+                near = min(float(np.linalg.norm(v[w] - pa[e])), float(np.linalg.norm(v[w] - pb[e])))
+                if np.linalg.norm(v[w] - foot) > gap or near <= 2 * np.linalg.norm(v[w] - foot):
+                    continue  # (a vertex beside an end of the edge is that end's neighbour, not a T)
+                if loop_of[w] == loop_of[x]:
+                    along = min(abs(arc[w] - arc[x]), abs(arc[w] - arc[y]))
+                    if min(along, loop_length[loop_of[w]] - along) <= 4 * gap:
+                        continue
+                cut.setdefault(int(e), []).append((s, int(w)))
+        if not cut:
+            return f
+        keep = np.ones(len(f), dtype=bool)
+        extra = []
+        for e, on in cut.items():
+            g = int(face[e])
+            if not keep[g]:
+                continue  # (a second rim edge of one triangle waits for the next round)
+            keep[g] = False
+            x, y = int(ea[e]), int(eb[e])
+            z = int(next(c for c in f[g] if c != x and c != y))
+            chain = [x] + [w for _, w in sorted(set(on))] + [y]
+            extra.extend((p, q, z) for p, q in zip(chain[:-1], chain[1:]))
+        f = np.vstack([f[keep], np.array(extra, dtype=np.int64)])
+    return f
 
 
 def edge_table(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
