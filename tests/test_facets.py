@@ -342,3 +342,24 @@ def test_two_patches_meeting_at_t_junctions_are_zipped_into_one_seam(tmp_path: P
     z = [result.pattern.points_3d[piece.vertex_ids][:, 2] for piece in result.pattern.pieces]
     assert any(h.min() < 39 and h.max() > 41 for h in z)  # pieces run across the joint (47 pieces, 25 now)
     assert_check_passes(tmp_path / "out", path, tolerance)
+
+
+def test_a_fin_root_over_another_parts_edge_is_put_into_it() -> None:
+    from flatten_cli.meshes.divide import rims_into_edges
+
+    # a square plate cut by its diagonal (0, 0) - (100, 100), and a fin standing on it whose
+    # open root runs 0.05 above that diagonal (not joined to the plate): the diagonal, a seam of
+    # the plate's pieces wherever the plate is cut there, ran along the root's edges
+    plate = np.array([[0, 0, 0], [100, 0, 0], [100, 100, 0], [0, 100, 0]], dtype=float)
+    root = np.array([[30, 30, 0.05], [70, 70, 0.05]])
+    top = np.array([[30, 30, 20.0], [70, 70, 20.0]])
+    v = np.vstack([plate, root, top])
+    f = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 7], [4, 7, 6]])
+    out = rims_into_edges(v, f, 0.1)
+    e = np.sort(np.concatenate([out[:, [0, 1]], out[:, [1, 2]], out[:, [2, 0]]]), axis=1)
+    keys, counts = np.unique(e, axis=0, return_counts=True)
+    assert counts[(keys == [4, 5]).all(axis=1)] == 3  # the root is an edge of the plate's facets too
+    assert len(out) == 6 + 2  # both plate facets split in three along the diagonal
+    assert rims_into_edges(v, f, 0.01) is f  # a root farther than the reach stays apart
+    p = v[out]
+    assert np.all(np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1) > 0)

@@ -211,7 +211,7 @@ def _zip_t_junctions(v: np.ndarray, f: np.ndarray, gap: float) -> np.ndarray:
         rim = np.flatnonzero(loop_of >= 0)
         hits = cKDTree(samples).query_ball_point(v[rim], r=1.5 * gap)
         cut: dict[int, list[tuple[float, int]]] = {}
-        for w, found in zip(rim, hits):
+        for w, found in zip(rim, hits, strict=True):
             for e in set(edge_of[found].tolist()):
                 x, y = ea[e], eb[e]
                 if x == w or y == w:
@@ -241,7 +241,7 @@ def _zip_t_junctions(v: np.ndarray, f: np.ndarray, gap: float) -> np.ndarray:
             x, y = int(ea[e]), int(eb[e])
             z = int(next(c for c in f[g] if c != x and c != y))
             chain = [x] + [w for _, w in sorted(set(on))] + [y]
-            extra.extend((p, q, z) for p, q in zip(chain[:-1], chain[1:]))
+            extra.extend((p, q, z) for p, q in zip(chain[:-1], chain[1:], strict=True))
         f = np.vstack([f[keep], np.array(extra, dtype=np.int64)])
     return f
 

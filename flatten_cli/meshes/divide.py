@@ -28,6 +28,9 @@ MAX_FACETS = 150_000  # pieces are grown facet by facet: beyond this a run would
 CRACK_FRACTION = 0.25  # boundary vertices closer than this share of the tolerance are one (an unwelded seam)
 SHORT_EDGE_FRACTION = 0.1  # edges shorter than this share of the tolerance are collapsed (sliver strips)
 CREASE_SCALE = 4.0  # creases are judged between the input's mean normals over this many tolerances
+ROOT_FRACTION = 0.1  # a part's rim corner this share of the tolerance from another part's facet edge goes into it
+SPIKE_FRACTION = 0.055  # a facet whose two new outline edges run this share of the tolerance apart joins no piece so
+# (a little over the seam check's reach of 1/20: a coarse mesh's fair triangles stay joinable)
 BAND_EDGES = 2.0  # how far along the guide a piece reaches, in spans of a facet along it (90th percentile)
 
 
@@ -45,6 +48,7 @@ class FacetDivision:
     reference: CleanMesh  # the input as read (welded only where vertices coincide): what pieces are measured to
     neighbours: np.ndarray  # (t, 3) int: the facet across each edge, or -1
     cut_mask: np.ndarray | None = None  # (t, 3) bool: edge k lies on a style line (--cuts), or no cuts
+    spike_reach: float = 0.0  # a facet whose two new outline edges would run this near each other does not join so
 
     @property
     def blocked(self) -> np.ndarray:
@@ -57,7 +61,7 @@ class FacetDivision:
         guide = guide_field(v, f, self.component)
         spread = guide.max(axis=1) - guide.min(axis=1)
         return grow_pieces(v, f, self.neighbours, self.blocked, guide,
-                           BAND_EDGES * float(np.quantile(spread, 0.9)))
+                           BAND_EDGES * float(np.quantile(spread, 0.9)), self.spike_reach)
 
 
 def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options, path: str = "") -> FacetDivision:
@@ -80,6 +84,9 @@ def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options
         smallest = options.tolerance * len(facets.faces) / MAX_FACETS  # facets grow about as 1 / tolerance
         raise BudgetError(f"a tolerance of {options.tolerance:g} keeps {len(facets.faces)} facets of the mesh "
                           f"(at most {MAX_FACETS} are cut into pieces); try -t {smallest:.3g} or more")
+    rooted = rims_into_edges(facets.vertices, facets.faces, ROOT_FRACTION * options.tolerance)
+    if rooted is not facets.faces:
+        facets = Simplified(facets.vertices, rooted, facets.deviation, facets.to_surface, facets.from_surface)
     v, f = facets.vertices, facets.faces
     edges, face_edges, neighbours = edge_table(f)
     steep = crease_edges(v, f, neighbours, options.crease_angle)
@@ -94,7 +101,83 @@ def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options
     on_edge[face_edges[judged]] = True  # both facets of an edge see the same crease
     creases = on_edge[face_edges] & (neighbours >= 0)
     count, _, component = mesh_components(len(v), f)
-    return FacetDivision(mesh, facets, int(creases.sum()) // 2, count, creases, component, reference, neighbours)
+    return FacetDivision(mesh, facets, int(creases.sum()) // 2, count, creases, component, reference, neighbours,
+                         spike_reach=SPIKE_FRACTION * options.tolerance)
+
+
+def rims_into_edges(v: np.ndarray, f: np.ndarray, reach: float) -> np.ndarray:
+    """Faces (t', 3) with each rim corner that lies within ``reach`` of the inside of a facet edge
+    far from it along the surface (more than two edges away) put into that edge (both its facets
+    split in a fan), or f itself.
+
+    A part standing on another (a fin's open root on a fuselage) has its rim along the other's
+    surface without a vertex in common: a seam of the other part that runs under the rim would lie
+    along the rim's edges without sharing a point. Put into that edge, the rim's corners split
+    it into the rim's own edges (edges of three facets, which no piece crosses): the seam is one.
+    """
+    out = f
+    for _ in range(3 if reach > 0 else 0):  # (a facet with two such edges is split by one a round)
+        split = _rims_into_edges_once(v, out, reach)
+        if split is out:
+            break
+        out = split
+    return out
+
+
+def _rims_into_edges_once(v: np.ndarray, f: np.ndarray, reach: float) -> np.ndarray:
+    from scipy.sparse import coo_matrix
+    from scipy.spatial import cKDTree
+
+    from .clean import edge_table
+
+    edges, face_edges, neighbours = edge_table(f)
+    rim_face, rim_corner = np.nonzero(neighbours < 0)
+    if len(rim_face) == 0:
+        return f
+    rim = np.unique(np.concatenate([f[rim_face, rim_corner], f[rim_face, (rim_corner + 1) % 3]]))
+    n = len(v)
+    ring = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n)).tocsr()
+    ring = ring + ring.T
+    ring2 = (ring + ring @ ring).tocsr()  # the vertices two edges away or nearer
+    pa, pb = v[edges[:, 0]], v[edges[:, 1]]
+    length = np.linalg.norm(pb - pa, axis=1)
+    step = np.maximum(np.ceil(length / reach).astype(np.int64), 1)
+    if step.sum() > 5_000_000:
+        return f
+    edge_of = np.repeat(np.arange(len(edges)), step + 1)
+    t = np.concatenate([np.linspace(0.0, 1.0, s + 1) for s in step])
+    hits = cKDTree(pa[edge_of] + t[:, None] * (pb - pa)[edge_of]).query_ball_point(v[rim], r=1.5 * reach)
+    cut: dict[int, list[tuple[float, int]]] = {}
+    for w, found in zip(rim, hits, strict=True):
+        best: tuple[float, int, float] | None = None  # (off, edge, s): the nearest such edge only
+        for e in set(edge_of[found].tolist()):
+            near_by = ring2.indices[ring2.indptr[w]:ring2.indptr[w + 1]]
+            if np.isin(edges[e], near_by).any():
+                continue  # (the part's own neighbourhood: a rim of another part is far along the surface)
+            d = pb[e] - pa[e]
+            s = float((v[w] - pa[e]) @ d) / max(float(d @ d), 1e-300)
+            off = float(np.linalg.norm(v[w] - (pa[e] + s * d)))
+            near = min(float(np.linalg.norm(v[w] - pa[e])), float(np.linalg.norm(v[w] - pb[e])))
+            if 0.0 < s < 1.0 and off <= reach and near > 2 * max(off, reach) and (best is None or off < best[0]):
+                best = (off, int(e), s)
+        if best is not None:
+            cut.setdefault(best[1], []).append((best[2], int(w)))
+    if not cut:
+        return f
+    keep = np.ones(len(f), dtype=bool)
+    extra = []
+    for e, on in cut.items():
+        x, y = (int(c) for c in edges[e])
+        chain = [x] + [w for _, w in sorted(set(on))] + [y]
+        sides = list(zip(*np.nonzero(face_edges == e), strict=True))
+        if not all(keep[g] for g, _ in sides):
+            continue  # (a facet with two such edges: the next round splits the other, on both sides)
+        for g, k in sides:
+            keep[g] = False
+            z = int(f[g, (k + 2) % 3])
+            run = chain if int(f[g, k]) == x else chain[::-1]
+            extra.extend((p, q, z) for p, q in zip(run[:-1], run[1:], strict=True))
+    return np.vstack([f[keep], np.array(extra, dtype=np.int64)])
 
 
 def sections_may_serve(division: FacetDivision, axis: np.ndarray, seam: np.ndarray) -> bool:

@@ -105,6 +105,17 @@ def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nd
     return np.linalg.norm(points[:, None] - foot, axis=-1)
 
 
+def _spike(p: np.ndarray, r: np.ndarray, q: np.ndarray, apart: float) -> bool:
+    """Whether the middle of edge p-r lies within apart of edge r-q and the middle of r-q within
+    apart of p-r (3D): the two edges run along each other."""
+    def off(m: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+        d = b - a
+        t = min(max(float((m - a) @ d) / max(float(d @ d), 1e-300), 0.0), 1.0)
+        return float(np.linalg.norm(m - a - t * d))
+
+    return off(0.5 * (p + r), r, q) <= apart and off(0.5 * (r + q), p, r) <= apart
+
+
 def _touches(p: np.ndarray, r: np.ndarray, q: np.ndarray, others: np.ndarray, reach: float) -> bool:
     """Whether the new corner r, laid on the outline edge p -> q, comes within reach of the piece's
     other triangles (k, 3, 2): r on or near one of their edges, or one of their corners (other than p
@@ -163,14 +174,17 @@ class _Cells:
 
 
 def grow_pieces(vertices: np.ndarray, faces: np.ndarray, neighbours: np.ndarray, blocked: np.ndarray,
-                guide: np.ndarray, band: float = np.inf) -> list[GrownPiece]:
+                guide: np.ndarray, band: float = np.inf, apart: float = 0.0) -> list[GrownPiece]:
     """Every facet in exactly one piece.
 
     vertices (n, 3), faces (t, 3) oriented outward, neighbours (t, 3) the facet across edge k
     (corner k to k + 1) or -1, blocked (t, 3) bool edges no piece crosses (creases), guide (t, 3)
     the guiding field at each facet's corners: facets are taken by its mean, and a piece takes only
     facets starting (by their lowest corner) within band of its first facet's lowest corner, so
-    pieces run along the guide's level curves.
+    pieces run along the guide's level curves. A facet whose two new outline edges would each have
+    its middle within ``apart`` of the other (a sliver taken by its short edge: a spike between two
+    other pieces, its sides along both of theirs) does not join that way while a facet beside one
+    of those edges is not yet in a piece (the piece that takes it takes the sliver along its side).
     """
     t = len(faces)
     owner = np.full(t, -1, dtype=np.int64)
@@ -184,13 +198,13 @@ def grow_pieces(vertices: np.ndarray, faces: np.ndarray, neighbours: np.ndarray,
         if owner[seed] >= 0:
             continue
         pieces.append(_grow(int(seed), len(pieces), vertices, faces, open_nb, edge_len, order, low, owner, cell,
-                            float(low[seed]) + band))
+                            float(low[seed]) + band, apart, neighbours))
     return pieces
 
 
 def _grow(seed: int, label: int, vertices: np.ndarray, faces: np.ndarray, open_nb: np.ndarray,
           edge_len: np.ndarray, order: np.ndarray, low: np.ndarray, owner: np.ndarray, cell: float,
-          reach: float) -> GrownPiece:
+          reach: float, apart: float = 0.0, neighbours: np.ndarray | None = None) -> GrownPiece:
     a, b, c = (int(x) for x in faces[seed])
     lab, lbc, lca = edge_len[seed]
     pa = np.zeros(2)
@@ -246,6 +260,10 @@ def _grow(seed: int, label: int, vertices: np.ndarray, faces: np.ndarray, open_n
                 del prv[p], nxt[p]
                 nxt[r], prv[q] = q, r
         else:
+            if (apart > 0 and neighbours is not None
+                    and any(x >= 0 and owner[x] < 0 for x in (neighbours[g, (kk + 1) % 3], neighbours[g, (kk + 2) % 3]))
+                    and _spike(vertices[p], vertices[r], vertices[q], apart)):
+                continue  # (a facet not yet taken beside it takes it along a long edge; else it stays a spike)
             new = np.array([flat[p], pr, flat[q]])
             near = cells.near(new)
             if _overlaps(new, near) or _touches(flat[p], pr, flat[q], near, TOUCH_SHARE * (lpr + lrq)):
