@@ -363,3 +363,57 @@ def test_a_fin_root_over_another_parts_edge_is_put_into_it() -> None:
     assert rims_into_edges(v, f, 0.01) is f  # a root farther than the reach stays apart
     p = v[out]
     assert np.all(np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1) > 0)
+
+
+def test_a_sliver_is_not_taken_by_its_short_edge_as_a_spike() -> None:
+    from flatten_cli.meshes.unfold import grow_pieces
+
+    # a sliver 0.02 wide and 10 long (p, q, r) on a wall's top edge p-q, two cap facets along its
+    # long sides: the wall's piece, first, would take the sliver as a spike between the two caps'
+    # pieces, its sides 0.01 from each other (CGAL's boeing at 1 %: a fan of cap slivers 0.005 wide)
+    p, q, r = [0.0, 0, 0], [0.02, 0, 0], [0.01, 10, 0]
+    w, b, c = [0.01, 0, -1], [-5.0, 5, 0], [5.0, 5, 0]
+    v = np.array([p, q, r, w, b, c])
+    f = np.array([[0, 1, 2], [1, 0, 3], [0, 2, 4], [2, 1, 5]])  # sliver, wall, cap beside p-r, cap beside r-q
+    _, _, neighbours = edge_table(f)
+    guide = np.array([[2.0] * 3, [0.0] * 3, [1.0] * 3, [1.0] * 3])
+    blocked = np.zeros(f.shape, dtype=bool)
+    spiked = grow_pieces(v, f, neighbours, blocked, guide)
+    assert any({0, 1} <= set(piece.faces.tolist()) for piece in spiked)  # (as it was)
+    pieces = grow_pieces(v, f, neighbours, blocked, guide, apart=0.055 * 0.5)
+    wall = next(piece for piece in pieces if 1 in piece.faces)
+    assert 0 not in wall.faces
+    assert any(0 in piece.faces and len(piece.faces) > 1 for piece in pieces)  # a cap's piece took it
+
+
+def _cone(top: float, rings: int) -> tuple[np.ndarray, np.ndarray]:
+    """A cone of radius 10 at z = 0 up to an apex at z = 10, cut at z = top with a centre vertex
+    there (top = 10: the whole cone), in rings of 24 vertices."""
+    a = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    z = np.linspace(0, top, rings + 1)[:-1] if top < 10 else np.linspace(0, 10, rings + 1)[:-1]
+    ring = [np.column_stack([(10 - h) * np.cos(a), (10 - h) * np.sin(a), np.full(24, h)]) for h in z]
+    if top < 10:
+        ring.append(np.column_stack([(10 - top) * np.cos(a), (10 - top) * np.sin(a), np.full(24, top)]))
+    v = np.vstack(ring + [[[0.0, 0.0, top]]])
+    f = []
+    for r in range(len(ring) - 1):
+        for i in range(24):
+            p, q = r * 24 + i, r * 24 + (i + 1) % 24
+            f += [[p, q, q + 24], [p, q + 24, p + 24]]
+    centre, last = len(v) - 1, (len(ring) - 1) * 24
+    f += [[last + i, last + (i + 1) % 24, centre] for i in range(24)]
+    return v, np.array(f)
+
+
+def test_a_facet_corner_goes_onto_a_tip_the_facets_cut_off() -> None:
+    from flatten_cli.meshes.simplify import snap_to_tips
+
+    mesh = clean_mesh(*_cone(10.0, 40))  # the input: a sharp cone
+    v, f = _cone(9.5, 4)  # facets that cut its point off 0.5 below the apex
+    moved = snap_to_tips(v, f, mesh, 0.1)
+    assert np.allclose(moved[-1], [0, 0, 10]) and np.array_equal(moved[:-1], v[:-1])
+    assert TriangleSearch(moved[f]).distances(mesh.vertices).max() < 0.45 * TriangleSearch(v[f]).distances(
+        mesh.vertices).max()
+    fixed = np.zeros(len(v), dtype=bool)
+    fixed[-1] = True
+    assert np.array_equal(snap_to_tips(v, f, mesh, 0.1, fixed)[-1], v[-1])  # a corner put on a tip stays there

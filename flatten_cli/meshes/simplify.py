@@ -16,11 +16,13 @@ import numpy as np
 from ..distance import TriangleSearch
 from .clean import CleanMesh
 
-__all__ = ["Simplified", "simplify_within", "lattice_points", "flip_slivers", "snap_to_rim", "BUDGET"]
+__all__ = ["Simplified", "simplify_within", "lattice_points", "flip_slivers", "snap_to_rim", "snap_to_tips", "BUDGET"]
 
 RIM_FRACTION = 0.25  # a facets' rim corner farther than this share of the tolerance out past the input's rim goes on it
 _RIM_STEPS = np.array([1.0, 0.75, 0.5, 0.25])  # shares of the way a corner is moved, tried in turn
 RIM_NEAR = 1.1  # ... where the input's rim is at most this many times as far as the input itself
+TIP_FRACTION = 0.25  # an input vertex this share of the tolerance off the facets ...
+TIP_ISOLATION = 1.5  # ... and this many times as far as each of its neighbours is a tip (a horn's point)
 SLIVER_FRACTION = 0.25  # a facet lower than this share of the tolerance is flipped (the seam check's reach is 1/20)
 BUDGET = 0.8  # share of the tolerance the facets may use; the rest covers what sampling misses
 _PRE_SIMPLIFY = (200_000, 40_000)  # a larger mesh is first simplified to these sizes, each measured once
@@ -30,6 +32,7 @@ STUCK_SHARE = 0.2  # an open mesh keeping more of its triangles is tried with bo
 ISLAND_FACES = 200  # a part of the mesh with fewer triangles (and under ISLAND_SHARE of them) is not simplified
 ISLAND_SHARE = 0.01  # (a model built of small parts, a low-poly ant's legs, is simplified as a whole)
 _PROBE = 120_000  # points of the input measured during the bisection (all of them at the end)
+_TIP_ROUNDS = 4  # rounds of corners put on tips (a tip's neighbour can be the next tip once it is met)
 _FLIP_ROUNDS = 8  # rounds of sliver flips (a flip can leave a sliver beside it, flipped the next round)
 _FLIP_FACING = 0.5  # a flip of a non-convex quadrangle: both new facets within 60 degrees of the neighbour's normal
 
@@ -243,6 +246,58 @@ def snap_to_rim(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, search: TriangleS
     return out
 
 
+def snap_to_tips(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, reach: float,
+                 fixed: np.ndarray | None = None) -> np.ndarray:
+    """Vertices (n, 3): for each tip of the input (a vertex farther than ``reach`` from the facets
+    and more than TIP_ISOLATION times as far as each of its neighbours), the facets' nearest corner moved onto
+    it (not a ``fixed`` corner: one put on a tip before); v itself where none moves.
+
+    The facets cut a sharp tip off (a horn's point): the pattern's largest deviation is then one
+    input vertex whose neighbours lie near the facets, a point on a few square tenths of a
+    millimetre that surface sampling rarely comes near (CGAL's mannequin-devil at 0.5 %: 0.188
+    exact, 0.131 by the shared checker's samples). A facet corner on the tip leaves the facets
+    nearer the input there; each corner goes as far toward its tip as no facet of it turns by 60
+    degrees or more.
+    """
+    from scipy.spatial import cKDTree
+
+    from .clean import edge_table
+
+    mv = mesh.vertices
+    gap = TriangleSearch(v[f]).distances(mv)
+    edges, _, _ = edge_table(mesh.faces)
+    around = np.zeros(len(mv))
+    np.maximum.at(around, edges[:, 0], gap[edges[:, 1]])
+    np.maximum.at(around, edges[:, 1], gap[edges[:, 0]])
+    tips = np.flatnonzero((gap > reach) & (gap > TIP_ISOLATION * around))
+    if len(tips) == 0:
+        return v
+    tips = tips[np.argsort(-gap[tips])]
+    free = np.flatnonzero(np.ones(len(v), dtype=bool) if fixed is None else ~fixed)
+    if len(free) == 0:
+        return v
+    _, nearest = cKDTree(v[free]).query(mv[tips])
+    corner = free[nearest]
+    corner, first = np.unique(corner, return_index=True)  # (the farthest tip of each corner)
+    tips = tips[first]
+    before = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    before /= np.maximum(np.linalg.norm(before, axis=1, keepdims=True), 1e-300)
+    out = v.copy()
+    for share in _RIM_STEPS:  # each corner as far toward its tip as no facet of it turns by 60 degrees
+        trial = out.copy()
+        trial[corner] = v[corner] + share * (mv[tips] - v[corner])
+        after = np.cross(trial[f[:, 1]] - trial[f[:, 0]], trial[f[:, 2]] - trial[f[:, 0]])
+        after /= np.maximum(np.linalg.norm(after, axis=1, keepdims=True), 1e-300)
+        turned = np.zeros(len(v), dtype=bool)
+        turned[f[np.einsum("ij,ij->i", before, after) < 0.5].ravel()] = True
+        go = ~turned[corner]
+        out[corner[go]] = trial[corner[go]]
+        corner, tips = corner[~go], tips[~go]
+        if len(corner) == 0:
+            break
+    return out if (out != v).any() else v
+
+
 def _rim_edges(f: np.ndarray) -> np.ndarray:
     """(e, 2) the edges of only one facet."""
     e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
@@ -361,6 +416,17 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
                      float(TriangleSearch(snapped[f2]).distances(points).max()))
             if max(after) <= max(to_surface, from_surface):  # else the facets stay as they were measured
                 v2, (to_surface, from_surface) = snapped, after
+    fixed = np.zeros(len(v2), dtype=bool)
+    for _ in range(_TIP_ROUNDS if f2 is not f else 0):  # facet corners put on the input's tips: measured again
+        tipped = snap_to_tips(v2, f2, mesh, TIP_FRACTION * tolerance, fixed)
+        if tipped is v2:
+            break
+        after = (float(search.distances(lattice_points(tipped, f2)).max()),
+                 float(TriangleSearch(tipped[f2]).distances(points).max()))
+        if max(after) >= max(to_surface, from_surface):  # else the facets stay as they were measured
+            break
+        fixed |= (tipped != v2).any(axis=1)
+        v2, (to_surface, from_surface) = tipped, after
     if f2 is not f:  # slivers flipped with their neighbours: measured again
         flipped = flip_slivers(v2, f2, SLIVER_FRACTION * tolerance)
         if not np.array_equal(flipped, f2):
