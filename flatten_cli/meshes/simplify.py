@@ -23,6 +23,8 @@ _RIM_STEPS = np.array([1.0, 0.75, 0.5, 0.25])  # shares of the way a corner is m
 RIM_NEAR = 1.1  # ... where the input's rim is at most this many times as far as the input itself
 TIP_FRACTION = 0.25  # an input vertex this share of the tolerance off the facets ...
 TIP_ISOLATION = 1.5  # ... and this many times as far as each of its neighbours is a tip (a horn's point)
+TIP_TOP = 0.75  # ... if it is at least this share of the farthest (the deviation's points: a corner moved elsewhere
+#   on a thin part made two sheets' facets cross, the mannequin-devil at 0.5 % failed the seam test)
 SLIVER_FRACTION = 0.25  # a facet lower than this share of the tolerance is flipped (the seam check's reach is 1/20)
 BUDGET = 0.8  # share of the tolerance the facets may use; the rest covers what sampling misses
 _PRE_SIMPLIFY = (200_000, 40_000)  # a larger mesh is first simplified to these sizes, each measured once
@@ -248,8 +250,9 @@ def snap_to_rim(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, search: TriangleS
 
 def snap_to_tips(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, reach: float,
                  fixed: np.ndarray | None = None) -> np.ndarray:
-    """Vertices (n, 3): for each tip of the input (a vertex farther than ``reach`` from the facets
-    and more than TIP_ISOLATION times as far as each of its neighbours), the facets' nearest corner moved onto
+    """Vertices (n, 3): for each tip of the input (a vertex farther than ``reach`` from the facets,
+    at least TIP_TOP of the farthest, and more than TIP_ISOLATION times as far as each of its
+    neighbours), the facets' nearest corner moved onto
     it (not a ``fixed`` corner: one put on a tip before); v itself where none moves.
 
     The facets cut a sharp tip off (a horn's point): the pattern's largest deviation is then one
@@ -269,7 +272,7 @@ def snap_to_tips(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, reach: float,
     around = np.zeros(len(mv))
     np.maximum.at(around, edges[:, 0], gap[edges[:, 1]])
     np.maximum.at(around, edges[:, 1], gap[edges[:, 0]])
-    tips = np.flatnonzero((gap > reach) & (gap > TIP_ISOLATION * around))
+    tips = np.flatnonzero((gap > max(reach, TIP_TOP * float(gap.max()))) & (gap > TIP_ISOLATION * around))
     if len(tips) == 0:
         return v
     tips = tips[np.argsort(-gap[tips])]
