@@ -306,3 +306,114 @@ def test_a_rim_corner_out_in_the_air_is_put_back_on_the_rim() -> None:
     assert np.allclose(snapped[7], [10.0, 5.0, 0.0])
     assert np.array_equal(np.delete(snapped, 7, axis=0), np.delete(v, 7, axis=0))
     assert snap_to_rim(snapped, f, fine, search, 0.25) is snapped  # nothing left out there
+
+
+def _tube_of_two_patches() -> tuple[np.ndarray, np.ndarray]:
+    """An open tube R=40, H=80 made of two patches that meet at z = 40 without sharing their
+    vertices there: 64 columns below, 48 above (a T-junction at most vertices of the joint, each
+    within a chord's sagitta, 0.09 mm, of the other side's edge), as CAD exports leave them."""
+    verts, faces = [], []
+    for n, z0, z1 in ((64, 0.0, 40.0), (48, 40.0, 80.0)):
+        a, z = np.meshgrid(np.linspace(0, 2 * np.pi, n, endpoint=False), np.linspace(z0, z1, 11), indexing="ij")
+        base = sum(len(x) for x in verts)
+        verts.append(np.column_stack([40 * np.cos(a.ravel()), 40 * np.sin(a.ravel()), z.ravel()]))
+        i, j = np.meshgrid(np.arange(n), np.arange(10), indexing="ij")
+        p, q = base + i * 11 + j, base + ((i + 1) % n) * 11 + j
+        faces += [np.column_stack([p.ravel(), q.ravel(), q.ravel() + 1]),
+                  np.column_stack([p.ravel(), q.ravel() + 1, p.ravel() + 1])]
+    return np.vstack(verts), np.vstack(faces)
+
+
+def test_two_patches_meeting_at_t_junctions_are_zipped_into_one_seam(tmp_path: Path) -> None:
+    import pyvista as pv
+
+    v, f = _tube_of_two_patches()
+    welded = clean_mesh(v, f)
+    _, _, neighbours = edge_table(welded.faces)
+    assert (neighbours < 0).sum() == 2 * 64 + 2 * 48  # the joint is open on both sides
+    zipped = clean_mesh(v, f, crack=0.125)
+    _, _, neighbours = edge_table(zipped.faces)
+    assert (neighbours < 0).sum() == 64 + 48  # only the tube's two ends are open
+    path = tmp_path / "tube.ply"
+    pv.PolyData(v, np.hstack([np.full((len(f), 1), 3), f]).ravel()).save(path)
+    tolerance = 0.5
+    result = flatten_file(path, tmp_path / "out", Options(tolerance=tolerance, division=Division.facets))
+    _pieces_keep_their_shape(result.pattern, tolerance)
+    z = [result.pattern.points_3d[piece.vertex_ids][:, 2] for piece in result.pattern.pieces]
+    assert any(h.min() < 39 and h.max() > 41 for h in z)  # pieces run across the joint (47 pieces, 25 now)
+    assert_check_passes(tmp_path / "out", path, tolerance)
+
+
+def test_a_fin_root_over_another_parts_edge_is_put_into_it() -> None:
+    from flatten_cli.meshes.divide import rims_into_edges
+
+    # a square plate cut by its diagonal (0, 0) - (100, 100), and a fin standing on it whose
+    # open root runs 0.05 above that diagonal (not joined to the plate): the diagonal, a seam of
+    # the plate's pieces wherever the plate is cut there, ran along the root's edges
+    plate = np.array([[0, 0, 0], [100, 0, 0], [100, 100, 0], [0, 100, 0]], dtype=float)
+    root = np.array([[30, 30, 0.05], [70, 70, 0.05]])
+    top = np.array([[30, 30, 20.0], [70, 70, 20.0]])
+    v = np.vstack([plate, root, top])
+    f = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 7], [4, 7, 6]])
+    out = rims_into_edges(v, f, 0.1)
+    e = np.sort(np.concatenate([out[:, [0, 1]], out[:, [1, 2]], out[:, [2, 0]]]), axis=1)
+    keys, counts = np.unique(e, axis=0, return_counts=True)
+    assert counts[(keys == [4, 5]).all(axis=1)] == 3  # the root is an edge of the plate's facets too
+    assert len(out) == 6 + 2  # both plate facets split in three along the diagonal
+    assert rims_into_edges(v, f, 0.01) is f  # a root farther than the reach stays apart
+    p = v[out]
+    assert np.all(np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1) > 0)
+
+
+def test_a_sliver_is_not_taken_by_its_short_edge_as_a_spike() -> None:
+    from flatten_cli.meshes.unfold import grow_pieces
+
+    # a sliver 0.02 wide and 10 long (p, q, r) on a wall's top edge p-q, two cap facets along its
+    # long sides: the wall's piece, first, would take the sliver as a spike between the two caps'
+    # pieces, its sides 0.01 from each other (CGAL's boeing at 1 %: a fan of cap slivers 0.005 wide)
+    p, q, r = [0.0, 0, 0], [0.02, 0, 0], [0.01, 10, 0]
+    w, b, c = [0.01, 0, -1], [-5.0, 5, 0], [5.0, 5, 0]
+    v = np.array([p, q, r, w, b, c])
+    f = np.array([[0, 1, 2], [1, 0, 3], [0, 2, 4], [2, 1, 5]])  # sliver, wall, cap beside p-r, cap beside r-q
+    _, _, neighbours = edge_table(f)
+    guide = np.array([[2.0] * 3, [0.0] * 3, [1.0] * 3, [1.0] * 3])
+    blocked = np.zeros(f.shape, dtype=bool)
+    spiked = grow_pieces(v, f, neighbours, blocked, guide)
+    assert any({0, 1} <= set(piece.faces.tolist()) for piece in spiked)  # (as it was)
+    pieces = grow_pieces(v, f, neighbours, blocked, guide, apart=0.055 * 0.5)
+    wall = next(piece for piece in pieces if 1 in piece.faces)
+    assert 0 not in wall.faces
+    assert any(0 in piece.faces and len(piece.faces) > 1 for piece in pieces)  # a cap's piece took it
+
+
+def _cone(top: float, rings: int) -> tuple[np.ndarray, np.ndarray]:
+    """A cone of radius 10 at z = 0 up to an apex at z = 10, cut at z = top with a centre vertex
+    there (top = 10: the whole cone), in rings of 24 vertices."""
+    a = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    z = np.linspace(0, top, rings + 1)[:-1] if top < 10 else np.linspace(0, 10, rings + 1)[:-1]
+    ring = [np.column_stack([(10 - h) * np.cos(a), (10 - h) * np.sin(a), np.full(24, h)]) for h in z]
+    if top < 10:
+        ring.append(np.column_stack([(10 - top) * np.cos(a), (10 - top) * np.sin(a), np.full(24, top)]))
+    v = np.vstack(ring + [[[0.0, 0.0, top]]])
+    f = []
+    for r in range(len(ring) - 1):
+        for i in range(24):
+            p, q = r * 24 + i, r * 24 + (i + 1) % 24
+            f += [[p, q, q + 24], [p, q + 24, p + 24]]
+    centre, last = len(v) - 1, (len(ring) - 1) * 24
+    f += [[last + i, last + (i + 1) % 24, centre] for i in range(24)]
+    return v, np.array(f)
+
+
+def test_a_facet_corner_goes_onto_a_tip_the_facets_cut_off() -> None:
+    from flatten_cli.meshes.simplify import snap_to_tips
+
+    mesh = clean_mesh(*_cone(10.0, 40))  # the input: a sharp cone
+    v, f = _cone(9.5, 4)  # facets that cut its point off 0.5 below the apex
+    moved = snap_to_tips(v, f, mesh, 0.1)
+    assert np.allclose(moved[-1], [0, 0, 10]) and np.array_equal(moved[:-1], v[:-1])
+    assert TriangleSearch(moved[f]).distances(mesh.vertices).max() < 0.45 * TriangleSearch(v[f]).distances(
+        mesh.vertices).max()
+    fixed = np.zeros(len(v), dtype=bool)
+    fixed[-1] = True
+    assert np.array_equal(snap_to_tips(v, f, mesh, 0.1, fixed)[-1], v[-1])  # a corner put on a tip stays there
