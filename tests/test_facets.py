@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 
 from flatten_cli.cli import app
 from flatten_cli.distance import TriangleSearch
-from flatten_cli.meshes.clean import clean_mesh, edge_table
+from flatten_cli.meshes.clean import clean_mesh, edge_table, orient_consistently
 from flatten_cli.meshes.simplify import lattice_points, simplify_within
 from flatten_cli.meshes.unfold import TOUCH_SHARE, _touches
 from flatten_cli.options import Division, Options
@@ -417,3 +417,22 @@ def test_a_facet_corner_goes_onto_a_tip_the_facets_cut_off() -> None:
     fixed = np.zeros(len(v), dtype=bool)
     fixed[-1] = True
     assert np.array_equal(snap_to_tips(v, f, mesh, 0.1, fixed)[-1], v[-1])  # a corner put on a tip stays there
+
+
+def test_faces_flipped_at_random_are_turned_back():
+    """An export with faces flipped at random meets along no edge where the flips are; cleaning turns
+    them back, each part to the orientation most of its faces had (so no piece is mirrored)."""
+    import pyvista as pv
+
+    sphere = pv.Sphere(radius=20.0, theta_resolution=24, phi_resolution=16).triangulate()
+    faces = np.asarray(sphere.faces).reshape(-1, 4)[:, 1:].astype(np.int64)
+    upset = faces.copy()
+    flipped = np.random.default_rng(5).random(len(faces)) < 0.3
+    upset[flipped] = upset[flipped][:, ::-1]
+    assert (edge_table(upset)[2] < 0).sum() > 100
+    turned = orient_consistently(upset)
+    assert (edge_table(turned)[2] < 0).sum() == 0
+    # the same cyclic order as the original faces: back to the majority's (outward) orientation
+    assert all(tuple(np.roll(t, -int(np.argmin(t)))) == tuple(np.roll(o, -int(np.argmin(o))))
+               for t, o in zip(turned.tolist(), faces.tolist(), strict=True))
+    assert (orient_consistently(faces) == faces).all()

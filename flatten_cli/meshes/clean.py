@@ -43,7 +43,57 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, crack: float = 0.0) -> C
     keep, _ = _unique_rows(np.sort(f, axis=1))
     f = f[np.sort(keep)]
     used, f = np.unique(f, return_inverse=True)
-    return CleanMesh(v[used], f.reshape(-1, 3), diag)
+    return CleanMesh(v[used], orient_consistently(f.reshape(-1, 3)), diag)
+
+
+def orient_consistently(faces: np.ndarray) -> np.ndarray:
+    """The faces turned so that every two sharing an edge run it in opposite directions, where the
+    surface allows (a Moebius band does not); each connected part keeps the orientation most of its
+    faces had, so pieces are not mirrored. Exports with faces flipped at random would otherwise meet
+    along no edge at all (CGAL's bull with 30 % flipped: 646 pieces against 139)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import breadth_first_order, connected_components
+
+    t = len(faces)
+    a = faces.reshape(-1)
+    b = np.roll(faces, -1, axis=1).reshape(-1)
+    key = np.minimum(a, b) * (int(faces.max()) + 1) + np.maximum(a, b)
+    _, edge_of, counts = np.unique(key, return_inverse=True, return_counts=True)
+    order = np.argsort(edge_of, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    pair = np.flatnonzero(counts == 2)
+    h0, h1 = order[starts[pair]], order[starts[pair] + 1]
+    same = a[h0] == a[h1]
+    if not same.any():
+        return faces
+    f0, f1 = h0 // 3, h1 // 3
+    graph = coo_matrix((np.ones(len(f0)), (f0, f1)), shape=(t, t)).tocsr()
+    parts, label = connected_components(graph, directed=False)
+    # one search from a virtual root joined to the first face of every part
+    firsts = np.unique(label, return_index=True)[1]
+    rows = np.concatenate([f0, np.full(parts, t)])
+    cols = np.concatenate([f1, firsts])
+    tree = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(t + 1, t + 1)).tocsr()
+    _, parent = breadth_first_order(tree, t, directed=False, return_predecessors=True)
+    parent = parent[:t]
+    parent[firsts] = firsts
+    # whether each face runs a shared edge the same way as its parent in the search
+    mark = np.where(same, 4.0, 1.0)  # summed where two faces share two edges: 4 or more has a same-way one
+    flag = coo_matrix((np.concatenate([mark, mark]), (np.concatenate([f0, f1]), np.concatenate([f1, f0]))),
+                      shape=(t, t)).tocsr()
+    kids = np.flatnonzero(parent != np.arange(t))
+    flip = np.zeros(t, dtype=bool)
+    flip[kids] = np.asarray(flag[kids, parent[kids]]).ravel() >= 4
+    # each face's parity to its part's first face: pointer doubling up the search tree
+    up = parent.copy()
+    for _ in range(int(np.ceil(np.log2(max(t, 2)))) + 1):
+        flip ^= flip[up] & (up != np.arange(t))
+        up = up[up]
+    flipped_share = np.bincount(label, weights=flip, minlength=parts) / np.bincount(label, minlength=parts)
+    flip ^= flipped_share[label] > 0.5
+    out = faces.copy()
+    out[flip] = out[flip][:, ::-1]
+    return out
 
 
 def collapse_short_edges(mesh: CleanMesh, length: float, passes: int = 3) -> tuple[CleanMesh, float]:
