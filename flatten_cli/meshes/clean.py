@@ -175,31 +175,16 @@ def _stitch_cracks(v: np.ndarray, f: np.ndarray, gap: float) -> tuple[np.ndarray
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
 
-    from .slicing import chain_segments
-
-    a = f.reshape(-1)
-    b = np.roll(f, -1, axis=1).reshape(-1)
-    key = np.minimum(a, b) * (len(v) + 1) + np.maximum(a, b)
-    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    single = counts[inverse] == 1
-    if single.sum() < 2:
+    single, loop_of, arc, loop_length, _, _ = _rim_loops(v, f)
+    if len(single) < 2:
         return v, f
-    loop_of = np.full(len(v), -1, dtype=np.int64)
-    arc = np.zeros(len(v))
-    loop_length = []
-    for k, (nodes, closed) in enumerate(chain_segments(a[single], b[single], len(v))):
-        steps = np.linalg.norm(np.diff(v[nodes], axis=0), axis=1)
-        loop_of[nodes] = k
-        arc[nodes] = np.concatenate([[0.0], np.cumsum(steps)])
-        total = float(steps.sum()) + (float(np.linalg.norm(v[nodes[0]] - v[nodes[-1]])) if closed else np.inf)
-        loop_length.append(total)
     rim = np.flatnonzero(loop_of >= 0)
     pairs = cKDTree(v[rim]).query_pairs(gap, output_type="ndarray")
     if len(pairs) == 0:
         return v, f
     i, j = rim[pairs[:, 0]], rim[pairs[:, 1]]
     along = np.abs(arc[i] - arc[j])
-    along = np.minimum(along, np.array(loop_length)[loop_of[i]] - along)
+    along = np.minimum(along, loop_length[loop_of[i]] - along)
     crack = (loop_of[i] != loop_of[j]) | (along > 4 * gap)
     i, j = i[crack], j[crack]
     if len(i) == 0:
