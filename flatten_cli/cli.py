@@ -123,8 +123,9 @@ DirectionOption = Annotated[Direction, typer.Option(help="Iso-curve family used 
 AxisOption = Annotated[Axis, typer.Option(help="Meshes: slicing axis of the cross-sections (auto: longest"
                                                " principal axis).")]
 DivisionOption = Annotated[Division, typer.Option(
-    help="Meshes: sections along the axis (smooth bodies), facets (pieces of the simplified mesh: any mesh), or"
-         " auto: sections where they cover the body within tolerance, else facets.")]
+    help="Meshes: sections along the axis (smooth bodies), field (level sets of a harmonic field: a body without"
+         " branches, bent or not), facets (pieces of the simplified mesh: any mesh), or auto: the stripes that"
+         " cover the body within tolerance with the fewest pieces, else facets.")]
 CreaseOption = Annotated[str, typer.Option(
     help="Meshes: edges whose faces meet at more than this angle (degrees) are seams; off: none.")]
 SeamOption = Annotated[Seam, typer.Option(help="Closed sections are cut open on this side (+y: the back of a"

@@ -56,11 +56,13 @@ class Seam(str, Enum):
 
 
 class Division(str, Enum):
-    """How a mesh is divided: sections along one axis (smooth bodies), pieces grown over its
-    simplified facets (any mesh), or auto: sections where they serve, facets elsewhere."""
+    """How a mesh is divided: sections along one axis (smooth bodies), level sets of a harmonic
+    field (a body without branches, bent or not), pieces grown over its simplified facets (any
+    mesh), or auto: the stripes that serve with the fewest pieces, facets elsewhere."""
 
     auto = "auto"
     sections = "sections"
+    field = "field"
     facets = "facets"
 
 

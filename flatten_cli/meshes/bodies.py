@@ -259,7 +259,7 @@ def end_face_levels(vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray, i
     return lo, hi
 
 
-def facet_gap(vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray) -> float:
+def facet_gap(vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray | None) -> float:
     """How far the mesh's facets can stand out of its sections sampled between them: where two
     faces meet at an angle theta across an edge that runs across the sections, the sections
     between that edge and the next breathe in by about the sagitta theta * H / 8, H the faces'
@@ -281,7 +281,8 @@ def facet_gap(vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray) -> floa
     theta = np.arccos(np.clip(np.einsum("ij,ij->i", n[f1], n[f2]), -1.0, 1.0))
     vec = vertices[ks[same, 1]] - vertices[ks[same, 0]]
     length = np.maximum(np.linalg.norm(vec, axis=1), 1e-300)
-    across = np.sqrt(np.clip(1.0 - (vec @ axis / length) ** 2, 0.0, 1.0))
+    # without an axis (the level sets of a field) every edge is taken to run across them
+    across = np.sqrt(np.clip(1.0 - (vec @ axis / length) ** 2, 0.0, 1.0)) if axis is not None else 1.0
     height = 0.5 * (area2[f1] + area2[f2]) / length
     smooth = theta < np.radians(60)
     return float((theta * height * across)[smooth].max() / 8) if smooth.any() else 0.0

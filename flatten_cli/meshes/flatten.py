@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..model import FlatPiece, PieceStats
-from ..options import Division, Options
+from ..options import Direction, Division, Options
 from ..stripes import Stripe, widen_remainder
 from ..surface import GridSurface
 from .caps import SEAM_REACH
@@ -85,9 +85,9 @@ def _rim(part: Part, flattened: dict[int, tuple[list[Stripe], np.ndarray, int, r
 def flatten_parts(data: Any, options: Options) -> PartsResult:
     """The pieces of a mesh, sections or STEP input, as one set.
 
-    A mesh is divided by sections along its axis where they serve it (one smooth body without
-    creases, every slab of it covered, every stripe within tolerance), else into pieces of its
-    simplified facets (meshes/), which serve any mesh.
+    A mesh is divided by sections along its axis or by level sets of a harmonic field, whichever
+    serves it with fewer pieces (a smooth body covered within tolerance both ways), else into
+    pieces of its simplified facets (meshes/), which serve any mesh.
     """
     from ..errors import BudgetError, OptionsError
     from ..options import Division
@@ -96,38 +96,100 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
         return _elastic_parts(data, options)
     if data.kind != "mesh" or options.division == Division.sections:
         return _stripe_parts(data, options)
+    if options.division == Division.field:
+        from .clean import clean_mesh
+
+        mesh = clean_mesh(data.vertices, data.faces)
+        result = _field_parts(dataclasses.replace(data, vertices=mesh.vertices, faces=mesh.faces), options)
+        if result is None:
+            raise InputError(data.path, "--division field: a part of the mesh is no sphere, disk or sleeve without "
+                                        "branches (it has legs or horns, handles, more than two rims, or a pinched edge)")
+        return result
     from .bodies import axis_vector, seam_vector
     from .divide import divide_into_facets, sections_may_serve
 
     division = divide_into_facets(data.vertices, data.faces, options, data.path)
     why = "--division facets"
     if options.division == Division.auto:
-        # sections are the better pattern where they serve; any failure of theirs falls back to the facets,
+        # stripes are the better pattern where they serve; any failure of theirs falls back to the facets,
         # which serve every mesh, and the report says why
-        try:
-            axis = axis_vector(data.vertices, options.axis.value, data.faces)
-            why = "a dry run of sections on the facets left part of the mesh uncovered, or creases run along the axis"
-            if sections_may_serve(division, axis, seam_vector(options.seam.value)):
-                cleaned = dataclasses.replace(data, vertices=division.reference.vertices,
-                                              faces=division.reference.faces)
-                result = _stripe_parts(cleaned, options, whole_only=True)
-                reach = _reach(result, division.reference)
-                # sewn junctions are where sections are weakest: the facets win there unless they need
-                # JUNCTION_PIECES times the pieces
-                facets_win = result.junctions and len(division.pieces) <= JUNCTION_PIECES * len(result.pieces)
-                if result.complete and reach <= options.tolerance and not facets_win:
-                    return result
-                why = ("sections left a stripe outside tolerance" if not result.complete else
-                       f"sections leave a point of the mesh {reach:.4g} from every piece" if reach > options.tolerance
-                       else f"sections need {len(result.pieces)} pieces and {result.junctions} junctions, "
-                            f"the facets {len(division.pieces)} pieces")
-        except _Uncovered:
-            why = "sections left part of the mesh uncovered"
-        except (BudgetError, OptionsError) as exc:  # too many stripes, or a ruling search too large
-            why = f"sections: {exc}"
-        except Exception as exc:  # noqa: BLE001 - a failure of the special case must not fail the input
-            why = f"sections failed ({type(exc).__name__}: {exc})"
+        cleaned = dataclasses.replace(data, vertices=division.reference.vertices, faces=division.reference.faces)
+        found: list[PartsResult] = []
+        reasons = []
+        for name, attempt in (("sections", _sections_candidate), ("field", _field_candidate)):
+            try:
+                result, reason = attempt(cleaned, division, options)
+            except _Uncovered:
+                result, reason = None, f"{name}: left part of the mesh uncovered"
+            except (BudgetError, OptionsError) as exc:  # too many stripes, or a ruling search too large
+                result, reason = None, f"{name}: {exc}"
+            except Exception as exc:  # noqa: BLE001 - a failure of the special case must not fail the input
+                result, reason = None, f"{name} failed ({type(exc).__name__}: {exc})"
+            if result is not None:
+                found.append(result)
+            elif reason:
+                reasons.append(reason)
+        if found:
+            return min(found, key=lambda r: len(r.pieces))
+        why = "; ".join(reasons) or why
     return _facet_parts(data, options, division, why)
+
+
+def _sections_candidate(cleaned: Any, division: Any, options: Options) -> tuple[PartsResult | None, str]:
+    """Plane sections along the axis, where they cover the whole mesh within tolerance both ways;
+    sewn junctions are where sections are weakest: the facets win there unless they need
+    JUNCTION_PIECES times the pieces."""
+    from .bodies import axis_vector, seam_vector
+    from .divide import sections_may_serve
+
+    axis = axis_vector(cleaned.vertices, options.axis.value, cleaned.faces)
+    if not sections_may_serve(division, axis, seam_vector(options.seam.value)):
+        return None, "sections: a dry run on the facets left part of the mesh uncovered, or creases run along the axis"
+    result = _stripe_parts(cleaned, options, whole_only=True)
+    reach = _reach(result, division.reference)
+    facets_win = result.junctions and len(division.pieces) <= JUNCTION_PIECES * len(result.pieces)
+    if result.complete and reach <= options.tolerance and not facets_win:
+        return result, ""
+    return None, ("sections left a stripe outside tolerance" if not result.complete else
+                  f"sections leave a point of the mesh {reach:.4g} from every piece" if reach > options.tolerance
+                  else f"sections need {len(result.pieces)} pieces and {result.junctions} junctions, "
+                       f"the facets {len(division.pieces)} pieces")
+
+
+def _field_candidate(cleaned: Any, division: Any, options: Options) -> tuple[PartsResult | None, str]:
+    """Level sets of a harmonic field (fields.py) on a mesh whose every part is a sphere, disk or
+    sleeve, where they cover it within tolerance both ways (a crease they cut across is seen there), no band pinches (its
+    two sides closer than a seam's reach: a dead-end branch the loops run down and back up) and
+    they need no more pieces than the facets."""
+    result = _field_parts(cleaned, options)
+    if result is None:
+        return None, "field: a part of the mesh is no sphere, disk or sleeve"
+    if not result.complete:
+        return None, "field: a stripe outside tolerance"
+    pinch = _narrowest(result.stripes)
+    if pinch < PINCH_FRACTION * options.tolerance:
+        return None, f"field: a band {pinch:.3g} wide (its loops run down a branch and back)"
+    if len(result.pieces) > len(division.pieces):
+        return None, f"field: {len(result.pieces)} pieces, the facets {len(division.pieces)}"
+    reach = _reach(result, division.reference)
+    if reach > options.tolerance:
+        return None, f"field: a point of the mesh {reach:.4g} from every piece"
+    return result, ""
+
+
+PINCH_FRACTION = 0.055  # of the tolerance: a band narrower than this between two loops (not at a pole) pinches (a little
+# over the seam check's reach of 1/20: there its two sides could not be told apart)
+
+
+def _narrowest(stripes: list[Stripe]) -> float:
+    """The shortest ruling of any stripe between two loops (a stripe ending in a point is a fan)."""
+    narrowest = np.inf
+    for s in stripes:
+        if s.lower.is_point or s.upper.is_point:
+            continue
+        i, j = s.rulings.path[:, 0], s.rulings.path[:, 1]
+        narrowest = min(narrowest, float(np.linalg.norm(s.lower.points[i] - s.upper.points[j], axis=1).min()))
+    return narrowest
 
 
 def _reach(result: PartsResult, mesh: Any) -> float:
@@ -153,8 +215,6 @@ class _Uncovered(Exception):
 def _stripe_parts(data: Any, options: Options, whole_only: bool = False) -> PartsResult:
     """Stripes and caps of every part of a mesh, sections or STEP input, as one set of pieces.
     whole_only: give up (_Uncovered) as soon as the division of a mesh leaves a slab uncovered."""
-    from ..striping import assemble_pieces, flatten_surface
-
     if data.kind == "mesh":
         from .runs import mesh_parts
 
@@ -171,6 +231,12 @@ def _stripe_parts(data: Any, options: Options, whole_only: bool = False) -> Part
         parts, division = step_parts(data, options)
     else:  # pragma: no cover - the readers make only these kinds
         raise InputError(data.path, f"unknown input kind {data.kind!r}")
+    return _assemble(data, parts, division, options)
+
+
+def _assemble(data: Any, parts: list[Part], division: dict[str, Any], options: Options) -> PartsResult:
+    """The stripes and caps of every part, their pieces in one vertex table, caps sewn to their bands."""
+    from ..striping import assemble_pieces, flatten_surface
 
     tables: list[np.ndarray] = []
     pieces: list[FlatPiece] = []
@@ -263,6 +329,29 @@ def _stripe_parts(data: Any, options: Options, whole_only: bool = False) -> Part
     complete = not uncovered and all(p.stats.within_tolerance for p in pieces)
     return PartsResult(np.vstack(tables), pieces, all_stripes, surface, direction, gap, patch, complete,
                        junctions=len(division.get("junctions", [])))
+
+
+def _field_parts(data: Any, options: Options) -> PartsResult | None:
+    """Stripes between level sets of a harmonic field over each part of a mesh (fields.py), or
+    None where a part is no sphere, disk or sleeve."""
+    from .bodies import facet_gap
+    from .fields import field_surfaces
+
+    v, f = data.vertices, data.faces
+    edges = np.linalg.norm(v[f[:, 1]] - v[f[:, 0]], axis=1)
+    spacing = max(float(np.median(edges)), 1e-9 * float(np.linalg.norm(np.ptp(v, axis=0))))
+    gap = facet_gap(v, f, None)
+    found = field_surfaces(v, f, spacing, gap)
+    if found is None:
+        return None
+    parts = [Part(f"B{k + 1}" if len(found) > 1 else "B1", "band", surface, Direction.v, margin=gap,
+                  info={"shape": ends.shape, "levels": list(surface.v_range), "closed": True, "mesh_part": comp + 1})
+             for k, (surface, ends, comp) in enumerate(found)]
+    division = {"method": "level sets of a harmonic field", "facet_gap": gap,
+                "runs": [{"id": p.name, "part": p.info["mesh_part"], "shape": p.info["shape"],
+                          "levels": p.info["levels"]} for p in parts],
+                "junctions": [], "not_covered": []}
+    return _assemble(data, parts, division, options)
 
 
 @dataclass

@@ -108,15 +108,17 @@ class MeshSlicer:
     """Plane sections of one mesh perpendicular to one axis, at any level.
 
     vertices : (n, 3) float ; faces : (t, 3) int ; axis : (3,) unit vector
+    heights  : (n,) the level of each vertex, where the sections are level sets of a field over
+               the mesh (meshes/fields.py) rather than planes; x . axis by default
     Faces are bucketed by their level range, so a section only looks at the faces it can cross.
     """
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray, axis: np.ndarray,
-                 face_component: np.ndarray | None = None, cache: int = 256):
+                 face_component: np.ndarray | None = None, cache: int = 256, heights: np.ndarray | None = None):
         self.vertices = vertices
         self.faces = faces
         self.axis = np.asarray(axis, float) / np.linalg.norm(axis)
-        self.h = vertices @ self.axis
+        self.h = vertices @ self.axis if heights is None else np.asarray(heights, float)
         hf = self.h[faces]
         lo, hi = hf.min(axis=1), hf.max(axis=1)
         self.lo, self.hi = lo, hi
