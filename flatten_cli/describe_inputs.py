@@ -84,6 +84,35 @@ def _mesh_plan(data: Any, options: Options) -> tuple[str, str, str]:
         return "slicing axis: not estimated", f"sections: not estimated ({exc})", facets
 
 
+def _field_plan(data: Any, options: Options) -> str:
+    """One line: whether level sets of a harmonic field can stripe the mesh, whole or cut into
+    regions at its branches (how many), as `flatten run` would try them."""
+    from .meshes.branches import cut_each_part
+    from .meshes.clean import clean_mesh
+    from .meshes.fields import STILL_SHARE, body_ends, harmonic_field, still_share
+    from .meshes.slicing import mesh_components
+
+    try:
+        mesh = clean_mesh(data.vertices, data.faces)
+        v, f = mesh.vertices, mesh.faces
+        count, _, part = mesh_components(len(v), f)
+        shapes = []
+        for k in range(count):
+            ends = body_ends(v, f[part == k])
+            if ends is None or still_share(v, f[part == k], harmonic_field(v, f[part == k], ends.low, ends.high)) \
+                    > STILL_SHARE:
+                break
+            shapes.append(ends.shape)
+        else:
+            return f"field: level sets over the whole body ({', '.join(sorted(set(shapes)))})"
+        cut = cut_each_part(v, f, options.tolerance)
+        if cut is None:
+            return "field: not used (a part is no sphere, disk or sleeve, nor cut into them at its branches)"
+        return f"field: level sets over {cut[2]} regions, the body cut where its branches leave it"
+    except Exception as exc:  # noqa: BLE001 - the field's plan is advice
+        return f"field: not estimated ({exc})"
+
+
 def _sections_estimate(division: Any, axis: np.ndarray, seam: np.ndarray, tol: float) -> str:
     """One line: the runs of sections along the axis (on the facets' copy) and their stripe estimate."""
     from .curvature import stripe_estimate
@@ -120,7 +149,7 @@ def describe_other(path: Any, data: Any, options: Options | None = None) -> list
         lines += [f"kind: mesh, {len(v)} vertices, {len(f)} triangles, {parts} connected part(s)",
                   f"units: {units}", _box(pts),
                   f"closed: {'yes (no boundary edges)' if boundary == 0 else f'no ({boundary} boundary edges)'}",
-                  axis_line, *curv, sections, facets]
+                  axis_line, *curv, sections, _field_plan(data, options), facets]
     elif data.kind == "sections":
         from .meshes.section_stack import section_grid
         from .surface import GridSurface

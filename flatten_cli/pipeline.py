@@ -174,7 +174,9 @@ def flatten_file(path: Path, out_dir: Path | None, options: Options) -> RunResul
         stripes, direction, points_3d, pieces = [], elastic.direction, elastic.points_3d, elastic.pieces
         details = {"elastic": elastic.details}
     elif options.method == Method.dc:
-        stripes, direction = flatten_surface(surface, options, margin=gap)
+        found = flatten_surface(surface, options, margin=gap)
+        assert found is not None  # (no cap: some direction always serves)
+        stripes, direction = found
         points_3d, pieces = assemble_pieces(stripes, options)
     else:  # the paper's comparison methods (flatten_cli/methods)
         from .methods import method_function

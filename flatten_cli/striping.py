@@ -14,15 +14,17 @@ from .surface import Directrix, GridSurface
 __all__ = ["assemble_pieces", "flatten_surface"]
 
 
-def flatten_surface(surface: GridSurface, options: Options, margin: float = 0.0) -> tuple[list[Stripe], str]:
+def flatten_surface(surface: GridSurface, options: Options, margin: float = 0.0, cap: int | None = None
+                    ) -> tuple[list[Stripe], str] | None:
     """Stripes over the surface in the chosen direction; with auto, the direction that needs
-    fewer stripes (then less total deviation). Returns (stripes, "u" | "v").
+    fewer stripes (then less total deviation). Returns (stripes, "u" | "v"), or None where every
+    direction needs more than `cap` stripes.
     margin: deviation kept in reserve for the grid's own interpolation error."""
     candidates = {"v": lambda: surface, "u": surface.transposed}
     order = ["v", "u"] if options.direction == Direction.auto else [options.direction.value]
     best: tuple[list[Stripe], str] | None = None
     for name in order:
-        cap = len(best[0]) if best else None
+        cap = len(best[0]) if best else cap
         stripes = approximate(candidates[name](), options.tolerance, options.metric, options.split,
                               options.stripes, cap=cap, margin=margin)
         if stripes is None:
@@ -32,7 +34,7 @@ def flatten_surface(surface: GridSurface, options: Options, margin: float = 0.0)
             and sum(s.max_deviation for s in stripes) < sum(s.max_deviation for s in best[0])
         ):
             best = (stripes, name)
-    assert best is not None
+    assert best is not None or cap is not None
     return best
 
 

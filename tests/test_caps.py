@@ -182,7 +182,7 @@ def test_curved_cap_passes_the_acceptance_checker(tmp_path: Path, name: str) -> 
     top, extra = CURVED_TOPS[name]
     path = write_stl(tmp_path / f"{name}.stl", *capped_cylinder(top))
     out = tmp_path / "out"
-    # the sections' caps themselves (auto divides the tilted tops by facets: the exact measurement of the
+    # the sections' caps themselves (auto passes them over for the tilted tops: the exact measurement of the
     # sections' pattern finds the rim corner beyond the tolerance)
     result = runner.invoke(app, ["run", str(path), "-o", str(out), "-t", str(tolerance), "--quiet",
                                  "--division", "sections", *extra])
@@ -198,8 +198,10 @@ def test_curved_cap_passes_the_acceptance_checker(tmp_path: Path, name: str) -> 
         auto = tmp_path / "auto"
         result = runner.invoke(app, ["run", str(path), "-o", str(auto), "-t", str(tolerance), "--quiet", *extra])
         assert result.exit_code == 0, result.output
-        assert "sections leave a point" in json.loads((auto / name / f"{name}.report.json").read_text())[
-            "surface"]["division"]["why"]
+        # auto passes the sections over, for the facets or for bands between level sets of a field
+        division = json.loads((auto / name / f"{name}.report.json").read_text())["surface"]["division"]
+        assert division["method"].startswith("level sets of a harmonic field") or (
+            "sections leave a point" in division["why"]), division
         assert_check_passes(auto / name, path, tolerance=tolerance, samples=60000)
 
 

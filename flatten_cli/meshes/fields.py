@@ -153,6 +153,23 @@ def harmonic_field(v: np.ndarray, f: np.ndarray, low: np.ndarray, high: np.ndarr
     return value
 
 
+def spread_by_area(v: np.ndarray, f: np.ndarray, field: np.ndarray, ends: FieldEnds) -> np.ndarray:
+    """The field made to rise with the area it has passed (0 on the low end, 1 on the high end): the
+    same level sets, spaced evenly over the surface. Near a point end a harmonic field rises like
+    the logarithm of the distance, so most of a disk would lie at levels near 0."""
+    p = v[f]
+    area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    at_vertex = np.bincount(f.reshape(-1), weights=np.repeat(area / 3, 3), minlength=len(v))
+    used = np.unique(f)
+    order = used[np.argsort(field[used], kind="stable")]
+    passed = np.cumsum(at_vertex[order]) - 0.5 * at_vertex[order]
+    out = np.zeros(len(v))
+    out[order] = passed / max(float(passed[-1] + 0.5 * at_vertex[order[-1]]), 1e-300)
+    out[ends.low] = 0.0
+    out[ends.high] = 1.0
+    return out
+
+
 class FieldSurface(SectionSurface):
     """A part's level sets of its field as directrices, each loop starting where the seam path (a
     shortest path from the low end to the high end) crosses it, all running the same way round
@@ -200,11 +217,13 @@ def _seam_path(graph: csr_matrix, low: np.ndarray, high: np.ndarray) -> np.ndarr
     return np.array(path[::-1])
 
 
-def field_surfaces(v: np.ndarray, f: np.ndarray, spacing: float, gap: float
+def field_surfaces(v: np.ndarray, f: np.ndarray, spacing: float, gap: float, whole: bool = True
                    ) -> list[tuple[FieldSurface, FieldEnds, int]] | None:
     """One FieldSurface per connected part of the mesh, or None when a part does not qualify (its
     shape, its size, dead-end branches, or a level with more than one loop, which the field can
-    still have on a triangulation too poor for the maximum principle to mean much)."""
+    still have on a triangulation too poor for the maximum principle to mean much).
+    whole: the parts are whole bodies, refused where they have dead-end branches; else regions
+    already cut at their branches (branches.py)."""
     n_comp, vertex_comp, face_comp = mesh_components(len(v), f)
     out = []
     heights = np.zeros(len(v))
@@ -217,16 +236,19 @@ def field_surfaces(v: np.ndarray, f: np.ndarray, spacing: float, gap: float
         if ends is None:
             return None
         field = harmonic_field(v, fc, ends.low, ends.high)
-        if still_share(v, fc, field) > STILL_SHARE:
+        if whole and still_share(v, fc, field) > STILL_SHARE:
             return None
+        field = spread_by_area(v, fc, field, ends)
         graph = _edge_graph(v, fc)
         path = _seam_path(graph, ends.low, ends.high)
         length = float(np.linalg.norm(np.diff(v[path], axis=0), axis=1).sum())
         on = vertex_comp == comp
         heights[on] = field[on] * length
         parts.append((comp, ends, path, length))
-    slicer = MeshSlicer(v, f, np.array([0.0, 0.0, 1.0]), face_comp, heights=heights)
     for comp, ends, path, length in parts:
+        # a slicer of its own: the parts' levels overlap, and a section should look at one part's faces only
+        faces = f[face_comp == comp]
+        slicer = MeshSlicer(v, faces, np.array([0.0, 0.0, 1.0]), np.full(len(faces), comp), heights=heights)
         levels = length * (np.arange(PROFILE) + 0.5) / PROFILE
         centroids = []
         for level in levels:

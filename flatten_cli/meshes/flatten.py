@@ -102,11 +102,10 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
         mesh = clean_mesh(data.vertices, data.faces)
         result = _field_parts(dataclasses.replace(data, vertices=mesh.vertices, faces=mesh.faces), options)
         if result is None:
-            raise InputError(data.path, "--division field: a part of the mesh is no sphere, disk or sleeve without "
-                                        "branches (it has legs or horns, handles, more than two rims, or a pinched edge)")
+            raise InputError(data.path, "--division field: a part of the mesh is no sphere, disk or sleeve, nor "
+                                        "cut into them at its branches (a handle, more rims, or a pinched edge)")
         return result
-    from .bodies import axis_vector, seam_vector
-    from .divide import divide_into_facets, sections_may_serve
+    from .divide import divide_into_facets
 
     division = divide_into_facets(data.vertices, data.faces, options, data.path)
     why = "--division facets"
@@ -158,54 +157,61 @@ def _sections_candidate(cleaned: Any, division: Any, options: Options) -> tuple[
 
 def _field_candidate(cleaned: Any, division: Any, options: Options) -> tuple[PartsResult | None, str]:
     """Level sets of a harmonic field (fields.py) on a mesh whose every part is a sphere, disk or
-    sleeve, where they cover it within tolerance both ways (a crease they cut across is seen there), no band pinches (its
-    two sides closer than a seam's reach: a dead-end branch the loops run down and back up) and
-    they need no more pieces than the facets."""
-    result = _field_parts(cleaned, options)
+    sleeve, where they cover it within tolerance both ways (a crease they cut across is seen there), every seam
+    measures the same on both sides (where a band is narrower than a seam's reach, its sides cannot
+    be told apart) and they need at most FIELD_PIECES times the facets' pieces: smooth bands
+    whose outlines are a fraction of the facets' zigzags (a bent tube: 3543 mm against 8033 mm)."""
+    creases = _crease_length(division) / division.mesh.diagonal
+    if creases > FIELD_CREASES:
+        return None, f"field: creases {creases:.3g} diagonals long (a CAD part's edges, stripes across them thin)"
+    cap = int(FIELD_PIECES * len(division.pieces))
+    try:
+        result = _field_parts(cleaned, options, stripe_cap=cap)
+    except _TooManyStripes:
+        return None, f"field: more than {cap} stripes, the facets {len(division.pieces)} pieces"
     if result is None:
         return None, "field: a part of the mesh is no sphere, disk or sleeve"
     if not result.complete:
         return None, "field: a stripe outside tolerance"
-    pinch = _narrowest(result.stripes)
-    if pinch < PINCH_FRACTION * options.tolerance:
-        return None, f"field: a band {pinch:.3g} wide (its loops run down a branch and back)"
-    if len(result.pieces) > len(division.pieces):
+    if len(result.pieces) > FIELD_PIECES * len(division.pieces):
         return None, f"field: {len(result.pieces)} pieces, the facets {len(division.pieces)}"
     reach = _reach(result, division.reference)
     if reach > options.tolerance:
         return None, f"field: a point of the mesh {reach:.4g} from every piece"
+    unequal = _seam_mismatch(result, options.tolerance)
+    if unequal is not None:
+        a, b, x, y = unequal
+        return None, f"field: the seam of {a} and {b} is {x:.4g} long on one side, {y:.4g} on the other"
     return result, ""
-
-
-PINCH_FRACTION = 0.055  # of the tolerance: a band narrower than this between two loops (not at a pole) pinches (a little
-# over the seam check's reach of 1/20: there its two sides could not be told apart)
-
-
-def _narrowest(stripes: list[Stripe]) -> float:
-    """The shortest ruling of any stripe between two loops (a stripe ending in a point is a fan)."""
-    narrowest = np.inf
-    for s in stripes:
-        if s.lower.is_point or s.upper.is_point:
-            continue
-        i, j = s.rulings.path[:, 0], s.rulings.path[:, 1]
-        narrowest = min(narrowest, float(np.linalg.norm(s.lower.points[i] - s.upper.points[j], axis=1).min()))
-    return narrowest
 
 
 def _reach(result: PartsResult, mesh: Any) -> float:
     """The largest distance between the pieces and the mesh, both ways (its vertices and centres
-    to the pieces, the pieces' corners and centres to the mesh), exact: a check of the sections'
-    own measurement, which follows the sections and cannot see what they miss (a fin, a flap)."""
+    to the pieces, a lattice of points over every triangle of the pieces to the mesh), exact: a
+    check of the stripes' own measurement, which follows the sections and cannot see what they miss (a fin, a flap)."""
     from ..distance import TriangleSearch
+    from .simplify import lattice_points
 
     triangles = np.vstack([result.points_3d[p.vertex_ids][p.triangles] for p in result.pieces])
     v, f = mesh.vertices, mesh.faces
     covered = TriangleSearch(triangles).distances(np.vstack([v, v[f].mean(axis=1)]))
-    hugged = TriangleSearch(v[f]).distances(np.vstack([triangles.reshape(-1, 3), triangles.mean(axis=1)]))
+    corners = triangles.reshape(-1, 3)
+    on_pieces = lattice_points(corners, np.arange(len(corners)).reshape(-1, 3), order=3)
+    hugged = TriangleSearch(v[f]).distances(on_pieces)
     return float(max(covered.max(), hugged.max()))
 
 
 JUNCTION_PIECES = 1.5  # facets over sections with junctions while they need at most this many times the pieces
+FIELD_PIECES = 1.5  # bands between level sets over facets while they need at most this many times the pieces
+# no field where the facets' creases are longer than this many diagonals (measured: CGAL's boeing, 23, gave
+# up on the field after 150 s; scans of animals 3-12)
+FIELD_CREASES = 15.0
+
+
+def _crease_length(division: Any) -> float:
+    v, f = division.facets.vertices, division.facets.faces
+    face, corner = np.nonzero(division.crease_mask)
+    return 0.5 * float(np.linalg.norm(v[f[face, (corner + 1) % 3]] - v[f[face, corner]], axis=1).sum())
 
 
 class _Uncovered(Exception):
@@ -234,8 +240,14 @@ def _stripe_parts(data: Any, options: Options, whole_only: bool = False) -> Part
     return _assemble(data, parts, division, options)
 
 
-def _assemble(data: Any, parts: list[Part], division: dict[str, Any], options: Options) -> PartsResult:
-    """The stripes and caps of every part, their pieces in one vertex table, caps sewn to their bands."""
+class _TooManyStripes(Exception):
+    """The parts need more stripes than the cap: another division needs fewer pieces."""
+
+
+def _assemble(data: Any, parts: list[Part], division: dict[str, Any], options: Options,
+              stripe_cap: int | None = None) -> PartsResult:
+    """The stripes and caps of every part, their pieces in one vertex table, caps sewn to their bands;
+    _TooManyStripes as soon as they need more than stripe_cap stripes."""
     from ..striping import assemble_pieces, flatten_surface
 
     tables: list[np.ndarray] = []
@@ -261,7 +273,11 @@ def _assemble(data: Any, parts: list[Part], division: dict[str, Any], options: O
                 part.surface.end_on(rim[0], SEAM_REACH * options.tolerance)
                 margin += rim_gap(part.surface.slicer.vertices, rim[0], rim[2])
             opts = options if part.direction is None else dataclasses.replace(options, direction=part.direction)
-            stripes, direction = flatten_surface(part.surface, opts, margin=margin)
+            found = flatten_surface(part.surface, opts, margin=margin,
+                                    cap=None if stripe_cap is None else stripe_cap - len(all_stripes))
+            if found is None:
+                raise _TooManyStripes(stripe_cap)
+            stripes, direction = found
             if isinstance(part.surface, SectionSurface):  # a run of a mesh: no thread of a last stripe
                 stripes = widen_remainder(part.surface, stripes, opts, margin)
             directions.append(direction)
@@ -331,9 +347,15 @@ def _assemble(data: Any, parts: list[Part], division: dict[str, Any], options: O
                        junctions=len(division.get("junctions", [])))
 
 
-def _field_parts(data: Any, options: Options) -> PartsResult | None:
+FIELD_MARGIN = 0.15  # of the tolerance: kept in reserve by stripes between level sets (measured with 0.08: a
+# tripod's arm tips 0.529 from the stripes by the shared checker's samples at a tolerance of 0.5, the stripes'
+# own samples reading at most 0.46)
+
+
+def _field_parts(data: Any, options: Options, stripe_cap: int | None = None) -> PartsResult | None:
     """Stripes between level sets of a harmonic field over each part of a mesh (fields.py), or
-    None where a part is no sphere, disk or sleeve."""
+    None where a part is no sphere, disk or sleeve, nor cut into them at its branches;
+    _TooManyStripes beyond stripe_cap."""
     from .bodies import facet_gap
     from .fields import field_surfaces
 
@@ -342,16 +364,65 @@ def _field_parts(data: Any, options: Options) -> PartsResult | None:
     spacing = max(float(np.median(edges)), 1e-9 * float(np.linalg.norm(np.ptp(v, axis=0))))
     gap = facet_gap(v, f, None)
     found = field_surfaces(v, f, spacing, gap)
-    if found is None:
-        return None
-    parts = [Part(f"B{k + 1}" if len(found) > 1 else "B1", "band", surface, Direction.v, margin=gap,
+    regions = None
+    if found is None:  # legs, ears, horns: the body cut into regions at its branches, each striped on its own
+        from .branches import cut_each_part
+
+        cut = cut_each_part(v, f, options.tolerance)
+        if cut is None:
+            return None
+        v, f, regions = cut
+        found = field_surfaces(v, f, spacing, gap, whole=False)
+        if found is None:
+            return None
+    # the stripes measure themselves at a few curves across each: a reserve for what lies between
+    margin = max(gap, FIELD_MARGIN * options.tolerance)
+    parts = [Part(f"B{k + 1}" if len(found) > 1 else "B1", "band", surface, Direction.v, margin=margin,
                   info={"shape": ends.shape, "levels": list(surface.v_range), "closed": True, "mesh_part": comp + 1})
              for k, (surface, ends, comp) in enumerate(found)]
-    division = {"method": "level sets of a harmonic field", "facet_gap": gap,
+    division = {"method": "level sets of a harmonic field" + (", regions cut at the branches" if regions else ""),
+                "facet_gap": gap,
                 "runs": [{"id": p.name, "part": p.info["mesh_part"], "shape": p.info["shape"],
                           "levels": p.info["levels"]} for p in parts],
                 "junctions": [], "not_covered": []}
-    return _assemble(data, parts, division, options)
+    return _welded(_assemble(data, parts, division, options, stripe_cap))
+
+
+def _welded(result: PartsResult) -> PartsResult:
+    """The pieces' vertices that coincide exactly (the two sides of a cut between regions, made of
+    copies of the same points) as one vertex, so their seams are found, notched and labelled."""
+    points, inverse = np.unique(result.points_3d, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    for piece in result.pieces:
+        piece.vertex_ids = inverse[piece.vertex_ids]
+    result.points_3d = points
+    return result
+
+
+def _seam_mismatch(result: PartsResult, tolerance: float) -> tuple[str, str, float, float] | None:
+    """The worst pair of pieces whose shared 3D boundary differs in length on the two sides by more
+    than 0.1 + 0.05 % (measured as the shared checker does: boundary edges whose midpoints lie
+    within a twentieth of the tolerance of the other piece's boundary), or None."""
+    from ..check import Stripes, boundary_of, seam_lengths
+
+    sizes = [len(p.flat) for p in result.pieces]
+    offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    stripes = Stripes(result.points_3d, np.vstack([p.flat for p in result.pieces]), tuple(p.id for p in result.pieces),
+                      np.vstack([p.vertex_ids[p.triangles] for p in result.pieces]),
+                      np.vstack([p.triangles + o for p, o in zip(result.pieces, offsets, strict=True)]),
+                      np.repeat(np.arange(len(sizes)), [len(p.triangles) for p in result.pieces]))
+    diagonal = float(np.linalg.norm(np.ptp(result.points_3d, axis=0)))
+    pairs, length = seam_lengths(result.points_3d, boundary_of(stripes), max(tolerance / 20, 1e-5 * diagonal))
+    if not len(pairs):
+        return None
+    table = {(int(a), int(b)): float(x) for (a, b), x in zip(pairs, length, strict=True)}
+    worst, gap = None, 0.0
+    for (a, b), x in table.items():
+        y = table.get((b, a), 0.0)
+        over = abs(x - y) - 0.1 - 5e-4 * max(x, y)
+        if over > gap:
+            worst, gap = (result.pieces[a].id, result.pieces[b].id, x, y), over
+    return worst
 
 
 @dataclass
