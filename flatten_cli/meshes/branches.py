@@ -20,19 +20,14 @@ import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 
+from .fields import _edge_graph, harmonic_field
+
 __all__ = ["cut_at_branches", "cut_each_part", "split_along_level", "cut_along_edges", "saddles"]
 
 LEVELS = 128  # superlevel sets followed from the middle to the farthest point
 BRANCH_REACH = 0.02  # of the farthest mean distance: a part reaching on less than this beyond a split is no branch
 BRANCH_TOLERANCES = 3.0  # ... nor one reaching on less than this many tolerances (a bump, not a branch)
 MAX_SADDLES = 40  # a part whose field has more saddles is not cut into regions
-
-
-def _edge_graph(v: np.ndarray, f: np.ndarray) -> csr_matrix:
-    a = f.reshape(-1)
-    b = np.roll(f, -1, axis=1).reshape(-1)
-    w = np.linalg.norm(v[a] - v[b], axis=1) + 1e-300
-    return coo_matrix((w, (a, b)), shape=(len(v),) * 2).tocsr()
 
 
 def _face_pairs(f: np.ndarray) -> np.ndarray:
@@ -229,8 +224,6 @@ def cut_along_edges(v: np.ndarray, f: np.ndarray, cut: np.ndarray) -> tuple[np.n
 def cut_at_branches(v: np.ndarray, f: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray, int] | None:
     """One closed connected part cut into regions at its branches: (vertices, faces, regions),
     each connected part of the result a disk or sleeve; None where it has no branch, or a rim."""
-    from .fields import harmonic_field
-
     pairs = _face_pairs(f)
     if 2 * len(pairs) != 3 * len(f):
         return None  # open, or an edge of more than two faces

@@ -164,7 +164,7 @@ def _field_candidate(cleaned: Any, division: Any, options: Options) -> tuple[Par
     creases = _crease_length(division) / division.mesh.diagonal
     if creases > FIELD_CREASES:
         return None, f"field: creases {creases:.3g} diagonals long (a CAD part's edges, stripes across them thin)"
-    cap = int(FIELD_PIECES * len(division.pieces))
+    cap = min(int(FIELD_PIECES * len(division.pieces)), FIELD_MAX_STRIPES)
     try:
         result = _field_parts(cleaned, options, stripe_cap=cap)
     except _TooManyStripes:
@@ -206,6 +206,10 @@ FIELD_PIECES = 1.5  # bands between level sets over facets while they need at mo
 # no field where the facets' creases are longer than this many diagonals (measured: CGAL's boeing, 23, gave
 # up on the field after 150 s; scans of animals 3-12)
 FIELD_CREASES = 15.0
+# the field is given up beyond this many stripes: every one costs a ruling search over long loops (0.1 s
+# each on a 20k-triangle scan), and more would take the run past a minute (CGAL's armadillo at 0.5 %: 394
+# stripes allowed, 81 s)
+FIELD_MAX_STRIPES = 160
 
 
 def _crease_length(division: Any) -> float:
