@@ -256,3 +256,18 @@ def test_a_tripod_is_striped_region_by_region(tmp_path):
     neighbours = {s["id"]: s.get("neighbours", []) for s in result.pattern.report["stripes"]}
     assert any(n.split("-")[0] != k.split("-")[0] for k, ns in neighbours.items() for n in ns)
     assert_check_passes(out, surface=path, tolerance=1.0)
+
+
+def test_info_prints_the_fields_plan(tmp_path):
+    from typer.testing import CliRunner
+
+    from flatten_cli.cli import app
+
+    path = _tripod(tmp_path / "tripod.ply")
+    run = CliRunner().invoke(app, ["info", str(path), "-t", "1"])
+    assert run.exit_code == 0, run.output
+    assert "field: level sets over 5 regions, the body cut where its branches leave it" in run.output
+    ball = tmp_path / "ball.ply"
+    _sphere().save(ball)
+    run = CliRunner().invoke(app, ["info", str(ball), "-t", "1"])
+    assert "field: level sets over the whole body (sphere)" in run.output
