@@ -165,8 +165,11 @@ def _field_candidate(cleaned: Any, division: Any, options: Options) -> tuple[Par
     if creases > FIELD_CREASES:
         return None, f"field: creases {creases:.3g} diagonals long (a CAD part's edges, stripes across them thin)"
     cap = min(int(FIELD_PIECES * len(division.pieces)), FIELD_MAX_STRIPES)
+    coarse, spent = _fewer_faces(cleaned, FIELD_FACES)
+    if spent > FIELD_COARSE_SHARE * options.tolerance:
+        coarse, spent = cleaned, 0.0
     try:
-        result = _field_parts(cleaned, options, stripe_cap=cap)
+        result = _field_parts(coarse, options, stripe_cap=cap, spent=spent)
     except _TooManyStripes:
         return None, f"field: more than {cap} stripes, the facets {len(division.pieces)} pieces"
     if result is None:
@@ -210,6 +213,26 @@ FIELD_CREASES = 15.0
 # each on a 20k-triangle scan), and more would take the run past a minute (CGAL's armadillo at 0.5 %: 394
 # stripes allowed, 81 s)
 FIELD_MAX_STRIPES = 160
+# a mesh of more faces is striped on a quadric simplification to this many (slicing, the field's solve and
+# the measurement follow the faces: CGAL-size scans 3 x faster) when that stays within FIELD_COARSE_SHARE of the
+# tolerance, kept in reserve; the pieces are measured against the input itself
+FIELD_FACES = 15_000
+FIELD_COARSE_SHARE = 0.1
+
+
+def _fewer_faces(mesh: Any, count: int) -> tuple[Any, float]:
+    """The mesh simplified to about `count` faces, and how far it lies from the mesh both ways (its
+    corners and centres to the mesh, the mesh's to it); the mesh itself, 0, where it has no more."""
+    from ..distance import TriangleSearch
+    from .simplify import _collapse, _islands
+
+    v, f = mesh.vertices, mesh.faces
+    if len(f) <= count:
+        return mesh, 0.0
+    v2, f2 = _collapse(v, f, count, _islands(v, f))
+    there = TriangleSearch(v[f]).distances(np.vstack([v2, v2[f2].mean(axis=1)]))
+    back = TriangleSearch(v2[f2]).distances(np.vstack([v, v[f].mean(axis=1)]))
+    return dataclasses.replace(mesh, vertices=v2, faces=f2), float(max(there.max(), back.max()))
 
 
 def _crease_length(division: Any) -> float:
@@ -356,10 +379,12 @@ FIELD_MARGIN = 0.15  # of the tolerance: kept in reserve by stripes between leve
 # own samples reading at most 0.46)
 
 
-def _field_parts(data: Any, options: Options, stripe_cap: int | None = None) -> PartsResult | None:
+def _field_parts(data: Any, options: Options, stripe_cap: int | None = None, spent: float = 0.0
+                 ) -> PartsResult | None:
     """Stripes between level sets of a harmonic field over each part of a mesh (fields.py), or
     None where a part is no sphere, disk or sleeve, nor cut into them at its branches;
-    _TooManyStripes beyond stripe_cap."""
+    _TooManyStripes beyond stripe_cap. spent: how far the mesh given lies from the input (a
+    simplification of it), kept in reserve."""
     from .bodies import facet_gap
     from .fields import field_surfaces
 
@@ -380,7 +405,7 @@ def _field_parts(data: Any, options: Options, stripe_cap: int | None = None) -> 
         if found is None:
             return None
     # the stripes measure themselves at a few curves across each: a reserve for what lies between
-    margin = max(gap, FIELD_MARGIN * options.tolerance)
+    margin = max(gap, FIELD_MARGIN * options.tolerance) + spent  # spent: how far data lies from the input
     parts = [Part(f"B{k + 1}" if len(found) > 1 else "B1", "band", surface, Direction.v, margin=margin,
                   info={"shape": ends.shape, "levels": list(surface.v_range), "closed": True, "mesh_part": comp + 1})
              for k, (surface, ends, comp) in enumerate(found)]
