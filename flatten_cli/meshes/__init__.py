@@ -6,12 +6,14 @@ cross-sections and STEP parts. The modules, in the order the data flows through 
     segment      slicing     plane sections of a mesh, chained into loops
                  bodies      a mesh cut along an axis into runs: ends, caps, junctions
                  divide      or: the simplified mesh in pieces of its own facets (unfold grows them)
+                 branches    or: a body cut at its branches, along level sets through a field's saddles
     regions      regions     what a division yields: Part (a surface to stripe, its caps), PartsResult
                  runs        a mesh's runs and caps as Parts
                  caps        curved end faces, striped along an axis in their own plane
                  section_stack, step_faces   the Parts of a cross-section stack and of a STEP file
                  cad_faces   a STEP part's planes, cylinders, cones and fillets unrolled exactly
     directrices  directrices SectionSurface: a run's sections as directrices, the GridSurface protocol
+                 fields      FieldSurface: level sets of a harmonic field over a sphere, disk or sleeve
     stripes      ..striping  the core, unchanged: stripes over each region and their flat pieces
     seams        seams       outlines cut finely where pieces meet, so both sides measure the same
     flatten      flatten     chooses the division, flattens every region, sews them into one pattern
