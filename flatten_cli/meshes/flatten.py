@@ -166,8 +166,8 @@ def _field_candidate(cleaned: Any, division: Any, options: Options) -> tuple[Par
         return None, f"field: creases {creases:.3g} diagonals long (a CAD part's edges, stripes across them thin)"
     cap = min(int(FIELD_PIECES * len(division.pieces)), FIELD_MAX_STRIPES)
     coarse, spent = _fewer_faces(cleaned, FIELD_FACES)
-    if spent > FIELD_COARSE_SHARE * options.tolerance:
-        coarse, spent = cleaned, 0.0
+    if spent > FIELD_COARSE_SHARE * options.tolerance:  # (the field on the whole of a big mesh costs minutes)
+        return None, f"field: {FIELD_FACES} faces of the mesh lie {spent:.3g} from it, over a tenth of the tolerance"
     try:
         result = _field_parts(coarse, options, stripe_cap=cap, spent=spent)
     except _TooManyStripes:
@@ -214,8 +214,9 @@ FIELD_CREASES = 15.0
 # stripes allowed, 81 s)
 FIELD_MAX_STRIPES = 160
 # a mesh of more faces is striped on a quadric simplification to this many (slicing, the field's solve and
-# the measurement follow the faces: CGAL-size scans 3 x faster) when that stays within FIELD_COARSE_SHARE of the
-# tolerance, kept in reserve; the pieces are measured against the input itself
+# the measurement follow the faces) when that stays within FIELD_COARSE_SHARE of the tolerance, kept in reserve,
+# else gets no field (a 1M-triangle scan: 276 s CPU and 2.3 GB on the whole mesh); the pieces are measured
+# against the input itself
 FIELD_FACES = 15_000
 FIELD_COARSE_SHARE = 0.1
 
