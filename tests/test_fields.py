@@ -63,6 +63,11 @@ def _capsule_arc(path: Path, with_branch: bool = False) -> Path:
     return path
 
 
+def _area(v: np.ndarray, f: np.ndarray) -> float:
+    p = v[f]
+    return float(0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum())
+
+
 def _loops_at(surface, level: float) -> int:
     return len([s for s in surface.slicer.sections(level) if s.component == surface.track.component])
 
@@ -179,11 +184,7 @@ def test_a_level_cut_splits_every_crossing_triangle_and_keeps_the_area():
     side = g2[f2] - 7.3
     assert not ((side.min(axis=1) < -1e-12) & (side.max(axis=1) > 1e-12)).any()  # nothing crosses the level
 
-    def area(vv, ff):
-        p = vv[ff]
-        return 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum()
-
-    assert abs(area(v2, f2) - area(v, f)) < 1e-9 * area(v, f)
+    assert abs(_area(v2, f2) - _area(v, f)) < 1e-9 * _area(v, f)
     new = np.arange(len(v), len(v2))
     assert np.allclose(v2[new, 2], 7.3)
 
@@ -236,11 +237,7 @@ def test_a_tripod_is_cut_at_its_two_saddles_into_disks_and_sleeves(tmp_path):
     shapes = sorted(body_ends(v2, f2[part == k]).shape for k in range(regions))
     assert shapes == ["disk", "disk", "disk", "sleeve", "sleeve"] or shapes == ["disk"] * 4 + ["sleeve"]
     # the cut mesh is the same surface: no area lost or gained
-    def area(vv, ff):
-        p = vv[ff]
-        return 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum()
-
-    assert abs(area(v2, f2) - area(v, f)) < 1e-9 * area(v, f)
+    assert abs(_area(v2, f2) - _area(v, f)) < 1e-9 * _area(v, f)
 
 
 def test_a_tripod_is_striped_region_by_region(tmp_path):

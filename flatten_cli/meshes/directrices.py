@@ -469,14 +469,23 @@ class SectionSurface:
         want = tr.expected_centroid(level)
         return min(same, key=lambda s: float(np.linalg.norm(s.points.mean(axis=0) - want)))
 
+    def _pole(self, level: float) -> np.ndarray | None:
+        """(1, 3) the point the run's section collapses to at this level, at an end with a pole; else None."""
+        tr = self.track
+        span = tr.hi - tr.lo
+        if level <= tr.lo + 1e-12 * span and tr.lo_point is not None:
+            return tr.lo_point[None, :].copy()
+        if level >= tr.hi - 1e-12 * span and tr.hi_point is not None:
+            return tr.hi_point[None, :].copy()
+        return None
+
     def _curve(self, level: float) -> np.ndarray:
         tr = self.track
         span = tr.hi - tr.lo
-        at_lo, at_hi = level <= tr.lo + 1e-12 * span, level >= tr.hi - 1e-12 * span
-        if at_lo and tr.lo_point is not None:
-            return tr.lo_point[None, :].copy()
-        if at_hi and tr.hi_point is not None:
-            return tr.hi_point[None, :].copy()
+        at_lo = level <= tr.lo + 1e-12 * span
+        pole = self._pole(level)
+        if pole is not None:
+            return pole
         section = self._pick(level)
         nudge = 1e-9 * span
         while section is None and nudge < 1e-3 * span:

@@ -192,11 +192,9 @@ class FieldSurface(SectionSurface):
     def _curve(self, level: float) -> np.ndarray:
         tr = self.track
         span = tr.hi - tr.lo
-        at_lo, at_hi = level <= tr.lo + 1e-12 * span, level >= tr.hi - 1e-12 * span
-        if at_lo and tr.lo_point is not None:
-            return tr.lo_point[None, :].copy()
-        if at_hi and tr.hi_point is not None:
-            return tr.hi_point[None, :].copy()
+        pole = self._pole(level)
+        if pole is not None:
+            return pole
         inside = min(max(level, tr.lo + 1e-9 * span), tr.hi - 1e-9 * span)
         section = self._pick(inside)
         if section is None or not section.closed:
