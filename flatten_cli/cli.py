@@ -15,7 +15,7 @@ import typer
 
 from . import __version__
 from .batch import EXIT_BAD_INPUT, EXIT_OK, EXIT_OUT_OF_TOLERANCE, INPUT_SUFFIXES, Executor
-from .options import Axis, Direction, Division, DxfFlavor, Layout, Method, Metric, Seam, Split, Units
+from .options import Axis, Direction, Division, DxfFlavor, Layout, Method, Metric, NestSettings, Seam, Split, Units
 
 if TYPE_CHECKING:
     from .batch import BatchItem, BatchResult
@@ -176,8 +176,8 @@ def run(
     max_piece_length: Annotated[float | None, typer.Option(
         min=1e-9, help="Cut longer pieces along rulings into equal parts (nests with less waste).")] = None,
     nest_budget: Annotated[int, typer.Option(
-        min=1, help="--layout nest: evaluations per search (3 seeded searches); more packs tighter, slower.")]
-    = 2_000_000,
+        min=1, help="--layout nest: evaluations per search (4 seeded searches, then 2 from the best); more packs"
+                    " tighter, slower.")] = NestSettings.max_evaluations,
     quiet: Annotated[bool, typer.Option(help="No progress bar, no lines per input, no summary table.")] = False,
     jobs: Annotated[int, typer.Option("-j", "--jobs", min=1, help="Worker processes for several inputs.")] = 1,
     executor: Annotated[Executor, typer.Option(help="Where the inputs run: local processes or a Dask cluster.")]
@@ -478,7 +478,8 @@ def nest(
     grain: Annotated[bool, typer.Option(
         help="Keep each piece's grain line (the runs' GRAIN layer) along the roll, either way round.")] = False,
     budget: Annotated[int, typer.Option(
-        min=1, help="Evaluations per search (3 seeded searches); more packs tighter, slower.")] = 2_000_000,
+        min=1, help="Evaluations per search (4 seeded searches, then 2 from the best); more packs tighter,"
+                    " slower.")] = NestSettings.max_evaluations,
     dxf_flavor: Annotated[DxfFlavor, typer.Option(help="r2010, r12 or astm, as for run.")] = DxfFlavor.r2010,
     formats: Annotated[str, typer.Option("--format", help="Marker files to write, comma separated.")] = "dxf,svg",
     quiet: Annotated[bool, typer.Option(help="No summary line.")] = False,

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import shapely
@@ -15,7 +16,7 @@ from shapely.geometry.polygon import orient
 
 from .errors import LayoutError, OptionsError
 from .model import FlatPiece, Label
-from .options import Layout, NestSettings, Options
+from .options import UNIT_MM, Layout, NestSettings, Options, Units
 
 __all__ = [
     "DEFAULT_SHEET_WIDTH", "MITRE_LIMIT", "layout_rows", "layout_nest", "layout_pieces", "upright_rotation",
@@ -228,6 +229,7 @@ def layout_nest(
     seam_allowance: float = 0.0,
     grain: bool = False,
     settings: NestSettings | None = None,
+    units: Units = Units.mm,
 ) -> tuple[list[FlatPiece], np.ndarray]:
     """Nest the pieces on a roll ``sheet_width`` wide with spyrrow (sparrow strip packing).
 
@@ -274,32 +276,44 @@ def layout_nest(
             + f" and does not fit on a sheet {width:.6g} wide (with a gap of {gap:g} at each border)"
         )
 
+    # The solver sees each cut line grown by half the gap (two grown shapes that only touch leave the gap
+    # between the cut lines) and simplified: fewer edges make each evaluation several times cheaper. It is
+    # grown by the simplification too, so the simplified boundary still keeps half the gap everywhere.
+    simplify = max(settings.simplify_mm / UNIT_MM[Units(units)], 0.0)
     items = []
     for piece, shape in zip(pieces, shapes, strict=True):
-        ring = np.asarray(orient(valid_polygon(shape), 1.0).exterior.coords)[:-1]
+        grown = valid_polygon(shape)
+        if gap / 2 + simplify > 0:
+            grown = grown.buffer(gap / 2 + simplify, join_style="mitre", mitre_limit=2.0)
+            if isinstance(grown, shapely.MultiPolygon):
+                grown = max(grown.geoms, key=lambda g: g.area)
+            grown = shapely.Polygon(grown.exterior).simplify(simplify)
+        ring = np.asarray(orient(grown, 1.0).exterior.coords)[:-1]
         items.append(spyrrow.Item(piece.id, [(float(x), float(y)) for x, y in ring.tolist()], demand=1,
                                   allowed_orientations=[0.0, 180.0] if grain else None))
-    # the solver keeps ``gap`` between pieces; the border gap is kept by a narrower strip
-    instance = spyrrow.StripPackingInstance("pattern", strip_height=max(room, 1e-9), items=items)
+    # grown shapes keep half the gap from the border themselves: the strip is narrower by the other half
+    strip = max(room + gap, 1e-9)
+    instance = spyrrow.StripPackingInstance("pattern", strip_height=strip, items=items)
+
     def config(seed: int):
         return spyrrow.StripPackingConfig(
             seed=seed, max_evaluations=settings.max_evaluations, total_computation_time=settings.time_limit_s,
-            num_workers=settings.workers, min_items_separation=gap if gap > 0 else None,
+            num_workers=settings.workers,
         )
 
-    solution = None
-    for start in range(max(1, settings.starts)):  # a few seeded searches; the shortest wins
-        found = instance.solve(config(settings.seed + start))
-        if solution is None or found.width < solution.width:
-            solution = found
-    assert solution is not None
-    if settings.refine and settings.starts > 1:
-        # one more search that starts from the best layout and only tries to shorten it
-        found = instance.solve(config(settings.seed), initial_solution=solution)
-        if found.width < solution.width:
-            solution = found
+    # Seeded searches side by side (spyrrow releases the GIL); each is reproducible on its own, so the
+    # result does not depend on how many run at once. Then the best few are shortened further.
+    seeds = [settings.seed + k for k in range(max(1, settings.starts))]
+    with ThreadPoolExecutor(max(1, min(settings.parallel, len(seeds)))) as pool:
+        found = list(pool.map(lambda seed: instance.solve(config(seed)), seeds))
+        for round_ in range(settings.refine if len(found) > 1 else 0):
+            best = sorted(found, key=lambda s: s.width)[:settings.parallel]
+            restarts = [(settings.seed + 100 * (round_ + 1) + k, b) for k, b in enumerate(best)]
+            found = best + list(pool.map(lambda sb: instance.solve(config(sb[0]), initial_solution=sb[1]),
+                                         restarts))
+    solution = min(found, key=lambda s: s.width)
     placed_by_id = {item.id: item for item in solution.placed_items}
-    length = float(solution.width) + 2 * gap
+    length = float(solution.width) + gap
     if sheet_length is not None and length > sheet_length + _FIT_SLACK * max(sheet_length, 1.0):
         raise LayoutError(
             f"the {len(pieces)} pieces need a sheet {width:.6g} x {length:.6g} units, "
@@ -307,7 +321,7 @@ def layout_nest(
         )
     # The solver's strip runs along its x with the fixed height across; on our sheet the roll runs
     # along y. A quarter turn (x, y) -> (-y, x), never a mirror, then the border gap.
-    corner = np.array([gap + room, gap])
+    corner = np.array([gap / 2 + strip, gap / 2])
     placed = []
     for k, piece in enumerate(pieces):
         item = placed_by_id[piece.id]
@@ -331,7 +345,7 @@ def layout_pieces(pieces: list[FlatPiece], options: Options) -> tuple[list[FlatP
     if Layout(options.layout) is Layout.nest:
         return layout_nest(pieces, options.gap, options.sheet_width, options.sheet_length,
                            seam_allowance=options.seam_allowance, grain=options.grain is not None,
-                           settings=options.nest)
+                           settings=options.nest, units=options.length_units)
     return layout_rows(pieces, options.gap, options.sheet_width, options.sheet_length,
                        seam_allowance=options.seam_allowance)
 

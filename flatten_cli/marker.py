@@ -237,7 +237,8 @@ def nest_runs(folders: list[Path], out: Path, options: Options, copies: int = 1)
     options = dataclasses.replace(options, units=next(iter(units)))
     grain = options.grain is not None
     placed, sheet = layout_nest(pieces, options.gap, options.sheet_width, options.sheet_length,
-                                seam_allowance=0.0, grain=grain, settings=options.nest)
+                                seam_allowance=0.0, grain=grain, settings=options.nest,
+                                units=options.length_units)
     rows = []
     cut_area = 0.0
     from shapely.geometry import Polygon

@@ -142,12 +142,13 @@ class NestSettings:
     """The nesting search (spyrrow): a fixed seed and an evaluation budget make it reproducible."""
 
     seed: int = 7
-    max_evaluations: int = 2_000_000  # per start
-    starts: int = 3  # searches from seeds seed, seed + 1, ...; the shortest layout is kept
-    refine: bool = True  # then one more search from the best layout (with several starts)
-    time_limit_s: int = 600  # a safety net only: the budget ends the search long before
-    workers: int = 1  # one thread: the same result on every machine, and polite to neighbours
-    simplify_mm: float = 0.05  # outlines handed to the solver are simplified this much, outward
+    max_evaluations: int = 2_000_000  # per search
+    starts: int = 4  # searches from seeds seed, seed + 1, ...
+    refine: int = 1  # rounds of searches that start from the best layouts and only try to shorten them
+    parallel: int = 2  # searches run side by side; the result does not depend on it
+    time_limit_s: int = 600  # a safety net only: the budget ends each search long before
+    workers: int = 1  # threads of one search's collision engine: the same result on every machine
+    simplify_mm: float = 0.5  # outlines handed to the solver are simplified this much, outward (and grown by it)
 
 
 @dataclass(frozen=True)
