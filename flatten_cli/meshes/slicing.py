@@ -59,9 +59,9 @@ def mesh_components(n_vertices: int, faces: np.ndarray) -> tuple[int, np.ndarray
 def chain_segments(src: np.ndarray, dst: np.ndarray, n: int) -> list[tuple[np.ndarray, bool]]:
     """Order directed segments src[k] -> dst[k] between n nodes into chains.
 
-    returns [(nodes in order, closed)], one per connected chain; a closed chain does not repeat
-    its first node. Each node has at most one outgoing and one incoming segment (a manifold
-    section); with more, the extra segments are dropped.
+    returns [(nodes in order, closed)], one per chain; a closed chain does not repeat its first
+    node. Each node has at most one outgoing and one incoming segment (a manifold section); with
+    more, the extra segments are dropped.
     """
     if len(src) == 0:
         return []
@@ -69,39 +69,44 @@ def chain_segments(src: np.ndarray, dst: np.ndarray, n: int) -> list[tuple[np.nd
     nxt[src] = dst
     prv = np.full(n, -1, dtype=np.int64)
     prv[dst] = src
+    # keep only the segments both ends agree on: then every chain is a path or a loop
+    has = nxt >= 0
+    keep = np.zeros(n, dtype=bool)
+    keep[has] = prv[nxt[has]] == np.flatnonzero(has)
+    nxt[~keep] = -1
+    prv[:] = -1
+    live = np.flatnonzero(nxt >= 0)
+    prv[nxt[live]] = live
     used = np.zeros(n, dtype=bool)
     used[src] = True
     used[dst] = True
-    count, label = connected_components(
-        coo_matrix((np.ones(len(src), dtype=np.int8), (src, dst)), shape=(n, n)), directed=False)
     nodes = np.flatnonzero(used)
-    # a chain with a node that has no predecessor is open and starts there; otherwise it is a
-    # loop: break it at its smallest node
-    open_start = nodes[prv[nodes] < 0]
-    is_open = np.zeros(count, dtype=bool)
-    is_open[label[open_start]] = True
-    root = np.full(count, np.iinfo(np.int64).max)
-    np.minimum.at(root, label[nodes], nodes)
-    loop_roots = root[~is_open & (root < n)]
+    rounds = int(np.ceil(np.log2(max(len(nodes), 2)))) + 1
+    # by pointer doubling backwards: every node of an open chain reaches its first node; every node
+    # of a loop the loop's smallest node
+    back = np.where(prv >= 0, prv, np.arange(n))
+    low = np.arange(n)
+    for _ in range(rounds):
+        low = np.minimum(low, low[back])
+        back = back[back]
+    is_open = prv[back] < 0  # (n,) the node's chain has a first node
+    label = np.where(is_open, back, low)
+    # cut each loop just before its smallest node
     succ = nxt.copy()
-    succ[prv[loop_roots]] = -1  # cut each loop just before its root
+    loop_roots = nodes[~is_open[nodes] & (low[nodes] == nodes)]
+    succ[prv[loop_roots]] = -1
     # list ranking: distance of every node to the end of its chain, by pointer doubling
     dist = np.where(succ >= 0, 1, 0)
-    dist[~used] = 0
     s = succ.copy()
-    for _ in range(int(np.ceil(np.log2(max(n, 2)))) + 1):
-        live = s >= 0
-        if not live.any():
+    for _ in range(rounds):
+        on = s >= 0
+        if not on.any():
             break
-        dist[live] += dist[s[live]]
-        s[live] = s[s[live]]
+        dist[on] += dist[s[on]]
+        s[on] = s[s[on]]
     order = nodes[np.lexsort((-dist[nodes], label[nodes]))]
-    lab = label[order]
-    cut = np.flatnonzero(np.diff(lab)) + 1
-    chains = []
-    for group in np.split(order, cut):
-        chains.append((group, not bool(is_open[label[group[0]]])))
-    return chains
+    cut = np.flatnonzero(np.diff(label[order])) + 1
+    return [(group, not bool(is_open[group[0]])) for group in np.split(order, cut)]
 
 
 class MeshSlicer:
