@@ -307,7 +307,7 @@ def layout_nest(
     with ThreadPoolExecutor(max(1, min(settings.parallel, len(seeds)))) as pool:
         found = list(pool.map(lambda seed: instance.solve(config(seed)), seeds))
         for round_ in range(settings.refine if len(found) > 1 else 0):
-            best = sorted(found, key=lambda s: s.width)[:settings.parallel]
+            best = sorted(found, key=lambda s: s.width)[:max(1, settings.refined)]
             restarts = [(settings.seed + 100 * (round_ + 1) + k, b) for k, b in enumerate(best)]
             found = best + list(pool.map(lambda sb: instance.solve(config(sb[0]), initial_solution=sb[1]),
                                          restarts))

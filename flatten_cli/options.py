@@ -145,6 +145,7 @@ class NestSettings:
     max_evaluations: int = 2_000_000  # per search
     starts: int = 4  # searches from seeds seed, seed + 1, ...
     refine: int = 1  # rounds of searches that start from the best layouts and only try to shorten them
+    refined: int = 2  # ... from this many of the best
     parallel: int = 2  # searches run side by side; the result does not depend on it
     time_limit_s: int = 600  # a safety net only: the budget ends each search long before
     workers: int = 1  # threads of one search's collision engine: the same result on every machine
