@@ -26,6 +26,7 @@ __all__ = [
 DEFAULT_SHEET_WIDTH = 1000.0  # input units, when no --sheet-width is given
 MITRE_LIMIT = 4.0  # sharp corners of a cut line are clipped beyond 4 x the seam allowance
 _FIT_SLACK = 1e-9  # relative: a piece exactly as wide as the sheet still fits
+WIDE_PIECE = 0.9  # nesting: a piece wider than this share of the roll at its narrowest keeps that turn
 
 
 def rotate(points: np.ndarray, angle: float) -> np.ndarray:
@@ -280,19 +281,23 @@ def layout_nest(
     # between the cut lines) and simplified: fewer edges make each evaluation several times cheaper. It is
     # grown by the simplification too, so the simplified boundary still keeps half the gap everywhere.
     simplify = max(settings.simplify_mm / UNIT_MM[Units(units)], 0.0)
-    items = []
-    for piece, shape in zip(pieces, shapes, strict=True):
-        grown = valid_polygon(shape)
-        if gap / 2 + simplify > 0:
-            grown = grown.buffer(gap / 2 + simplify, join_style="mitre", mitre_limit=2.0)
-            if isinstance(grown, shapely.MultiPolygon):
-                grown = max(grown.geoms, key=lambda g: g.area)
-            grown = shapely.Polygon(grown.exterior).simplify(simplify)
-        ring = np.asarray(orient(grown, 1.0).exterior.coords)[:-1]
-        items.append(spyrrow.Item(piece.id, [(float(x), float(y)) for x, y in ring.tolist()], demand=1,
-                                  allowed_orientations=[0.0, 180.0] if grain else None))
     # grown shapes keep half the gap from the border themselves: the strip is narrower by the other half
     strip = max(room + gap, 1e-9)
+    # A piece nearly as wide as the roll fits at few angles, which the solver's sampled turns miss: it
+    # enters turned to its narrowest (along the roll) and may only turn half way round; with its exact
+    # outline where the simplified one would not fit.
+    tight = ~np.full(len(pieces), grain) & (across > WIDE_PIECE * room)
+    for k in np.flatnonzero(tight):
+        pre[k] = upright_rotation(loops[k])
+        shapes[k] = rotate(loops[k], pre[k])
+    items = []
+    for k, (piece, shape) in enumerate(zip(pieces, shapes, strict=True)):
+        grown = _grown(valid_polygon(shape), gap / 2, simplify)
+        if (grain or tight[k]) and np.ptp(np.asarray(grown.exterior.coords)[:, 1]) > strip:
+            grown = _grown(valid_polygon(shape), gap / 2, 0.0)
+        ring = np.asarray(orient(grown, 1.0).exterior.coords)[:-1]
+        items.append(spyrrow.Item(piece.id, [(float(x), float(y)) for x, y in ring.tolist()], demand=1,
+                                  allowed_orientations=[0.0, 180.0] if grain or tight[k] else None))
     instance = spyrrow.StripPackingInstance("pattern", strip_height=strip, items=items)
 
     def config(seed: int):
@@ -305,12 +310,16 @@ def layout_nest(
     # result does not depend on how many run at once. Then the best few are shortened further.
     seeds = [settings.seed + k for k in range(max(1, settings.starts))]
     with ThreadPoolExecutor(max(1, min(settings.parallel, len(seeds)))) as pool:
-        found = list(pool.map(lambda seed: instance.solve(config(seed)), seeds))
-        for round_ in range(settings.refine if len(found) > 1 else 0):
-            best = sorted(found, key=lambda s: s.width)[:max(1, settings.refined)]
-            restarts = [(settings.seed + 100 * (round_ + 1) + k, b) for k, b in enumerate(best)]
-            found = best + list(pool.map(lambda sb: instance.solve(config(sb[0]), initial_solution=sb[1]),
-                                         restarts))
+        try:
+            found = list(pool.map(lambda seed: instance.solve(config(seed)), seeds))
+            for round_ in range(settings.refine if len(found) > 1 else 0):
+                best = sorted(found, key=lambda s: s.width)[:max(1, settings.refined)]
+                restarts = [(settings.seed + 100 * (round_ + 1) + k, b) for k, b in enumerate(best)]
+                found = best + list(pool.map(lambda sb: instance.solve(config(sb[0]), initial_solution=sb[1]),
+                                             restarts))
+        except RuntimeError as exc:  # spyrrow's own refusal, e.g. a piece it cannot place at all
+            raise LayoutError(f"the nesting found no layout ({exc}): a piece about as wide as the sheet leaves "
+                              "the solver no room; a slightly wider --sheet-width or a smaller --gap helps") from None
     solution = min(found, key=lambda s: s.width)
     placed_by_id = {item.id: item for item in solution.placed_items}
     length = float(solution.width) + gap
@@ -329,6 +338,18 @@ def layout_nest(
         shift = rotate(np.asarray(item.translation, dtype=float)[None], math.pi / 2)[0] + corner
         placed.append(_moved(piece, pre[k] + turn + math.pi / 2, shift))
     return placed, np.array([width, length], dtype=float)
+
+
+def _grown(polygon: shapely.Polygon, by: float, simplify: float) -> shapely.Polygon:
+    """The polygon grown by ``by + simplify`` (mitred) and simplified by ``simplify``: it still holds
+    every point within ``by`` of the polygon, with far fewer edges."""
+    if by + simplify <= 0:
+        return polygon
+    grown = polygon.buffer(by + simplify, join_style="mitre", mitre_limit=2.0)
+    if isinstance(grown, shapely.MultiPolygon):
+        grown = max(grown.geoms, key=lambda g: g.area)
+    grown = shapely.Polygon(grown.exterior)
+    return grown.simplify(simplify) if simplify > 0 else grown
 
 
 def _narrowest(shape: np.ndarray) -> float:

@@ -94,6 +94,17 @@ def test_grain_keeps_every_piece_along_the_roll():
         assert abs(grain[1, 0] - grain[0, 0]) < 1e-9 * np.linalg.norm(grain[1] - grain[0])
 
 
+def test_a_piece_nearly_as_wide_as_the_roll_is_nested_along_it():
+    from flatten_cli.layout import _cut_loop, _narrowest
+
+    _, ready = _prepared(1)
+    narrowest = _narrowest(_cut_loop(ready[0], 2.0))
+    gap = 2.0
+    placed, sheet = layout_nest(ready, gap, narrowest + 2 * gap + 0.01, None, 2.0, settings=QUICK)
+    x0, y0, x1, y1 = _cut(placed[0]).bounds
+    assert x0 >= gap * 0.999 and x1 <= sheet[0] - gap * 0.999 and y0 >= gap * 0.999
+
+
 def test_piece_wider_than_the_sheet_is_named():
     _, ready = _prepared(1)
     with pytest.raises(LayoutError, match="piece S01 .* does not fit"):
