@@ -172,6 +172,8 @@ def _field_candidate(cleaned: Any, division: Any, options: Options) -> tuple[Par
         result = _field_parts(coarse, options, stripe_cap=cap, spent=spent)
     except _TooManyStripes:
         return None, f"field: more than {cap} stripes, the facets {len(division.pieces)} pieces"
+    except _PartRejected as rejected:
+        return None, f"field: {rejected}"
     if result is None:
         return None, "field: a part of the mesh is no sphere, disk or sleeve"
     if not result.complete:
@@ -181,7 +183,7 @@ def _field_candidate(cleaned: Any, division: Any, options: Options) -> tuple[Par
     reach = _reach(result, division.reference)
     if reach > options.tolerance:
         return None, f"field: a point of the mesh {reach:.4g} from every piece"
-    unequal = _seam_mismatch(result, options.tolerance)
+    unequal = _seam_mismatch(result.points_3d, result.pieces, options.tolerance)
     if unequal is not None:
         a, b, x, y = unequal
         return None, f"field: the seam of {a} and {b} is {x:.4g} long on one side, {y:.4g} on the other"
@@ -272,10 +274,15 @@ class _TooManyStripes(Exception):
     """The parts need more stripes than the cap: another division needs fewer pieces."""
 
 
+class _PartRejected(Exception):
+    """One part's pieces already fail what the whole division will be held to (its seams)."""
+
+
 def _assemble(data: Any, parts: list[Part], division: dict[str, Any], options: Options,
-              stripe_cap: int | None = None) -> PartsResult:
+              stripe_cap: int | None = None, seams_checked: bool = False) -> PartsResult:
     """The stripes and caps of every part, their pieces in one vertex table, caps sewn to their bands;
-    _TooManyStripes as soon as they need more than stripe_cap stripes."""
+    _TooManyStripes as soon as they need more than stripe_cap stripes; with seams_checked,
+    _PartRejected as soon as a part's own pieces meet along a seam of two lengths."""
     from ..striping import assemble_pieces, flatten_surface
 
     tables: list[np.ndarray] = []
@@ -327,6 +334,12 @@ def _assemble(data: Any, parts: list[Part], division: dict[str, Any], options: O
             for piece in group:
                 piece.id = f"{part.name}-{piece.id}" if named else piece.id
                 ids.append(piece.id)
+            if seams_checked and rim is None:  # within one part: the rest need not be striped to know it fails
+                unequal = _seam_mismatch(pts, [dataclasses.replace(p, vertex_ids=p.vertex_ids - total) for p in group],
+                                         options.tolerance)
+                if unequal is not None:
+                    a, b, x, y = unequal
+                    raise _PartRejected(f"the seam of {a} and {b} is {x:.4g} long on one side, {y:.4g} on the other")
             flattened[id(part)] = (stripes, pts, total, range(len(pieces), len(pieces) + len(group)))
             tables.append(pts)
             total += len(pts)
@@ -415,7 +428,7 @@ def _field_parts(data: Any, options: Options, stripe_cap: int | None = None, spe
                 "runs": [{"id": p.name, "part": p.info["mesh_part"], "shape": p.info["shape"],
                           "levels": p.info["levels"]} for p in parts],
                 "junctions": [], "not_covered": []}
-    return _welded(_assemble(data, parts, division, options, stripe_cap))
+    return _welded(_assemble(data, parts, division, options, stripe_cap, seams_checked=stripe_cap is not None))
 
 
 def _welded(result: PartsResult) -> PartsResult:
@@ -429,20 +442,22 @@ def _welded(result: PartsResult) -> PartsResult:
     return result
 
 
-def _seam_mismatch(result: PartsResult, tolerance: float) -> tuple[str, str, float, float] | None:
+def _seam_mismatch(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
+                   ) -> tuple[str, str, float, float] | None:
     """The worst pair of pieces whose shared 3D boundary differs in length on the two sides by more
     than 0.1 + 0.05 % (measured as the shared checker does: boundary edges whose midpoints lie
-    within a twentieth of the tolerance of the other piece's boundary), or None."""
+    within a twentieth of the tolerance of the other piece's boundary), or None.
+    points_3d: the table the pieces' vertex_ids index."""
     from ..check import Stripes, boundary_of, seam_lengths
 
-    sizes = [len(p.flat) for p in result.pieces]
+    sizes = [len(p.flat) for p in pieces]
     offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]])
-    stripes = Stripes(result.points_3d, np.vstack([p.flat for p in result.pieces]), tuple(p.id for p in result.pieces),
-                      np.vstack([p.vertex_ids[p.triangles] for p in result.pieces]),
-                      np.vstack([p.triangles + o for p, o in zip(result.pieces, offsets, strict=True)]),
-                      np.repeat(np.arange(len(sizes)), [len(p.triangles) for p in result.pieces]))
-    diagonal = float(np.linalg.norm(np.ptp(result.points_3d, axis=0)))
-    pairs, length = seam_lengths(result.points_3d, boundary_of(stripes), max(tolerance / 20, 1e-5 * diagonal))
+    stripes = Stripes(points_3d, np.vstack([p.flat for p in pieces]), tuple(p.id for p in pieces),
+                      np.vstack([p.vertex_ids[p.triangles] for p in pieces]),
+                      np.vstack([p.triangles + o for p, o in zip(pieces, offsets, strict=True)]),
+                      np.repeat(np.arange(len(sizes)), [len(p.triangles) for p in pieces]))
+    diagonal = float(np.linalg.norm(np.ptp(points_3d, axis=0)))
+    pairs, length = seam_lengths(points_3d, boundary_of(stripes), max(tolerance / 20, 1e-5 * diagonal))
     if not len(pairs):
         return None
     table = {(int(a), int(b)): float(x) for (a, b), x in zip(pairs, length, strict=True)}
@@ -451,7 +466,7 @@ def _seam_mismatch(result: PartsResult, tolerance: float) -> tuple[str, str, flo
         y = table.get((b, a), 0.0)
         over = abs(x - y) - 0.1 - 5e-4 * max(x, y)
         if over > gap:
-            worst, gap = (result.pieces[a].id, result.pieces[b].id, x, y), over
+            worst, gap = (pieces[a].id, pieces[b].id, x, y), over
     return worst
 
 
