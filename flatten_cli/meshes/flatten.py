@@ -194,12 +194,16 @@ def _reach(result: PartsResult, mesh: Any) -> float:
     """The largest distance between the pieces and the mesh, both ways (its vertices and centres
     to the pieces, a lattice of points over every triangle of the pieces to the mesh), exact: a
     check of the stripes' own measurement, which follows the sections and cannot see what they miss (a fin, a flap)."""
+    triangles = np.vstack([result.points_3d[p.vertex_ids][p.triangles] for p in result.pieces])
+    return _reach_of(triangles, mesh.vertices, mesh.faces)
+
+
+def _reach_of(triangles: np.ndarray, v: np.ndarray, f: np.ndarray) -> float:
+    """_reach between pieces' triangles (m, 3, 3) and the faces f of a mesh (only the vertices they use)."""
     from ..distance import TriangleSearch
     from .simplify import lattice_points
 
-    triangles = np.vstack([result.points_3d[p.vertex_ids][p.triangles] for p in result.pieces])
-    v, f = mesh.vertices, mesh.faces
-    covered = TriangleSearch(triangles).distances(np.vstack([v, v[f].mean(axis=1)]))
+    covered = TriangleSearch(triangles).distances(np.vstack([v[np.unique(f)], v[f].mean(axis=1)]))
     corners = triangles.reshape(-1, 3)
     on_pieces = lattice_points(corners, np.arange(len(corners)).reshape(-1, 3), order=3)
     hugged = TriangleSearch(v[f]).distances(on_pieces)
@@ -340,6 +344,11 @@ def _assemble(data: Any, parts: list[Part], division: dict[str, Any], options: O
                 if unequal is not None:
                     a, b, x, y = unequal
                     raise _PartRejected(f"the seam of {a} and {b} is {x:.4g} long on one side, {y:.4g} on the other")
+                slicer = part.surface.slicer
+                reach = _reach_of(np.vstack([pts[p.vertex_ids - total][p.triangles] for p in group]),
+                                  slicer.vertices, slicer.faces)
+                if reach > options.tolerance + part.margin:  # (margin: what the mesh striped may lie off the input)
+                    raise _PartRejected(f"a point of the mesh {reach:.4g} from every piece of {part.name}")
             flattened[id(part)] = (stripes, pts, total, range(len(pieces), len(pieces) + len(group)))
             tables.append(pts)
             total += len(pts)
