@@ -91,14 +91,11 @@ def section_grid(data: SectionsInput, options: Options) -> tuple[np.ndarray, boo
     grid = np.stack(rows)
     reference = grid.copy()
     if len(grid) >= 5:
-        from scipy.interpolate import make_smoothing_spline
-
         v = _chord(grid)
-        flat = grid.reshape(len(grid), -1)
         try:
-            smoothed = np.column_stack([make_smoothing_spline(v, flat[:, k])(v) for k in range(flat.shape[1])])
+            smoothed = smoothing_splines(v, grid.reshape(len(grid), -1))
             grid = _clip(smoothed.reshape(grid.shape), reference, limit)
-        except (ValueError, np.linalg.LinAlgError):
+        except np.linalg.LinAlgError:
             pass
     if is_closed:
         grid[:, -1] = grid[:, 0]
@@ -110,6 +107,40 @@ def _seam(name: str) -> tuple[float, float, float]:
 
     x, y, z = seam_vector(name)
     return (float(x), float(y), float(z))
+
+
+LAMBDA_STEPS = np.linspace(-3.0, 4.0, 141)  # log10 of the smoothing weights tried, over the mean spacing cubed
+
+
+def smoothing_splines(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Each column of y (n, m) smoothed by the natural cubic smoothing spline over x (n,), its weight
+    lambda chosen per column by generalised cross-validation: the values f (n, m) at x.
+
+    f minimises sum (y - f)^2 + lambda * integral f''^2, that is f = (I + lambda K)^-1 y with the
+    spline's penalty K = Q R^-1 Q^T (Reinsch). K is diagonalised once, so every column and every
+    lambda on a log grid costs a few matrix products (scipy's make_smoothing_spline runs its
+    cross-validation column by column in Python: 40 s for the shoe last's 37 x 6000).
+    """
+    n = len(x)
+    h = np.diff(x)
+    if n < 5 or not (h > 0).all():
+        return y
+    inner = np.arange(n - 2)
+    q = np.zeros((n, n - 2))
+    q[inner, inner] = 1.0 / h[:-1]
+    q[inner + 1, inner] = -1.0 / h[:-1] - 1.0 / h[1:]
+    q[inner + 2, inner] = 1.0 / h[1:]
+    r = np.diag((h[:-1] + h[1:]) / 3.0) + np.diag(h[1:-1] / 6.0, 1) + np.diag(h[1:-1] / 6.0, -1)
+    penalty = q @ np.linalg.solve(r, q.T)
+    d, u = np.linalg.eigh(0.5 * (penalty + penalty.T))
+    d = np.clip(d, 0.0, None)  # two zero eigenvalues: straight lines are not penalised
+    z = u.T @ y  # (n, m)
+    lam = 10.0 ** LAMBDA_STEPS * float(np.mean(h)) ** 3  # (L,)
+    shrink = lam[:, None] * d[None, :] / (1.0 + lam[:, None] * d[None, :])  # (L, n): what I - S keeps
+    residual = (shrink ** 2) @ (z ** 2)  # (L, m)
+    gcv = n * residual / np.maximum(shrink.sum(axis=1), 1e-300)[:, None] ** 2
+    best = np.argmin(gcv, axis=0)  # (m,)
+    return u @ (z * (1.0 - shrink[best].T))
 
 
 def _chord(grid: np.ndarray) -> np.ndarray:
