@@ -60,23 +60,18 @@ def chain_segments(src: np.ndarray, dst: np.ndarray, n: int) -> list[tuple[np.nd
     """Order directed segments src[k] -> dst[k] between n nodes into chains.
 
     returns [(nodes in order, closed)], one per chain; a closed chain does not repeat its first
-    node. Each node has at most one outgoing and one incoming segment (a manifold section); with
-    more, the extra segments are dropped.
+    node. Each node has at most one outgoing and one incoming segment (a manifold section): every
+    chain is a path or a loop, labelled by pointer doubling; with more (a rim touching itself) the
+    chains are the components of all segments and extra segments are dropped.
     """
     if len(src) == 0:
         return []
+    if np.bincount(src, minlength=n).max() > 1 or np.bincount(dst, minlength=n).max() > 1:
+        return _chains_of_any_segments(src, dst, n)
     nxt = np.full(n, -1, dtype=np.int64)
     nxt[src] = dst
     prv = np.full(n, -1, dtype=np.int64)
     prv[dst] = src
-    # keep only the segments both ends agree on: then every chain is a path or a loop
-    has = nxt >= 0
-    keep = np.zeros(n, dtype=bool)
-    keep[has] = prv[nxt[has]] == np.flatnonzero(has)
-    nxt[~keep] = -1
-    prv[:] = -1
-    live = np.flatnonzero(nxt >= 0)
-    prv[nxt[live]] = live
     used = np.zeros(n, dtype=bool)
     used[src] = True
     used[dst] = True
@@ -107,6 +102,50 @@ def chain_segments(src: np.ndarray, dst: np.ndarray, n: int) -> list[tuple[np.nd
     order = nodes[np.lexsort((-dist[nodes], label[nodes]))]
     cut = np.flatnonzero(np.diff(label[order])) + 1
     return [(group, not bool(is_open[group[0]])) for group in np.split(order, cut)]
+
+
+def _chains_of_any_segments(src: np.ndarray, dst: np.ndarray, n: int) -> list[tuple[np.ndarray, bool]]:
+    """chain_segments where a node has more than one segment in or out (a rim touching itself):
+    chains by the connected components of all segments, ordered along the kept ones."""
+    if len(src) == 0:
+        return []
+    nxt = np.full(n, -1, dtype=np.int64)
+    nxt[src] = dst
+    prv = np.full(n, -1, dtype=np.int64)
+    prv[dst] = src
+    used = np.zeros(n, dtype=bool)
+    used[src] = True
+    used[dst] = True
+    count, label = connected_components(
+        coo_matrix((np.ones(len(src), dtype=np.int8), (src, dst)), shape=(n, n)), directed=False)
+    nodes = np.flatnonzero(used)
+    # a chain with a node that has no predecessor is open and starts there; otherwise it is a
+    # loop: break it at its smallest node
+    open_start = nodes[prv[nodes] < 0]
+    is_open = np.zeros(count, dtype=bool)
+    is_open[label[open_start]] = True
+    root = np.full(count, np.iinfo(np.int64).max)
+    np.minimum.at(root, label[nodes], nodes)
+    loop_roots = root[~is_open & (root < n)]
+    succ = nxt.copy()
+    succ[prv[loop_roots]] = -1  # cut each loop just before its root
+    # list ranking: distance of every node to the end of its chain, by pointer doubling
+    dist = np.where(succ >= 0, 1, 0)
+    dist[~used] = 0
+    s = succ.copy()
+    for _ in range(int(np.ceil(np.log2(max(n, 2)))) + 1):
+        live = s >= 0
+        if not live.any():
+            break
+        dist[live] += dist[s[live]]
+        s[live] = s[s[live]]
+    order = nodes[np.lexsort((-dist[nodes], label[nodes]))]
+    lab = label[order]
+    cut = np.flatnonzero(np.diff(lab)) + 1
+    chains = []
+    for group in np.split(order, cut):
+        chains.append((group, not bool(is_open[label[group[0]]])))
+    return chains
 
 
 class MeshSlicer:
