@@ -698,7 +698,9 @@ def surface_reference(path: Path) -> Reference:
         flat = p.reshape(-1, 3)
         return Reference(flat[tri], flat, gap, f"the grid {nv} x {nu}, triangulated")
     if isinstance(data, MeshInput):
-        return Reference(data.vertices[data.faces], data.vertices, 0.0, f"the mesh's {len(data.faces)} triangles")
+        # only vertices a face uses: a file's stray points are no part of the surface
+        return Reference(data.vertices[data.faces], data.vertices[np.unique(data.faces)], 0.0,
+                         f"the mesh's {len(data.faces)} triangles")
     if isinstance(data, StepInput):
         tri = np.concatenate([f.mesh_vertices[f.mesh_triangles] for f in data.faces])
         points = np.concatenate([f.mesh_vertices for f in data.faces])

@@ -82,6 +82,20 @@ def test_a_mesh_run_passes(tmp_path: Path) -> None:
     assert_passes(check(run, "--surface", str(SAMPLES / "pebble.ply")))
 
 
+def test_stray_points_of_a_mesh_file_are_no_part_of_its_surface(tmp_path: Path) -> None:
+    """A file's vertices that no face uses (CAD and scan exports carry them) are not measured."""
+    import pyvista as pv
+
+    ball = pv.Sphere(radius=50.0, theta_resolution=24, phi_resolution=16).triangulate()
+    faces = ball.faces.reshape(-1, 4)[:, 1:]
+    stray = np.array([[0.0, 0.0, 500.0]])
+    path = tmp_path / "ball.obj"
+    path.write_text("".join(f"v {x:.9g} {y:.9g} {z:.9g}\n" for x, y, z in np.vstack([ball.points, stray]))
+                    + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in faces))
+    run = flatten(path, tmp_path / "out", 1.0)
+    assert_passes(check(run, "--surface", str(path)))
+
+
 def test_a_sections_run_passes(tmp_path: Path) -> None:
     """Cross-sections have no triangulation to measure against: said in one line, and measured
     against a mesh of the same last when one is given. (One run: the sections' smoothing splines
