@@ -66,8 +66,6 @@ def chain_segments(src: np.ndarray, dst: np.ndarray, n: int) -> list[tuple[np.nd
     """
     if len(src) == 0:
         return []
-    if np.bincount(src, minlength=n).max() > 1 or np.bincount(dst, minlength=n).max() > 1:
-        return _chains_of_any_segments(src, dst, n)
     nxt = np.full(n, -1, dtype=np.int64)
     nxt[src] = dst
     prv = np.full(n, -1, dtype=np.int64)
@@ -77,21 +75,15 @@ def chain_segments(src: np.ndarray, dst: np.ndarray, n: int) -> list[tuple[np.nd
     used[dst] = True
     nodes = np.flatnonzero(used)
     rounds = int(np.ceil(np.log2(max(len(nodes), 2)))) + 1
-    # by pointer doubling backwards: every node of an open chain reaches its first node; every node
-    # of a loop the loop's smallest node
-    back = np.where(prv >= 0, prv, np.arange(n))
-    low = np.arange(n)
-    for _ in range(rounds):
-        low = np.minimum(low, low[back])
-        back = back[back]
-    is_open = prv[back] < 0  # (n,) the node's chain has a first node
-    label = np.where(is_open, back, low)
-    # cut each loop just before its smallest node
+    if np.bincount(src, minlength=n).max() > 1 or np.bincount(dst, minlength=n).max() > 1:
+        label, is_open, loop_roots = _components_of_segments(src, dst, n, prv, nodes)
+    else:
+        label, is_open, loop_roots = _paths_and_loops(prv, nodes, rounds)
     succ = nxt.copy()
-    loop_roots = nodes[~is_open[nodes] & (low[nodes] == nodes)]
-    succ[prv[loop_roots]] = -1
+    succ[prv[loop_roots]] = -1  # cut each loop just before its root
     # list ranking: distance of every node to the end of its chain, by pointer doubling
     dist = np.where(succ >= 0, 1, 0)
+    dist[~used] = 0
     s = succ.copy()
     for _ in range(rounds):
         on = s >= 0
@@ -104,48 +96,32 @@ def chain_segments(src: np.ndarray, dst: np.ndarray, n: int) -> list[tuple[np.nd
     return [(group, not bool(is_open[group[0]])) for group in np.split(order, cut)]
 
 
-def _chains_of_any_segments(src: np.ndarray, dst: np.ndarray, n: int) -> list[tuple[np.ndarray, bool]]:
-    """chain_segments where a node has more than one segment in or out (a rim touching itself):
-    chains by the connected components of all segments, ordered along the kept ones."""
-    if len(src) == 0:
-        return []
-    nxt = np.full(n, -1, dtype=np.int64)
-    nxt[src] = dst
-    prv = np.full(n, -1, dtype=np.int64)
-    prv[dst] = src
-    used = np.zeros(n, dtype=bool)
-    used[src] = True
-    used[dst] = True
+def _paths_and_loops(prv: np.ndarray, nodes: np.ndarray, rounds: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Chain labels (n,), open (n,) and loop roots where every node has one segment in and out: by
+    pointer doubling backwards every node of an open chain reaches its first node, every node of a
+    loop the loop's smallest node (its root)."""
+    n = len(prv)
+    back = np.where(prv >= 0, prv, np.arange(n))
+    low = np.arange(n)
+    for _ in range(rounds):
+        low = np.minimum(low, low[back])
+        back = back[back]
+    is_open = prv[back] < 0
+    return np.where(is_open, back, low), is_open, nodes[~is_open[nodes] & (low[nodes] == nodes)]
+
+
+def _components_of_segments(src: np.ndarray, dst: np.ndarray, n: int, prv: np.ndarray, nodes: np.ndarray
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The same where a node has more segments (a rim touching itself): chains are the connected
+    components of all segments; one with a node that has no predecessor is open, else a loop
+    rooted at its smallest node."""
     count, label = connected_components(
         coo_matrix((np.ones(len(src), dtype=np.int8), (src, dst)), shape=(n, n)), directed=False)
-    nodes = np.flatnonzero(used)
-    # a chain with a node that has no predecessor is open and starts there; otherwise it is a
-    # loop: break it at its smallest node
-    open_start = nodes[prv[nodes] < 0]
-    is_open = np.zeros(count, dtype=bool)
-    is_open[label[open_start]] = True
+    open_chain = np.zeros(count, dtype=bool)
+    open_chain[label[nodes[prv[nodes] < 0]]] = True
     root = np.full(count, np.iinfo(np.int64).max)
     np.minimum.at(root, label[nodes], nodes)
-    loop_roots = root[~is_open & (root < n)]
-    succ = nxt.copy()
-    succ[prv[loop_roots]] = -1  # cut each loop just before its root
-    # list ranking: distance of every node to the end of its chain, by pointer doubling
-    dist = np.where(succ >= 0, 1, 0)
-    dist[~used] = 0
-    s = succ.copy()
-    for _ in range(int(np.ceil(np.log2(max(n, 2)))) + 1):
-        live = s >= 0
-        if not live.any():
-            break
-        dist[live] += dist[s[live]]
-        s[live] = s[s[live]]
-    order = nodes[np.lexsort((-dist[nodes], label[nodes]))]
-    lab = label[order]
-    cut = np.flatnonzero(np.diff(lab)) + 1
-    chains = []
-    for group in np.split(order, cut):
-        chains.append((group, not bool(is_open[label[group[0]]])))
-    return chains
+    return label, open_chain[label], root[~open_chain & (root < n)]
 
 
 class MeshSlicer:
