@@ -48,24 +48,31 @@ def upright_rotation(outline: np.ndarray) -> float:
     outline : (k, 2) float  the piece's boundary loop
     returns the rotation angle in radians, in (-pi/2, pi/2], so the turn is the smallest one.
     """
+    return _bounding_rectangle(outline)[0]
+
+
+def _bounding_rectangle(points: np.ndarray) -> tuple[float, float]:
+    """The minimum-area bounding rectangle of points (n, 2): the smallest turn (radians, in
+    (-pi/2, pi/2]) that lays its long side along x, and its short side."""
     # the hull of the points is the hull of the polygon, and a MultiPoint needs no valid ring
-    rect = shapely.minimum_rotated_rectangle(shapely.MultiPoint(outline))
+    rect = shapely.minimum_rotated_rectangle(shapely.MultiPoint(points))
     if isinstance(rect, shapely.Polygon):
         corners = np.asarray(rect.exterior.coords)[:3]
         sides = np.diff(corners, axis=0)  # (2, 2): two adjacent sides
-        long_side = sides[np.argmax(np.hypot(sides[:, 0], sides[:, 1]))]
+        lengths = np.hypot(sides[:, 0], sides[:, 1])
+        long_side, short = sides[np.argmax(lengths)], float(lengths.min())
     elif isinstance(rect, shapely.LineString):  # collinear points: the line itself
         coords = np.asarray(rect.coords)
-        long_side = coords[-1] - coords[0]
+        long_side, short = coords[-1] - coords[0], 0.0
     else:  # a single point: nothing to turn
-        return 0.0
+        return 0.0, 0.0
     angle = -math.atan2(long_side[1], long_side[0])
     # a side and its reverse give the same rectangle: keep the smaller turn
     if angle <= -math.pi / 2:
         angle += math.pi
     elif angle > math.pi / 2:
         angle -= math.pi
-    return angle
+    return angle, short
 
 
 def valid_polygon(loop: np.ndarray) -> shapely.Polygon:
@@ -265,8 +272,10 @@ def layout_nest(
     # how wide each piece is across the roll at its narrowest allowed orientation
     if grain:
         across = np.array([np.ptp(shape[:, 1]) for shape in shapes])
+        upright = pre
     else:
-        across = np.array([_narrowest(shape) for shape in shapes])
+        rectangles = np.array([_bounding_rectangle(shape) for shape in shapes])
+        upright, across = rectangles[:, 0], rectangles[:, 1]
     width = float(sheet_width) if sheet_width is not None else max(DEFAULT_SHEET_WIDTH, float(across.max()) + 2 * gap)
     room = width - 2 * gap
     slack = _FIT_SLACK * max(width, 1.0)
@@ -288,7 +297,7 @@ def layout_nest(
     # outline where the simplified one would not fit.
     tight = ~np.full(len(pieces), grain) & (across > WIDE_PIECE * room)
     for k in np.flatnonzero(tight):
-        pre[k] = upright_rotation(loops[k])
+        pre[k] = upright[k]
         shapes[k] = rotate(loops[k], pre[k])
     items = []
     for k, (piece, shape) in enumerate(zip(pieces, shapes, strict=True)):
@@ -350,15 +359,6 @@ def _grown(polygon: shapely.Polygon, by: float, simplify: float) -> shapely.Poly
         grown = max(grown.geoms, key=lambda g: g.area)
     grown = shapely.Polygon(grown.exterior)
     return grown.simplify(simplify) if simplify > 0 else grown
-
-
-def _narrowest(shape: np.ndarray) -> float:
-    """The shorter side of the minimum-area bounding rectangle of points (n, 2)."""
-    rect = shapely.minimum_rotated_rectangle(shapely.MultiPoint(shape))
-    if not isinstance(rect, shapely.Polygon):
-        return 0.0
-    corners = np.asarray(rect.exterior.coords)[:3]
-    return float(np.min(np.linalg.norm(np.diff(corners, axis=0), axis=1)))
 
 
 def layout_pieces(pieces: list[FlatPiece], options: Options) -> tuple[list[FlatPiece], np.ndarray]:

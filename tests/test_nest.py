@@ -95,10 +95,10 @@ def test_grain_keeps_every_piece_along_the_roll():
 
 
 def test_a_piece_nearly_as_wide_as_the_roll_is_nested_along_it():
-    from flatten_cli.layout import _cut_loop, _narrowest
+    from flatten_cli.layout import _bounding_rectangle, _cut_loop
 
     _, ready = _prepared(1)
-    narrowest = _narrowest(_cut_loop(ready[0], 2.0))
+    narrowest = _bounding_rectangle(_cut_loop(ready[0], 2.0))[1]
     gap = 2.0
     placed, sheet = layout_nest(ready, gap, narrowest + 2 * gap + 0.01, None, 2.0, settings=QUICK)
     x0, y0, x1, y1 = _cut(placed[0]).bounds
