@@ -3,6 +3,7 @@ cross-sections and STEP parts. The modules, in the order the data flows through 
 
     prepare      clean       weld, drop degenerate triangles, stitch cracks, collapse sliver strips
                  simplify    quadric collapse as far as the tolerance allows, measured both ways
+                 edges       half-edges, rims and the edge-length graph the later stages share
     segment      slicing     plane sections of a mesh, chained into loops
                  bodies      a mesh cut along an axis into runs: ends, caps, junctions
                  divide      or: the simplified mesh in pieces of its own facets (unfold grows them)

@@ -20,7 +20,8 @@ import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 
-from .fields import _edge_graph, harmonic_field
+from .edges import edge_graph
+from .fields import harmonic_field
 
 __all__ = ["cut_at_branches", "cut_each_part", "split_along_level", "cut_along_edges", "saddles"]
 
@@ -227,7 +228,7 @@ def cut_at_branches(v: np.ndarray, f: np.ndarray, tolerance: float) -> tuple[np.
     pairs = _face_pairs(f)
     if 2 * len(pairs) != 3 * len(f):
         return None  # open, or an edge of more than two faces
-    graph = _edge_graph(v, f)
+    graph = edge_graph(v, f)
     g = _mean_distance(f, graph)
     used = np.unique(f)
     top = float(g[used].max())

@@ -201,13 +201,10 @@ def _stitch_cracks(v: np.ndarray, f: np.ndarray, gap: float) -> tuple[np.ndarray
 def _rim_loops(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, ...]:
     """The boundary half-edges (their indices into the faces' corners) and, per vertex, its boundary loop (-1
     off the boundary) and arc length along it; each loop's length; each corner's edge from, to."""
+    from .edges import boundary_half_edges
     from .slicing import chain_segments
 
-    a = f.reshape(-1)
-    b = np.roll(f, -1, axis=1).reshape(-1)
-    key = np.minimum(a, b) * (len(v) + 1) + np.maximum(a, b)
-    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    single = np.flatnonzero(counts[inverse] == 1)
+    a, b, single = boundary_half_edges(f, len(v))
     loop_of = np.full(len(v), -1, dtype=np.int64)
     arc = np.zeros(len(v))
     loop_length = []

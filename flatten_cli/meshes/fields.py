@@ -20,6 +20,7 @@ from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from .directrices import SectionSurface, Track
+from .edges import edge_graph, rims
 from .slicing import MeshSlicer, mesh_components
 
 __all__ = ["FieldEnds", "FieldSurface", "body_ends", "harmonic_field", "field_surfaces"]
@@ -45,25 +46,6 @@ class FieldEnds:
     shape: str  # sphere | disk | sleeve
 
 
-def _edge_graph(v: np.ndarray, f: np.ndarray) -> csr_matrix:
-    a = f.reshape(-1)
-    b = np.roll(f, -1, axis=1).reshape(-1)
-    w = np.linalg.norm(v[a] - v[b], axis=1) + 1e-300
-    return coo_matrix((w, (a, b)), shape=(len(v),) * 2).tocsr()
-
-
-def _rims(f: np.ndarray, n: int) -> list[np.ndarray]:
-    """Every boundary loop as vertex ids in the order of the faces' winding."""
-    from .slicing import chain_segments
-
-    a = f.reshape(-1)
-    b = np.roll(f, -1, axis=1).reshape(-1)
-    key = np.minimum(a, b) * (n + 1) + np.maximum(a, b)
-    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    single = np.flatnonzero(counts[inverse] == 1)
-    return [nodes for nodes, closed in chain_segments(a[single], b[single], n) if closed and len(nodes) >= 3]
-
-
 def body_ends(v: np.ndarray, f: np.ndarray) -> FieldEnds | None:
     """The ends of one connected part's field, or None where the part is no sphere, disk or sleeve
     (a handle, more rims, a non-manifold edge)."""
@@ -72,20 +54,20 @@ def body_ends(v: np.ndarray, f: np.ndarray) -> FieldEnds | None:
     _, counts = np.unique(a[:, 0] * (len(v) + 1) + a[:, 1], return_counts=True)
     if counts.max() > 2:
         return None
-    rims = _rims(f, len(v))
-    if sum(len(r) for r in rims) != int((counts == 1).sum()):
+    loops = rims(f, len(v))
+    if sum(len(r) for r in loops) != int((counts == 1).sum()):
         return None  # an open chain: the boundary pinches at a vertex
     euler = n_used - len(counts) + len(f)
-    genus2 = 2 - euler - len(rims)
-    if genus2 != 0 or len(rims) > 2:
+    genus2 = 2 - euler - len(loops)
+    if genus2 != 0 or len(loops) > 2:
         return None
-    graph = _edge_graph(v, f)
-    if len(rims) == 2:
-        return FieldEnds(rims[0], rims[1], True, True, "sleeve")
-    if len(rims) == 1:
-        dist = dijkstra(graph, directed=False, indices=rims[0], min_only=True)
+    graph = edge_graph(v, f)
+    if len(loops) == 2:
+        return FieldEnds(loops[0], loops[1], True, True, "sleeve")
+    if len(loops) == 1:
+        dist = dijkstra(graph, directed=False, indices=loops[0], min_only=True)
         dist[~np.isfinite(dist)] = -1.0
-        return FieldEnds(rims[0], np.array([int(np.argmax(dist))]), True, False, "disk")
+        return FieldEnds(loops[0], np.array([int(np.argmax(dist))]), True, False, "disk")
     start = int(f[0, 0])
     d0 = dijkstra(graph, directed=False, indices=start)
     d0[~np.isfinite(d0)] = -1.0
@@ -237,7 +219,7 @@ def field_surfaces(v: np.ndarray, f: np.ndarray, spacing: float, gap: float, who
         if whole and still_share(v, fc, field) > STILL_SHARE:
             return None
         field = spread_by_area(v, fc, field, ends)
-        graph = _edge_graph(v, fc)
+        graph = edge_graph(v, fc)
         path = _seam_path(graph, ends.low, ends.high)
         length = float(np.linalg.norm(np.diff(v[path], axis=0), axis=1).sum())
         on = vertex_comp == comp

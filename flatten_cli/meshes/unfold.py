@@ -49,14 +49,12 @@ def crease_edges(vertices: np.ndarray, faces: np.ndarray, neighbours: np.ndarray
 def guide_field(vertices: np.ndarray, faces: np.ndarray, component: np.ndarray) -> np.ndarray:
     """(t, 3) a distance over the surface (shortest paths along edges) from the lowest vertex of
     each part along its longest principal axis, at each facet's corners."""
-    from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import dijkstra
 
+    from .edges import edge_graph
+
     n = len(vertices)
-    a = faces.reshape(-1)
-    b = np.roll(faces, -1, axis=1).reshape(-1)
-    w = np.linalg.norm(vertices[a] - vertices[b], axis=1) + 1e-300
-    graph = coo_matrix((w, (a, b)), shape=(n, n)).tocsr()
+    graph = edge_graph(vertices, faces)
     sources = []
     vertex_part = np.full(n, -1, dtype=np.int64)
     vertex_part[faces.reshape(-1)] = np.repeat(component, 3)
