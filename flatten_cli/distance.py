@@ -18,7 +18,7 @@ try:
 except ImportError:  # no C compiler at install: libigl's AABB tree
     _nearest = None
 
-__all__ = ["closest_points_on_triangles", "points_to_triangles", "TriangleSearch"]
+__all__ = ["closest_points_on_triangles", "points_to_triangles", "TriangleSearch", "lattice_points"]
 
 
 def closest_points_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -138,3 +138,15 @@ class TriangleSearch:
         if len(points):
             query(self._tree, points, out)
         return out
+
+
+def lattice_points(vertices: np.ndarray, faces: np.ndarray, order: int = 4) -> np.ndarray:
+    """Points of a barycentric lattice of the given order on every triangle, corners included:
+    (t * (order + 1) * (order + 2) / 2, 3)."""
+    i, j = np.meshgrid(np.arange(order + 1), np.arange(order + 1), indexing="ij")
+    keep = i + j <= order
+    w1, w2 = i[keep] / order, j[keep] / order
+    w0 = 1.0 - w1 - w2
+    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    pts = a[:, None] * w0[None, :, None] + b[:, None] * w1[None, :, None] + c[:, None] * w2[None, :, None]
+    return pts.reshape(-1, 3)

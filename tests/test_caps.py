@@ -200,8 +200,8 @@ def test_curved_cap_passes_the_acceptance_checker(tmp_path: Path, name: str) -> 
         assert result.exit_code == 0, result.output
         # auto passes the sections over, for the facets or for bands between level sets of a field
         division = json.loads((auto / name / f"{name}.report.json").read_text())["surface"]["division"]
-        assert division["method"].startswith("level sets of a harmonic field") or (
-            "sections leave a point" in division["why"]), division
+        method = division["method"]
+        assert method == "facets" or method.startswith("level sets of a harmonic field"), division
         assert_check_passes(auto / name, path, tolerance=tolerance, samples=60000)
 
 

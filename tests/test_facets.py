@@ -13,9 +13,9 @@ import pytest
 from typer.testing import CliRunner
 
 from flatten_cli.cli import app
-from flatten_cli.distance import TriangleSearch
+from flatten_cli.distance import TriangleSearch, lattice_points
 from flatten_cli.meshes.clean import clean_mesh, edge_table, orient_consistently
-from flatten_cli.meshes.simplify import lattice_points, simplify_within
+from flatten_cli.meshes.simplify import simplify_within
 from flatten_cli.meshes.unfold import TOUCH_SHARE, _touches
 from flatten_cli.options import Division, Options
 from flatten_cli.pipeline import flatten_file
@@ -187,6 +187,85 @@ def test_a_strip_of_slivers_is_collapsed_before_the_facets() -> None:
     assert (neighbours >= 0).sum() == (neighbours >= 0).size - 2 * 64  # still a tube: only its two rims open
     same, none = collapse_short_edges(mesh, 0.01)
     assert none == 0.0 and same is mesh
+
+
+def _plate_with_rounded_edge(radius: float, segments: int) -> tuple[np.ndarray, np.ndarray]:
+    """A plate 2 x radius thick, 10 long (x) and 5 deep, its edge at y = 0 rounded in a half circle of
+    the given segments; 21 columns of vertices along x."""
+    x = np.linspace(0.0, 10.0, 21)
+    a = np.linspace(np.pi / 2, 3 * np.pi / 2, segments + 1)  # top (z = +r) round to bottom (z = -r)
+    section = [(5.0, radius)] + [(radius * np.cos(t), radius * np.sin(t))
+                                 for t in a] + [(5.0, -radius)]
+    ring = np.array(section)
+    v = np.array([[xi, y, z] for xi in x for y, z in ring])
+    m = len(ring)
+    f = []
+    for i in range(len(x) - 1):
+        for j in range(m - 1):
+            p, q = i * m + j, (i + 1) * m + j
+            f += [[p, q, q + 1], [p, q + 1, p + 1]]
+    return v, np.array(f)
+
+
+def test_a_rounded_edge_finer_than_the_tolerance_becomes_a_sharp_one() -> None:
+    from flatten_cli.meshes.clean import collapse_short_edges
+
+    v, f = _plate_with_rounded_edge(0.3, 18)  # arc segments 0.052 long, the arc 0.3 from its chord's middle
+    mesh = clean_mesh(v, f)
+    edges, _, _ = edge_table(mesh.faces)
+    short = np.linalg.norm(np.diff(mesh.vertices[edges], axis=1)[:, 0], axis=1) < 0.1
+    assert short.sum() == 21 * 18
+    kept, _ = collapse_short_edges(mesh, 0.1)  # each arc reaches farther than the short edges: kept
+    assert kept is mesh
+    sharp, moved = collapse_short_edges(mesh, 0.1, chain_reach=0.4)
+    edges, _, _ = edge_table(sharp.faces)
+    assert np.linalg.norm(np.diff(sharp.vertices[edges], axis=1)[:, 0], axis=1).min() >= 0.1
+    assert len(sharp.vertices) == 21 * 3
+    assert 0.15 < moved <= 0.3  # the arc's points to the sharp edge at its mean, both ways
+    search = TriangleSearch(sharp.vertices[sharp.faces])
+    assert search.distances(lattice_points(mesh.vertices, mesh.faces)).max() <= moved + 1e-9
+
+
+def test_a_thin_tube_is_not_merged_into_a_line() -> None:
+    from flatten_cli.meshes.clean import collapse_short_edges
+
+    a = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    v = np.array([[x, 0.1 * np.cos(t), 0.1 * np.sin(t)] for x in np.linspace(0, 10, 11) for t in a])
+    f = [[i * 12 + j, (i + 1) * 12 + j, (i + 1) * 12 + (j + 1) % 12] for i in range(10) for j in range(12)]
+    f += [[i * 12 + j, (i + 1) * 12 + (j + 1) % 12, i * 12 + (j + 1) % 12] for i in range(10) for j in range(12)]
+    mesh = clean_mesh(v, np.array(f))
+    same, moved = collapse_short_edges(mesh, 0.1, chain_reach=0.4)  # each loop (0.052 edges) would be a point
+    assert same is mesh and moved == 0.0
+
+
+def test_a_lonely_peak_of_the_deviation_is_split_where_it_is() -> None:
+    from flatten_cli.meshes.simplify import split_peaks
+
+    # the input: a fine grid with one narrow bump 0.3 high; the facets: the flat 4 x 4 grid under it
+    g = np.linspace(0.0, 4.0, 81)
+    x, y = np.meshgrid(g, g, indexing="ij")
+    z = 0.3 * np.exp(-((x - 1.3) ** 2 + (y - 2.6) ** 2) / 0.02)
+    fine_v = np.column_stack([x.ravel(), y.ravel(), z.ravel()])
+    n = 81
+    p, q = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
+    a = (p * n + q).ravel()
+    fine_f = np.vstack([np.column_stack([a, a + n, a + n + 1]), np.column_stack([a, a + n + 1, a + 1])])
+    mesh = clean_mesh(fine_v, fine_f)
+    c = np.linspace(0.0, 4.0, 5)
+    cx, cy = np.meshgrid(c, c, indexing="ij")
+    v = np.column_stack([cx.ravel(), cy.ravel(), np.zeros(25)])
+    p, q = np.meshgrid(np.arange(4), np.arange(4), indexing="ij")
+    a = (p * 5 + q).ravel()
+    f = np.vstack([np.column_stack([a, a + 5, a + 6]), np.column_stack([a, a + 6, a + 1])])
+    search = TriangleSearch(mesh.vertices[mesh.faces])
+    before = TriangleSearch(v[f]).distances(mesh.vertices).max()
+    assert before > 0.29
+    v2, f2 = split_peaks(v, f, mesh, search, tolerance=0.5)
+    assert len(f2) > len(f)
+    assert TriangleSearch(v2[f2]).distances(mesh.vertices).max() < 0.7 * before
+    assert np.linalg.norm(v2[len(v):] - [1.3, 2.6, 0.3], axis=1).min() < 1e-9  # a corner on the bump's top
+    flat_v, flat_f = split_peaks(v, f, clean_mesh(v, f), TriangleSearch(v[f]), tolerance=0.5)
+    assert flat_f is f  # nothing stands out on the facets' own surface
 
 
 def test_no_piece_has_a_tongue_along_a_sliver_strip(tmp_path: Path) -> None:
@@ -381,9 +460,35 @@ def test_a_sliver_is_not_taken_by_its_short_edge_as_a_spike() -> None:
     spiked = grow_pieces(v, f, neighbours, blocked, guide)
     assert any({0, 1} <= set(piece.faces.tolist()) for piece in spiked)  # (as it was)
     pieces = grow_pieces(v, f, neighbours, blocked, guide, apart=0.055 * 0.5)
-    wall = next(piece for piece in pieces if 1 in piece.faces)
-    assert 0 not in wall.faces
-    assert any(0 in piece.faces and len(piece.faces) > 1 for piece in pieces)  # a cap's piece took it
+    home = next(piece for piece in pieces if 0 in piece.faces)
+    assert 2 in home.faces or 3 in home.faces  # in a cap's piece, along one of its long sides
+    assert sorted(np.concatenate([piece.faces for piece in pieces]).tolist()) == [0, 1, 2, 3]
+
+
+def test_a_lone_sliver_piece_is_given_to_the_piece_along_its_long_side() -> None:
+    from flatten_cli.meshes.unfold import grow_pieces
+
+    # a needle (0.02 across its short side, 10 long) whose short side and one long side border one
+    # piece's facets and whose other long side borders a second piece's: grown first from both
+    # sides, the needle was left a piece of its own 0.01 wide (CGAL's blade at 1 %)
+    p, q, r = [0.0, 0, 0], [0.02, 0, 0], [0.01, 10, 0]
+    v = np.array([p, q, r, [0.01, -5, 0], [-5.0, 5, 0], [5.0, 5, 0]])
+    f = np.array([[0, 1, 2], [1, 0, 3], [0, 2, 4], [2, 1, 5]])
+    _, _, neighbours = edge_table(f)
+    guide = np.array([[9.0] * 3, [0.0] * 3, [1.0] * 3, [0.5] * 3])
+    blocked = np.zeros(f.shape, dtype=bool)
+    blocked[1, :] = blocked[2, :] = True  # the facets below and left of the needle: a piece each
+    blocked[0, 0] = blocked[0, 2] = True
+    alone = grow_pieces(v, f, neighbours, blocked, guide, band=1.0)  # the needle beyond every piece's reach
+    assert len(alone) == 4
+    pieces = grow_pieces(v, f, neighbours, blocked, guide, band=1.0, apart=0.055 * 0.5)
+    assert len(pieces) == 3
+    home = next(piece for piece in pieces if 0 in piece.faces)
+    assert 3 in home.faces and len(home.faces) == 2
+    flat = home.flat[home.triangles]
+    lengths = np.linalg.norm(np.roll(flat, -1, axis=1) - flat, axis=2)
+    local = home.vertices[home.triangles]
+    assert np.allclose(lengths, np.linalg.norm(v[np.roll(local, -1, axis=1)] - v[local], axis=2))
 
 
 def _cone(top: float, rings: int) -> tuple[np.ndarray, np.ndarray]:

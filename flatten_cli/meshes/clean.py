@@ -55,6 +55,8 @@ def orient_consistently(faces: np.ndarray) -> np.ndarray:
     from scipy.sparse.csgraph import breadth_first_order, connected_components
 
     t = len(faces)
+    if t == 0:
+        return faces
     a = faces.reshape(-1)
     b = np.roll(faces, -1, axis=1).reshape(-1)
     key = np.minimum(a, b) * (int(faces.max()) + 1) + np.maximum(a, b)
@@ -96,39 +98,72 @@ def orient_consistently(faces: np.ndarray) -> np.ndarray:
     return out
 
 
-def collapse_short_edges(mesh: CleanMesh, length: float, passes: int = 3) -> tuple[CleanMesh, float]:
+def collapse_short_edges(mesh: CleanMesh, length: float, passes: int = 3,
+                         chain_reach: float = 0.0) -> tuple[CleanMesh, float]:
     """The mesh with every cluster of vertices joined by edges shorter than ``length`` merged at
     its mean, again while merging leaves such edges (at most ``passes`` times), and how far that
-    moved a vertex at most (each input vertex to the nearest vertex left).
+    moved the surface at most.
 
     Marching cubes and CAD tessellators leave strips of slivers a few hundredths of a millimetre
     wide; no simplification collapses them (a collapse there flips a sliver's normal), so they
     would become pieces' tongues that narrow, or pieces of one sliver. A cluster reaching farther
-    than ``length`` from its mean (a chain of short edges) is left as it is.
+    than ``length`` from its mean (a chain of short edges) is merged only within ``chain_reach``,
+    and only where the merged surface is measured within it of the surface before, both ways: a
+    blade's rounded edge, 18 short edges round a 0.45 mm arc, becomes the sharp edge it is at a
+    tolerance of 1.3 mm (its strips of needles made pieces 0.03 mm wide), where a thin tube's loops
+    merged to points would leave no surface there at all and are kept.
     """
     out = mesh
     for _ in range(passes):
-        out, merged = _collapse_once(out, length)
-        if not merged:
+        out, merged = _collapse_once(out, length, length)
+        if merged is None:
             break
-    if out is mesh:
-        return mesh, 0.0
+    moved = 0.0
+    if out is not mesh:
+        from scipy.spatial import cKDTree
+
+        moved = float(cKDTree(out.vertices).query(mesh.vertices)[0].max())
+    if chain_reach > length:
+        chained, merged = _collapse_once(out, length, chain_reach)
+        if merged is not None:
+            gap = _moved_surface(out, chained, merged)
+            if gap <= chain_reach:
+                out, moved = chained, max(moved, gap)
+    return out, moved
+
+
+def _moved_surface(before: CleanMesh, after: CleanMesh, merged: np.ndarray) -> float:
+    """How far the triangles at merged vertices (n,) bool of ``before`` moved, both ways: their points to
+    ``after``'s surface, and the points of ``after``'s triangles at the merged points to ``before``'s."""
     from scipy.spatial import cKDTree
 
-    return out, float(cKDTree(out.vertices).query(mesh.vertices)[0].max())
+    from ..distance import TriangleSearch, lattice_points
+
+    if len(after.faces) == 0:
+        return np.inf
+    old = before.faces[merged[before.faces].any(axis=1)]
+    fresh = cKDTree(before.vertices).query(after.vertices)[0] > 0  # the clusters' means
+    new = after.faces[fresh[after.faces].any(axis=1)]
+    gap = float(TriangleSearch(after.vertices[after.faces]).distances(lattice_points(before.vertices, old)).max())
+    if len(new):
+        gap = max(gap, float(TriangleSearch(before.vertices[before.faces]).distances(
+            lattice_points(after.vertices, new)).max()))
+    return gap
 
 
-def _collapse_once(mesh: CleanMesh, length: float) -> tuple[CleanMesh, bool]:
+def _collapse_once(mesh: CleanMesh, length: float, reach_limit: float) -> tuple[CleanMesh, np.ndarray | None]:
+    """The mesh with its clusters of edges shorter than ``length`` merged where they reach at most
+    ``reach_limit`` from their mean, and which vertices were merged (None where none was)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
     v, f = mesh.vertices, mesh.faces
     if length <= 0 or len(f) == 0:
-        return mesh, False
+        return mesh, None
     edges, _, _ = edge_table(f)
     short = np.linalg.norm(v[edges[:, 1]] - v[edges[:, 0]], axis=1) < length
     if not short.any():
-        return mesh, False
+        return mesh, None
     i, j = edges[short, 0], edges[short, 1]
     n = len(v)
     _, label = connected_components(coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n)), directed=False)
@@ -138,12 +173,12 @@ def _collapse_once(mesh: CleanMesh, length: float) -> tuple[CleanMesh, bool]:
     mean = sums / size[:, None]
     reach = np.zeros(len(size))
     np.maximum.at(reach, label, np.linalg.norm(v - mean[label], axis=1))
-    merged = (size > 1) & (reach <= length)
+    merged = (size > 1) & (reach <= reach_limit)
     if not merged.any():
-        return mesh, False
+        return mesh, None
     target = np.where(merged[label], label + n, np.arange(n))  # merged clusters get new indices
     out = clean_mesh(np.vstack([v, mean]), target[f])
-    return CleanMesh(out.vertices, out.faces, mesh.diagonal), True
+    return CleanMesh(out.vertices, out.faces, mesh.diagonal), merged[label]
 
 
 def weld_points(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

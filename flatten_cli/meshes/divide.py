@@ -14,12 +14,12 @@ from typing import Any
 
 import numpy as np
 
-from ..distance import TriangleSearch
+from ..distance import TriangleSearch, lattice_points
 from ..errors import InputError
 from ..model import FlatPiece, PieceStats
 from ..options import Options
 from .clean import CleanMesh, clean_mesh, collapse_short_edges, edge_table
-from .simplify import Simplified, lattice_points, simplify_within
+from .simplify import Simplified, simplify_within
 from .unfold import GrownPiece, crease_edges, grow_pieces, guide_field
 
 __all__ = ["FacetDivision", "divide_into_facets", "facet_pieces", "sections_may_serve", "BAND_EDGES"]
@@ -27,6 +27,7 @@ __all__ = ["FacetDivision", "divide_into_facets", "facet_pieces", "sections_may_
 MAX_FACETS = 150_000  # pieces are grown facet by facet: beyond this a run would take minutes
 CRACK_FRACTION = 0.25  # boundary vertices closer than this share of the tolerance are one (an unwelded seam)
 SHORT_EDGE_FRACTION = 0.1  # edges shorter than this share of the tolerance are collapsed (sliver strips)
+CHAIN_FRACTION = 0.4  # ... and a chain of them (a rounded edge's arc) where it moves the surface at most this share
 CREASE_SCALE = 4.0  # creases are judged between the input's mean normals over this many tolerances
 ROOT_FRACTION = 0.1  # a part's rim corner this share of the tolerance from another part's facet edge goes into it
 SPIKE_FRACTION = 0.055  # a facet whose two new outline edges run this share of the tolerance apart joins no piece so
@@ -76,7 +77,8 @@ def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options
         raise InputError(path, "no triangle of the mesh has any area")
     mesh = clean_mesh(reference.vertices, reference.faces, crack=CRACK_FRACTION * options.tolerance)
     # (not with style lines: there it made a grazing seam on the pebble's belt fail the shared checker)
-    mesh, moved = collapse_short_edges(mesh, 0.0 if options.cuts else SHORT_EDGE_FRACTION * options.tolerance)
+    mesh, moved = collapse_short_edges(mesh, 0.0 if options.cuts else SHORT_EDGE_FRACTION * options.tolerance,
+                                       chain_reach=CHAIN_FRACTION * options.tolerance)
     facets = simplify_within(mesh, options.tolerance, moved=moved)
     if len(facets.faces) > MAX_FACETS:
         from ..errors import BudgetError

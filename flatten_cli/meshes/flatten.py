@@ -200,8 +200,7 @@ def _reach(result: PartsResult, mesh: Any) -> float:
 
 def _reach_of(triangles: np.ndarray, v: np.ndarray, f: np.ndarray) -> float:
     """_reach between pieces' triangles (m, 3, 3) and the faces f of a mesh (only the vertices they use)."""
-    from ..distance import TriangleSearch
-    from .simplify import lattice_points
+    from ..distance import TriangleSearch, lattice_points
 
     covered = TriangleSearch(triangles).distances(np.vstack([v[np.unique(f)], v[f].mean(axis=1)]))
     corners = triangles.reshape(-1, 3)

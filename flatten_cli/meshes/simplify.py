@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..distance import TriangleSearch
+from ..distance import TriangleSearch, lattice_points
 from .clean import CleanMesh
 
-__all__ = ["Simplified", "simplify_within", "lattice_points", "flip_slivers", "snap_to_rim", "snap_to_tips", "BUDGET"]
+__all__ = ["Simplified", "simplify_within", "split_peaks", "flip_slivers", "snap_to_rim", "snap_to_tips", "BUDGET"]
 
 RIM_FRACTION = 0.25  # a facets' rim corner farther than this share of the tolerance out past the input's rim goes on it
 _RIM_STEPS = np.array([1.0, 0.75, 0.5, 0.25])  # shares of the way a corner is moved, tried in turn
@@ -37,6 +37,14 @@ _PROBE = 120_000  # points of the input measured during the bisection (all of th
 _TIP_ROUNDS = 4  # rounds of corners put on tips (a tip's neighbour can be the next tip once it is met)
 _FLIP_ROUNDS = 8  # rounds of sliver flips (a flip can leave a sliver beside it, flipped the next round)
 _FLIP_FACING = 0.5  # a flip of a non-convex quadrangle: both new facets within 60 degrees of the neighbour's normal
+PEAK_SHARE = 0.8  # a facet (or input triangle) farther off than this share of the deviation ...
+PEAK_COUNT = 8  # ... in fewer than this many places is a lonely peak, split at its farthest point (a sampling
+#   check misses one facet's peak: head.ply at 0.5 % reported 0.066 where random samples found 0.046)
+PEAK_MARGIN = 0.05  # ... if it stands out by this share of the tolerance too (below, what it hides is negligible)
+_PEAK_ROUNDS = 3
+_PEAK_CANDIDATES = 64  # facets measured finely for their peak (the farthest by the coarse lattice)
+_PEAK_POINTS = 2000  # more input points than this near the largest distance: no lonely peak
+_PEAK_EDGE = 0.1  # a peak this close (barycentric) to a facet's edge splits the edge and both its facets
 
 
 @dataclass(frozen=True)
@@ -48,18 +56,6 @@ class Simplified:
     deviation: float
     to_surface: float  # largest distance of the facets' samples to the input
     from_surface: float  # largest distance of the input's points to the facets
-
-
-def lattice_points(vertices: np.ndarray, faces: np.ndarray, order: int = 4) -> np.ndarray:
-    """Points of a barycentric lattice of the given order on every triangle, corners included:
-    (t * (order + 1) * (order + 2) / 2, 3)."""
-    i, j = np.meshgrid(np.arange(order + 1), np.arange(order + 1), indexing="ij")
-    keep = i + j <= order
-    w1, w2 = i[keep] / order, j[keep] / order
-    w0 = 1.0 - w1 - w2
-    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
-    pts = a[:, None] * w0[None, :, None] + b[:, None] * w1[None, :, None] + c[:, None] * w2[None, :, None]
-    return pts.reshape(-1, 3)
 
 
 def _surface_points(mesh: CleanMesh) -> np.ndarray:
@@ -301,6 +297,152 @@ def snap_to_tips(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, reach: float,
     return out if (out != v).any() else v
 
 
+def split_peaks(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, search: TriangleSearch,
+                tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices, faces) with each lonely peak of the deviation split at its farthest point, both ways.
+
+    Where fewer than PEAK_COUNT facets (or input triangles) come within PEAK_SHARE of the largest
+    distance, and it stands out by PEAK_MARGIN of the tolerance, the largest is one spot that a
+    check by random samples misses, and the deviation reported would look overstated: a facet's
+    farthest point gets the input's nearest point as a new corner, and an input point farthest
+    from the facets becomes a corner of its nearest facet. Returns v, f themselves where there is
+    no such peak.
+    """
+    from .clean import edge_table
+
+    out_v, out_f = v, f
+    for _ in range(_PEAK_ROUNDS):
+        if len(out_f) <= PEAK_COUNT:
+            break
+        margin = PEAK_MARGIN * tolerance
+        splits = _input_peaks(out_v, out_f, mesh, margin) + _facet_peaks(out_v, out_f, mesh, search, margin)
+        if not splits:
+            break
+        _, _, neighbours = edge_table(out_f)
+        out_v, out_f = _split_at(out_v, out_f, neighbours, splits)
+    return out_v, out_f
+
+
+def _lonely(per: np.ndarray, margin: float) -> np.ndarray:
+    """Indices of the values that stand out: above 1 / PEAK_SHARE of the PEAK_COUNT-th largest, and
+    above it by margin."""
+    if len(per) <= PEAK_COUNT:
+        return np.zeros(0, dtype=np.int64)
+    ref = float(np.partition(per, -PEAK_COUNT)[-PEAK_COUNT])
+    return np.flatnonzero(per > max(ref / PEAK_SHARE, ref + margin))
+
+
+def _facet_peaks(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, search: TriangleSearch, margin: float) -> list:
+    """(facet, point, barycentric) for each facet whose farthest point from the input is a lonely peak:
+    the point is the input's nearest point to it."""
+    coarse = search.distances(lattice_points(v, f)).reshape(len(f), -1).max(axis=1)
+    top = np.argsort(coarse)[::-1][:_PEAK_CANDIDATES]
+    order = 12
+    lattice = lattice_points(v, f[top], order).reshape(len(top), -1, 3)
+    fine = search.distances(lattice.reshape(-1, 3)).reshape(len(top), -1)
+    per = coarse.copy()
+    per[top] = np.maximum(coarse[top], fine.max(axis=1))
+    found = []
+    for t in _lonely(per, margin):
+        rows = np.flatnonzero(top == t)
+        if len(rows) == 0:
+            continue
+        k = int(np.argmax(fine[rows[0]]))
+        found.append((int(t), _nearest_on(mesh, lattice[rows[0], k]), _lattice_weights(order)[k]))
+    return found
+
+
+def _input_peaks(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, margin: float) -> list:
+    """(facet, point, barycentric) for the input's points farthest from the facets, where they are a
+    lonely peak: the farthest point near each of the few facets they are nearest, put in it."""
+    points = _surface_points(mesh)
+    d = TriangleSearch(v[f]).distances(points)
+    top = float(d.max())
+    near = np.flatnonzero(d >= min(PEAK_SHARE * top, top - margin))
+    if top <= margin or len(near) > _PEAK_POINTS:
+        return []
+    found: dict[int, tuple[float, np.ndarray, np.ndarray]] = {}
+    for k in near[np.argsort(d[near])[::-1]]:
+        facet, weights = _nearest_facet(v, f, points[k])
+        if facet not in found:
+            found[facet] = (float(d[k]), points[k], weights)
+        if len(found) >= PEAK_COUNT:
+            return []
+    return [(facet, point, weights) for facet, (_, point, weights) in found.items()]
+
+
+def _lattice_weights(order: int) -> np.ndarray:
+    """(m, 3) the barycentric weights of lattice_points' points on a triangle, in its order."""
+    i, j = np.meshgrid(np.arange(order + 1), np.arange(order + 1), indexing="ij")
+    keep = i + j <= order
+    w1, w2 = i[keep] / order, j[keep] / order
+    return np.column_stack([1.0 - w1 - w2, w1, w2])
+
+
+def _nearest_on(mesh: CleanMesh, point: np.ndarray) -> np.ndarray:
+    """The input surface's nearest point to a point (among the triangles with the nearest centroids)."""
+    from scipy.spatial import cKDTree
+
+    from ..distance import closest_points_on_triangles
+
+    tri = mesh.vertices[mesh.faces]
+    _, near = cKDTree(tri.mean(axis=1)).query(point, k=min(_PEAK_CANDIDATES, len(tri)))
+    near = np.atleast_1d(near)
+    p = np.repeat(point[None], len(near), axis=0)
+    c = closest_points_on_triangles(p, tri[near, 0], tri[near, 1], tri[near, 2])
+    return c[np.argmin(np.linalg.norm(c - p, axis=1))]
+
+
+def _nearest_facet(v: np.ndarray, f: np.ndarray, point: np.ndarray) -> tuple[int, np.ndarray]:
+    """The facet nearest a point (among those with the nearest centroids) and the barycentric weights
+    of its nearest point there."""
+    from scipy.spatial import cKDTree
+
+    from ..distance import closest_points_on_triangles
+
+    tri = v[f]
+    _, near = cKDTree(tri.mean(axis=1)).query(point, k=min(_PEAK_CANDIDATES, len(tri)))
+    near = np.atleast_1d(near)
+    p = np.repeat(point[None], len(near), axis=0)
+    c = closest_points_on_triangles(p, tri[near, 0], tri[near, 1], tri[near, 2])
+    best = int(np.argmin(np.linalg.norm(c - p, axis=1)))
+    a, b, cc = tri[near[best]]
+    m = np.column_stack([b - a, cc - a])
+    w12 = np.linalg.lstsq(m, c[best] - a, rcond=None)[0]
+    return int(near[best]), np.array([1.0 - w12.sum(), w12[0], w12[1]])
+
+
+def _split_at(v: np.ndarray, f: np.ndarray, neighbours: np.ndarray, splits: list) -> tuple[np.ndarray, np.ndarray]:
+    """Each (facet, point, weights) made a new corner: in the facet (three facets) or, near an edge, in
+    the edge (its two facets two each); a facet wanted twice is split once this round."""
+    touched = np.zeros(len(f), dtype=bool)
+    keep = np.ones(len(f), dtype=bool)
+    points, extra = [], []
+    for t, point, weights in splits:
+        k = int(np.argmin(weights))  # the corner the point lies farthest from
+        edge = (k + 1) % 3  # the edge opposite that corner: corner k + 1 -> k + 2
+        g = int(neighbours[t, edge]) if weights[k] < _PEAK_EDGE else -1
+        if touched[t] or (g >= 0 and touched[g]):
+            continue
+        n = len(v) + len(points)
+        points.append(point)
+        a, b, c = (int(x) for x in f[t])
+        touched[t], keep[t] = True, False
+        if weights[k] >= _PEAK_EDGE:
+            extra += [(a, b, n), (b, c, n), (c, a, n)]
+            continue
+        x, y, z = (int(f[t, (k + i) % 3]) for i in (1, 2, 0))  # the edge x -> y, z opposite
+        extra += [(x, n, z), (n, y, z)]
+        if g >= 0:
+            touched[g] = True
+            keep[g] = False
+            w = int(next(c for c in f[g] if c != x and c != y))
+            extra += [(y, n, w), (n, x, w)]
+    if not points:
+        return v, f
+    return np.vstack([v, np.array(points)]), np.vstack([f[keep], np.array(extra, dtype=np.int64)])
+
+
 def _rim_edges(f: np.ndarray) -> np.ndarray:
     """(e, 2) the edges of only one facet."""
     e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
@@ -430,6 +572,13 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
             break
         fixed |= (tipped != v2).any(axis=1)
         v2, (to_surface, from_surface) = tipped, after
+    if f2 is not f:  # lonely peaks of the deviation split at their farthest points: measured again
+        peaked_v, peaked_f = split_peaks(v2, f2, mesh, search, tolerance)
+        if peaked_f is not f2:
+            after = (float(search.distances(lattice_points(peaked_v, peaked_f)).max()),
+                     float(TriangleSearch(peaked_v[peaked_f]).distances(points).max()))
+            if max(after) <= max(to_surface, from_surface):  # else the facets stay as they were measured
+                v2, f2, (to_surface, from_surface) = peaked_v, peaked_f, after
     if f2 is not f:  # slivers flipped with their neighbours: measured again
         flipped = flip_slivers(v2, f2, SLIVER_FRACTION * tolerance)
         if not np.array_equal(flipped, f2):

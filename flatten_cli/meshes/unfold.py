@@ -19,6 +19,7 @@ import numpy as np
 
 __all__ = ["GrownPiece", "grow_pieces", "crease_edges", "guide_field"]
 
+_SLIVER_ROUNDS = 64  # rounds of facets given away from the ends of spikes and slivers (one facet a round each)
 TOUCH_SHARE = 1e-6  # of a new facet's two new edges: nearer than this to the rest of its piece, it touches it
 
 
@@ -197,7 +198,107 @@ def grow_pieces(vertices: np.ndarray, faces: np.ndarray, neighbours: np.ndarray,
             continue
         pieces.append(_grow(int(seed), len(pieces), vertices, faces, open_nb, edge_len, order, low, owner, cell,
                             float(low[seed]) + band, apart, neighbours))
+    if apart > 0:
+        _hand_over_slivers(pieces, owner, vertices, faces, open_nb, neighbours, apart)
     return pieces
+
+
+def _hand_over_slivers(pieces: list[GrownPiece], owner: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
+                       open_nb: np.ndarray, neighbours: np.ndarray, apart: float) -> None:
+    """Spikes and slivers of pieces given away, facet by facet from their ends, to the pieces along
+    their sides where they lay flat without overlap; pieces left empty are dropped.
+
+    A spike (a facet whose two long sides run within ``apart`` of each other) left at the end of a
+    piece or as a piece of its own by the order of growth, or a piece narrower than twice that (a
+    strip of needles across a thin blade's trailing edge) would leave the pieces along its two sides
+    with outlines a hair apart that share no point: neither seam could be sewn, and no one can cut a
+    0.1 mm wide strip. In the pieces along its sides it is part of their surface.
+    """
+    across = np.where(neighbours >= 0, owner[np.maximum(neighbours, 0)], -1)  # (t, 3) the piece across each edge
+    moved = False
+    for _ in range(_SLIVER_ROUNDS):
+        inside = (across == owner[:, None]) & (neighbours >= 0)
+        thin = np.array([_width(piece) < 2 * apart for piece in pieces])
+        progress = False
+        for g in np.flatnonzero(inside.sum(axis=1) <= 1):
+            home = pieces[int(owner[g])]
+            alone = len(home.faces) == 1
+            # its tip r: the corner opposite its one edge inside the piece (any corner of a lone facet)
+            inner = np.flatnonzero((across[g] == owner[g]) & (neighbours[g] >= 0))
+            if len(inner) > 1:
+                continue  # (a facet beside it was given away this round: an edge more is inside now)
+            tips = range(3) if alone else [(int(inner[0]) + 2) % 3]
+            for j in tips:
+                before, r, after = (int(faces[g, (j + i) % 3]) for i in (-1, 0, 1))
+                if not thin[owner[g]] and not _spike(vertices[before], vertices[r], vertices[after], apart):
+                    continue
+                if not alone and np.count_nonzero(faces[home.faces] == r) != 1:
+                    continue  # (r is a corner of other facets of its piece: the facet is no end of it)
+                target = next((int(across[g, side]) for side in ((j - 1) % 3, j)
+                               if across[g, side] >= 0 and across[g, side] != owner[g] and open_nb[g, side] >= 0
+                               and _take_spike(pieces[int(across[g, side])], g, faces[g], side, vertices)), -1)
+                if target >= 0:
+                    _drop_spike(home, g, r)
+                    owner[g] = target
+                    beside = neighbours[g][neighbours[g] >= 0]
+                    across[beside] = np.where(neighbours[beside] == g, target, across[beside])
+                    moved = progress = True
+                    break
+        if not progress:
+            break
+    if moved:
+        pieces[:] = [piece for piece in pieces if len(piece.faces)]
+
+
+def _width(piece: GrownPiece) -> float:
+    """Twice the flat area over the outline's length: a strip's width."""
+    loop = piece.flat[piece.outline]
+    x, y = loop[:, 0], loop[:, 1]
+    area = 0.5 * abs(float(x @ np.roll(y, -1) - y @ np.roll(x, -1)))
+    length = float(np.linalg.norm(np.roll(loop, -1, axis=0) - loop, axis=1).sum())
+    return 2 * area / max(length, 1e-300)
+
+
+def _take_spike(piece: GrownPiece, g: int, corners: np.ndarray, side: int, vertices: np.ndarray) -> bool:
+    """Lay facet g (corners) beside the piece along the facet's edge ``side`` (its outline edge x -> y,
+    the facet on its right); False where its third corner is in the piece already or it would overlap."""
+    x, y = int(corners[(side + 1) % 3]), int(corners[side])  # the facet runs y -> x; the piece x -> y
+    z = int(corners[(side + 2) % 3])
+    local = {int(v): i for i, v in enumerate(piece.vertices)}
+    if z in local or x not in local or y not in local:
+        return False
+    lx, ly = local[x], local[y]
+    at = np.flatnonzero(piece.outline == lx)
+    if len(at) != 1 or piece.outline[(at[0] + 1) % len(piece.outline)] != ly:
+        return False
+    lxz, lyz = (float(np.linalg.norm(vertices[z] - vertices[w])) for w in (x, y))
+    pz = _apex(piece.flat[lx], piece.flat[ly], lxz, lyz)
+    others = piece.flat[piece.triangles]
+    if _overlaps(np.array([piece.flat[lx], pz, piece.flat[ly]]), others) or _touches(
+            piece.flat[lx], pz, piece.flat[ly], others, TOUCH_SHARE * (lxz + lyz)):
+        return False
+    n = len(piece.vertices)
+    piece.faces = np.append(piece.faces, g)
+    piece.vertices = np.append(piece.vertices, z)
+    piece.flat = np.vstack([piece.flat, pz])
+    piece.triangles = np.vstack([piece.triangles, [[ly, lx, n]]])  # (y, x, z) counter-clockwise
+    piece.outline = np.insert(piece.outline, at[0] + 1, n)
+    return True
+
+
+def _drop_spike(piece: GrownPiece, g: int, r: int) -> None:
+    """Take facet g and its tip r (a corner of no other facet of the piece) out of the piece."""
+    keep = piece.faces != g
+    if not keep.any():
+        piece.faces = piece.faces[keep]
+        return
+    lr = int(np.flatnonzero(piece.vertices == r)[0])
+    piece.faces = piece.faces[keep]
+    renumber = np.arange(len(piece.vertices)) - (np.arange(len(piece.vertices)) > lr)
+    piece.triangles = renumber[piece.triangles[keep]]
+    piece.outline = renumber[piece.outline[piece.outline != lr]]
+    piece.vertices = np.delete(piece.vertices, lr)
+    piece.flat = np.delete(piece.flat, lr, axis=0)
 
 
 def _grow(seed: int, label: int, vertices: np.ndarray, faces: np.ndarray, open_nb: np.ndarray,
