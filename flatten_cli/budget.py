@@ -83,9 +83,9 @@ def estimate_input(data: object) -> tuple[float, str]:
         t = len(data.faces)  # type: ignore[attr-defined]
         return BASE_BYTES + MESH_BYTES_PER_TRIANGLE * t, f"a mesh of {t} triangles"
     if kind == "sections":
-        n = sum(len(s) for s in data.sections)  # type: ignore[attr-defined]
+        n = int(sum(len(s) for s in data.sections))  # type: ignore[attr-defined, misc]
         return BASE_BYTES + SECTION_BYTES_PER_POINT * n, f"{len(data.sections)} sections of {n} points"  # type: ignore[attr-defined]
     if kind == "step":
-        n = sum(len(f.mesh_triangles) for f in data.faces)  # type: ignore[attr-defined]
+        n = int(sum(len(f.mesh_triangles) for f in data.faces))  # type: ignore[attr-defined, misc]
         return BASE_BYTES + MESH_BYTES_PER_TRIANGLE * n, f"a STEP file of {n} triangles"
     return float(BASE_BYTES), "this input"

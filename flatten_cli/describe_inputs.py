@@ -183,8 +183,8 @@ def describe_other(path: Any, data: Any, options: Options | None = None) -> list
             est += stripe_estimate(face.grid, tol, k_v)
         curv, _ = _curvature_lines(np.concatenate(allK), size)
         trimmed = sum(1 for f in data.faces if not f.inside.all())
-        counts = ", ".join(f"{n} {k}" for k, n in sorted(Counter(kinds).items(), key=lambda kv: -kv[1]))
-        lines += [f"kind: step, {len(data.faces)} faces ({counts}), {trimmed} trimmed",
+        kind_counts = ", ".join(f"{n} {k}" for k, n in sorted(Counter(kinds).items(), key=lambda kv: -kv[1]))
+        lines += [f"kind: step, {len(data.faces)} faces ({kind_counts}), {trimmed} trimmed",
                   f"units: {units} (OpenCASCADE converts the file's unit)", _box(pts),
                   "closed: each face flattened on its own", *curv,
                   f"exact pieces: {exact} planes, cylinders and cones, about one piece each",

@@ -16,7 +16,7 @@ import numpy as np
 try:
     from ._nearest import nearest as _nearest  # compiled at install (pyproject.toml: ext-modules)
 except ImportError:  # no C compiler at install: libigl's AABB tree
-    _nearest = None
+    _nearest = None  # type: ignore[assignment]
 
 __all__ = ["closest_points_on_triangles", "points_to_triangles", "TriangleSearch", "lattice_points"]
 

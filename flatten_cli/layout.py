@@ -296,7 +296,7 @@ def layout_nest(
     # enters turned to its narrowest (along the roll) and may only turn half way round; with its exact
     # outline where the simplified one would not fit.
     tight = ~np.full(len(pieces), grain) & (across > WIDE_PIECE * room)
-    for k in np.flatnonzero(tight):
+    for k in map(int, np.flatnonzero(tight)):
         pre[k] = upright[k]
         shapes[k] = rotate(loops[k], pre[k])
     items = []

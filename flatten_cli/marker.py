@@ -256,7 +256,7 @@ def nest_runs(folders: list[Path], out: Path, options: Options, copies: int = 1)
                "cut_area": cut_area, "units": options.length_units.value, "gap": options.gap,
                "grain_along_roll": grain, "nest": dataclasses.asdict(options.nest),
                "seconds": time.perf_counter() - started}
-    report = {"input": "marker", "units": options.length_units.value, "summary": summary, "stripes": []}
+    report: dict[str, Any] = {"input": "marker", "units": options.length_units.value, "summary": summary, "stripes": []}
     pattern = Pattern("marker", "marker", np.vstack(tables), placed, sheet, report)
     out.mkdir(parents=True, exist_ok=True)
     outputs = []

@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -178,7 +179,8 @@ def _read_dxf(path: str) -> list[CutCurve]:
         raise InputError(path, f"not a readable DXF file ({one_line(exc)})") from None
     curves: list[CutCurve] = []
     segments: list[np.ndarray] = []
-    for entity in doc.modelspace():
+    entities: list[Any] = list(doc.modelspace())  # (each kind read through its own methods below)
+    for entity in entities:
         kind = entity.dxftype()
         name = f"{entity.dxf.layer}-{len(curves) + 1}" if entity.dxf.hasattr("layer") else f"C{len(curves) + 1}"
         if kind == "POLYLINE":

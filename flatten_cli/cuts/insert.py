@@ -341,7 +341,8 @@ def lay_curves(vertices: np.ndarray, faces: np.ndarray, marks: dict[str, np.ndar
     for curve in sorted(curves, key=lambda c: (not c.closed, -c.length)):  # loops first, then longest
         samples = _resample(curve.points, curve.closed, spacing)
         _, face, on = _project(mesh, samples)
-        ends, anchors = ("closed", "closed"), [None, None]
+        ends = ("closed", "closed")
+        anchors: list[int | None] = [None, None]
         if not curve.closed:
             on, ends, anchors = _run_on(mesh, on, cut, reach, snap, stops)
             _, face, on = _project(mesh, on)

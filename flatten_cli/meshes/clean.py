@@ -299,7 +299,7 @@ def _zip_t_junctions(v: np.ndarray, f: np.ndarray, gap: float) -> np.ndarray:
         if not cut:
             return f
         keep = np.ones(len(f), dtype=bool)
-        extra = []
+        extra: list[tuple[int, int, int]] = []
         for e, on in cut.items():
             g = int(face[e])
             if not keep[g]:

@@ -167,7 +167,7 @@ def _rims_into_edges_once(v: np.ndarray, f: np.ndarray, reach: float) -> np.ndar
     if not cut:
         return f
     keep = np.ones(len(f), dtype=bool)
-    extra = []
+    extra: list[tuple[int, int, int]] = []
     for e, on in cut.items():
         x, y = (int(c) for c in edges[e])
         chain = [x] + [w for _, w in sorted(set(on))] + [y]

@@ -417,7 +417,8 @@ def _split_at(v: np.ndarray, f: np.ndarray, neighbours: np.ndarray, splits: list
     the edge (its two facets two each); a facet wanted twice is split once this round."""
     touched = np.zeros(len(f), dtype=bool)
     keep = np.ones(len(f), dtype=bool)
-    points, extra = [], []
+    points: list[np.ndarray] = []
+    extra: list[tuple[int, int, int]] = []
     for t, point, weights in splits:
         k = int(np.argmin(weights))  # the corner the point lies farthest from
         edge = (k + 1) % 3  # the edge opposite that corner: corner k + 1 -> k + 2

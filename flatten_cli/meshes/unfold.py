@@ -220,7 +220,7 @@ def _hand_over_slivers(pieces: list[GrownPiece], owner: np.ndarray, vertices: np
         inside = (across == owner[:, None]) & (neighbours >= 0)
         thin = np.array([_width(piece) < 2 * apart for piece in pieces])
         progress = False
-        for g in np.flatnonzero(inside.sum(axis=1) <= 1):
+        for g in map(int, np.flatnonzero(inside.sum(axis=1) <= 1)):
             home = pieces[int(owner[g])]
             alone = len(home.faces) == 1
             # its tip r: the corner opposite its one edge inside the piece (any corner of a lone facet)
