@@ -215,12 +215,17 @@ def _hand_over_slivers(pieces: list[GrownPiece], owner: np.ndarray, vertices: np
     0.1 mm wide strip. In the pieces along its sides it is part of their surface.
     """
     across = np.where(neighbours >= 0, owner[np.maximum(neighbours, 0)], -1)  # (t, 3) the piece across each edge
+    # spiked[t, j]: facet t is a spike with its tip at corner j (the edges j - 1 and j run along each other)
+    spiked = np.column_stack([_spikes(vertices[faces[:, (j - 1) % 3]], vertices[faces[:, j]],
+                                      vertices[faces[:, (j + 1) % 3]], apart) for j in range(3)])
     moved = False
     for _ in range(_SLIVER_ROUNDS):
         inside = (across == owner[:, None]) & (neighbours >= 0)
         thin = np.array([_width(piece) < 2 * apart for piece in pieces])
+        ends = inside.sum(axis=1) <= 1
+        ends &= thin[owner] | spiked.any(axis=1)
         progress = False
-        for g in map(int, np.flatnonzero(inside.sum(axis=1) <= 1)):
+        for g in map(int, np.flatnonzero(ends)):
             home = pieces[int(owner[g])]
             alone = len(home.faces) == 1
             # its tip r: the corner opposite its one edge inside the piece (any corner of a lone facet)
@@ -229,9 +234,9 @@ def _hand_over_slivers(pieces: list[GrownPiece], owner: np.ndarray, vertices: np
                 continue  # (a facet beside it was given away this round: an edge more is inside now)
             tips = range(3) if alone else [(int(inner[0]) + 2) % 3]
             for j in tips:
-                before, r, after = (int(faces[g, (j + i) % 3]) for i in (-1, 0, 1))
-                if not thin[owner[g]] and not _spike(vertices[before], vertices[r], vertices[after], apart):
+                if not thin[owner[g]] and not spiked[g, j]:
                     continue
+                r = int(faces[g, j])
                 if not alone and np.count_nonzero(faces[home.faces] == r) != 1:
                     continue  # (r is a corner of other facets of its piece: the facet is no end of it)
                 target = next((int(across[g, side]) for side in ((j - 1) % 3, j)
@@ -248,6 +253,16 @@ def _hand_over_slivers(pieces: list[GrownPiece], owner: np.ndarray, vertices: np
             break
     if moved:
         pieces[:] = [piece for piece in pieces if len(piece.faces)]
+
+
+def _spikes(p: np.ndarray, r: np.ndarray, q: np.ndarray, apart: float) -> np.ndarray:
+    """(m,) bool: _spike row by row, for corners p, r, q (m, 3) each."""
+    def off(m: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        d = b - a
+        t = np.clip(np.einsum("ij,ij->i", m - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0.0, 1.0)
+        return np.linalg.norm(m - a - t[:, None] * d, axis=1)
+
+    return (off(0.5 * (p + r), r, q) <= apart) & (off(0.5 * (r + q), p, r) <= apart)
 
 
 def _width(piece: GrownPiece) -> float:
