@@ -214,6 +214,44 @@ def nesting_rows(tmp: Path, quick: bool) -> list[dict]:
     return rows
 
 
+def step_rows(tmp: Path) -> list[dict]:
+    """A mechanical STEP part of about 1000 faces (tests/step_models.py: bracket(38), built with OpenCASCADE):
+    `flatten info` and `flatten run -t 0.05%` as whole processes, the run checked by `flatten check`. Goals
+    (issue 11): info within 10 s, run within 120 s, every piece within tolerance. Skipped without cadquery-ocp."""
+    try:
+        import OCP  # noqa: F401
+    except ImportError:
+        print("STEP part: skipped (cadquery-ocp is not installed: pip install 'flatten_cli[step]')", flush=True)
+        return []
+    sys.path.insert(0, str(ROOT))
+    from tests.step_models import bracket, face_types, write_step
+
+    path = tmp / "bracket_1000.step"
+    shape = bracket(38)
+    write_step(shape, str(path))
+    faces = sum(face_types(shape).values())
+    flatten = str(Path(sys.executable).with_name("flatten"))
+    rows = []
+    for command, args in (("info", [str(path)]), ("run", [str(path), "-o", str(tmp / "step-out"), "-t", "0.05%",
+                                                          "--quiet"])):
+        started = time.perf_counter()
+        proc = subprocess.Popen([flatten, command, *args], stdout=subprocess.DEVNULL)
+        _, status, usage = os.wait4(proc.pid, 0)
+        rows.append({"case": f"STEP {faces} faces: flatten {command}", "seconds": time.perf_counter() - started,
+                     "peak_mb": usage.ru_maxrss / 1024.0, "exit": os.waitstatus_to_exitcode(status)})
+    report = json.loads((tmp / "step-out" / path.stem / f"{path.stem}.report.json").read_text())
+    check = subprocess.run([flatten, "check", str(tmp / "step-out" / path.stem), "--surface", str(path), "-t",
+                            str(report["tolerance"])], capture_output=True, text=True)
+    rows[-1].update(pieces=report["summary"]["stripe_count"], max_deviation=report["summary"]["max_deviation"],
+                    tolerance=report["tolerance"], check=check.stdout.strip().splitlines()[-1] if check.stdout else "")
+    for r in rows:
+        extra = (f", {r['pieces']} pieces, max deviation {r['max_deviation']:.4g} of {r['tolerance']:.4g},"
+                 f" flatten check: {r['check']}") if "pieces" in r else ""
+        print(f"{r['case']}: exit {r['exit']}, {r['seconds']:.1f} s, {r['peak_mb']:.0f} MB peak{extra}"
+              " (goals: info 10 s, run 120 s)", flush=True)
+    return rows
+
+
 def run_child(*args: str) -> dict:
     started = time.perf_counter()
     proc = subprocess.Popen([sys.executable, __file__, "--child", *args], stdout=subprocess.PIPE, text=True)
@@ -278,6 +316,7 @@ def main() -> None:
         np.save(hemisphere, sphere_grid(401, 201, south=0.0))
         start_up = process_times(hemisphere, Path(tmp) / "out")
         nests = nesting_rows(Path(tmp), quick)
+        steps = step_rows(Path(tmp))
     print(f"whole process, hemisphere 401x201 at -t 0.1 (median of 5): flatten {start_up['flatten']:.2f} s,"
           f" libigl LSCM {start_up['lscm']:.2f} s, ratio {start_up['flatten'] / start_up['lscm']:.2f}"
           f" (goal 0.8); flatten --help {start_up['help']:.2f} s (goal 0.3)")
@@ -305,7 +344,8 @@ def main() -> None:
         f = r["flatten"]
         print(f"{r['case']:<30}{r['tolerance']:>6g}{f['seconds']:>7.1f}{f['peak_mb']:>9.0f}{f['pieces']:>8d}"
               f"{f['max_strain']:>12.4f}{f['max_deviation']:>9.4g}  {'passed' if not f['check_failed'] else 'FAILED'}")
-    (ROOT / "bench.json").write_text(json.dumps(rows + scans + elastic + [{"case": "start-up", **start_up}], indent=2))
+    (ROOT / "bench.json").write_text(json.dumps(rows + scans + elastic + steps + [{"case": "start-up", **start_up}],
+                                                indent=2))
 
 
 if __name__ == "__main__":

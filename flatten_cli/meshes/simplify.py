@@ -423,8 +423,8 @@ def _split_at(v: np.ndarray, f: np.ndarray, neighbours: np.ndarray, splits: list
         k = int(np.argmin(weights))  # the corner the point lies farthest from
         edge = (k + 1) % 3  # the edge opposite that corner: corner k + 1 -> k + 2
         g = int(neighbours[t, edge]) if weights[k] < _PEAK_EDGE else -1
-        if touched[t] or (g >= 0 and touched[g]):
-            continue
+        if touched[t] or (g >= 0 and touched[g]) or weights.max() > 1.0 - _PEAK_EDGE:
+            continue  # (a point at a corner would make facets of no area: the corner is the peak's)
         n = len(v) + len(points)
         points.append(point)
         a, b, c = (int(x) for x in f[t])

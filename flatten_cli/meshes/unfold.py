@@ -287,6 +287,8 @@ def _take_spike(piece: GrownPiece, g: int, corners: np.ndarray, side: int, verti
     if len(at) != 1 or piece.outline[(at[0] + 1) % len(piece.outline)] != ly:
         return False
     lxz, lyz = (float(np.linalg.norm(vertices[z] - vertices[w])) for w in (x, y))
+    if not np.hypot(*(piece.flat[ly] - piece.flat[lx])) > 0:
+        return False
     pz = _apex(piece.flat[lx], piece.flat[ly], lxz, lyz)
     others = piece.flat[piece.triangles]
     if _overlaps(np.array([piece.flat[lx], pz, piece.flat[ly]]), others) or _touches(
