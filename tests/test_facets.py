@@ -268,6 +268,21 @@ def test_a_lonely_peak_of_the_deviation_is_split_where_it_is() -> None:
     assert flat_f is f  # nothing stands out on the facets' own surface
 
 
+def test_a_peak_at_a_facet_corner_is_not_split_into_facets_of_no_area() -> None:
+    from flatten_cli.meshes.simplify import _split_at
+
+    v = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]])
+    f = np.array([[0, 1, 2], [1, 3, 2]])
+    _, _, neighbours = edge_table(f)
+    corner = (0, np.array([1e-3, 0, 0]), np.array([0.998, 0.001, 0.001]))  # (CGAL's lion at 0.5 %)
+    same_v, same_f = _split_at(v, f, neighbours, [corner])
+    assert same_f is f and same_v is v
+    edge = (0, np.array([0.5, 0.5, 0.01]), np.array([0.0, 0.5, 0.5]))  # on the diagonal: both facets split
+    v2, f2 = _split_at(v, f, neighbours, [edge])
+    p = v2[f2]
+    assert len(f2) == 4 and (np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1) > 0.1).all()
+
+
 def test_no_piece_has_a_tongue_along_a_sliver_strip(tmp_path: Path) -> None:
     import pyvista as pv
 
