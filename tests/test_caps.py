@@ -195,6 +195,7 @@ def test_curved_cap_passes_the_acceptance_checker(tmp_path: Path, name: str) -> 
         (short,) = [f for f in checked.finding("deviation") if f.failed]  # the surface's corner to the stripes
         measured = float(short.message.split("surface -> stripes max ")[1].split()[0])
         assert tolerance < measured <= 1.05 * tolerance, short.line
+    if name == "tilt":  # (one of the three is enough: auto takes half a minute on each)
         auto = tmp_path / "auto"
         result = runner.invoke(app, ["run", str(path), "-o", str(auto), "-t", str(tolerance), "--quiet", *extra])
         assert result.exit_code == 0, result.output

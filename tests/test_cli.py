@@ -42,7 +42,7 @@ def test_run_writes_every_contract_file(sphere_file: Path, tmp_path: Path):
 def test_acceptance_check_passes(sphere_file: Path, tmp_path: Path):
     out = tmp_path / "out"
     assert runner.invoke(app, ["run", str(sphere_file), "-o", str(out), "-t", "1.0"]).exit_code == 0
-    assert_check_passes(out / "ball", sphere_file, tolerance=1.0, samples=50000)
+    assert_check_passes(out / "ball", sphere_file, tolerance=1.0, samples=50000, shared=True)
 
 
 BAD_FILES = {

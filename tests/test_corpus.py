@@ -44,7 +44,7 @@ def test_hard_mesh_is_flattened_within_tolerance(tmp_path: Path, name: str, shar
     summary = report["summary"]
     assert summary["within_tolerance"] and not summary.get("not_covered")
     assert summary["max_deviation"] <= tolerance and summary["seams_match"]
-    assert_check_passes(out / name, path, tolerance, samples=50_000)
+    assert_check_passes(out / name, path, tolerance, samples=50_000, shared=True)
 
 
 def test_creases_of_a_cad_part_are_seams(tmp_path: Path) -> None:

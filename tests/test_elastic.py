@@ -85,7 +85,7 @@ def test_set_seam_lengths_sets_both_seams():
 
 
 def test_piece_count_falls_as_the_strain_grows():
-    pts, _, _ = sphere(100.0, nu=91, nv=46)
+    pts, _, _ = sphere(100.0, nu=61, nv=31)  # (the same counts as on 91 x 46, in half the time)
     counts = []
     for strain in (0.01, 0.03, 0.05):
         bands = grid_bands(pts, True, False, strain, 1.0)

@@ -102,7 +102,7 @@ def test_no_run_ends_in_a_sliver(torus) -> None:
 def test_the_ring_passes_the_acceptance_checker(torus) -> None:
     """Mating edges included: at the junctions the seams are exact, not two loops a hair apart."""
     path, _, _ = torus
-    checked = assert_check_passes(path.parent / "out", path, tolerance=TOLERANCE)
+    checked = assert_check_passes(path.parent / "out", path, tolerance=TOLERANCE, shared=True)
     (seams,) = checked.finding("seams")
     assert seams.status == "pass" and " 0 unequal" in seams.message
     assert checked.shared is None or "PASS mating edges agree in length" in checked.shared

@@ -151,7 +151,7 @@ def test_hoschek_gores_pass_the_acceptance_check(sphere_file: Path, tmp_path: Pa
     out = tmp_path / "out"
     result = runner.invoke(app, ["run", str(sphere_file), "-o", str(out), "-t", "1.0", "--method", "hoschek"])
     assert result.exit_code == 0, result.output
-    assert_check_passes(out / "ball", sphere_file, tolerance=1.0, samples=50000)
+    assert_check_passes(out / "ball", sphere_file, tolerance=1.0, samples=50000, shared=True)
 
 
 # ---- Elber ------------------------------------------------------------------------------------
@@ -177,7 +177,7 @@ def test_elber_ruled_stripes_pass_the_acceptance_check(sphere_file: Path, tmp_pa
     # u' = u is Elber's method, not a fallback for want of developable rulings
     assert report["summary"]["ruled_fallbacks"] == 0
     assert not any(s["ruled_fallback"] for s in report["stripes"])
-    assert_check_passes(out / "ball", sphere_file, tolerance=1.0, samples=50000)
+    assert_check_passes(out / "ball", sphere_file, tolerance=1.0, samples=50000, shared=True)
 
 
 # ---- Gaussian ---------------------------------------------------------------------------------

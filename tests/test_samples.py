@@ -36,7 +36,8 @@ def test_sample_passes_the_acceptance_check(sample: Path, tolerance: float, tmp_
     if sample.suffix not in (".npz", ".npy") and SHARED_CHECKER.exists():  # it reads grids as numpy files only
         shared_surface = tmp_path / "surface.npz"
         np.savez(shared_surface, points=read_input(sample).points)
-    assert_check_passes(out / sample.stem, sample, tolerance=tolerance, samples=60000, shared_surface=shared_surface)
+    assert_check_passes(out / sample.stem, sample, tolerance=tolerance, samples=60000, shared_surface=shared_surface,
+                        shared=True)
     report = json.loads((out / sample.stem / f"{sample.stem}.report.json").read_text())
     assert report["summary"]["within_tolerance"] is True
     if tolerance == 0.1 and sample.stem in COUNTS_AT_0_1:
@@ -55,7 +56,8 @@ def test_scan_and_cad_samples_pass_against_their_truth(name: str, tmp_path: Path
     run = subprocess.run([sys.executable, "-m", "flatten_cli", "run", str(sample), "-o", str(out), "-t", "0.5",
                           "--quiet"], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
-    assert_check_passes(out / sample.stem, ROOT / "sample_surfaces" / SCANS[name], tolerance=0.5, samples=60000)
+    assert_check_passes(out / sample.stem, ROOT / "sample_surfaces" / SCANS[name], tolerance=0.5, samples=60000,
+                        shared=True)
     report = json.loads((out / sample.stem / f"{sample.stem}.report.json").read_text())
     assert report["summary"]["within_tolerance"] is True
     assert report["surface"]["kind"] == {".csv": "sections", ".ply": "mesh", ".step": "step"}[sample.suffix]
@@ -69,7 +71,7 @@ def test_the_shoe_last_cut_along_its_style_lines_passes_the_acceptance_check(tmp
                           "--cuts", str(cuts), "--quiet"], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     truth = ROOT / "sample_surfaces" / "truth" / "shoe_last.ply"
-    assert_check_passes(out / "shoe_last", truth, tolerance=0.5, samples=60000)
+    assert_check_passes(out / "shoe_last", truth, tolerance=0.5, samples=60000, shared=True)
     report = json.loads((out / "shoe_last" / "shoe_last.report.json").read_text())
     regions = {tuple(r["cuts"]) for r in report["cuts"]["regions"]}
     assert regions == {("featherline",), ("topline",), ("featherline", "vamp"),

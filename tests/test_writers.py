@@ -460,7 +460,7 @@ def test_acceptance_checker_passes_on_written_files(tmp_path, allowance):
     out = tmp_path / "cyl"
     # laid out for the allowance, as a run does: 5 between the cut lines
     write_pattern(cylinder_pattern(3, gap=5.0 + 2 * allowance), out, Options(seam_allowance=allowance))
-    checked = assert_check_passes(out)
+    checked = assert_check_passes(out, shared=True)
     assert checked.shared is None or "FAIL" not in checked.shared
     # the two seams between the three bands, one length on both sides
     (seams,) = checked.finding("seams")
