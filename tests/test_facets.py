@@ -277,6 +277,9 @@ def test_a_peak_at_a_facet_corner_is_not_split_into_facets_of_no_area() -> None:
     corner = (0, np.array([1e-3, 0, 0]), np.array([0.998, 0.001, 0.001]))  # (CGAL's lion at 0.5 %)
     same_v, same_f = _split_at(v, f, neighbours, [corner])
     assert same_f is f and same_v is v
+    rim = (0, np.array([0.5, 1e-3, 0.0]), np.array([0.5, 0.5, 0.0]))  # by the rim edge 0-1: its points are shared
+    assert _split_at(v, f, neighbours, [rim], shared_rim=True)[1] is f  # (a STEP face's rim: bracket(38))
+    assert len(_split_at(v, f, neighbours, [rim])[1]) == 3  # (a scan's rim: its facet alone split in two)
     edge = (0, np.array([0.5, 0.5, 0.01]), np.array([0.0, 0.5, 0.5]))  # on the diagonal: both facets split
     v2, f2 = _split_at(v, f, neighbours, [edge])
     p = v2[f2]

@@ -65,10 +65,12 @@ class FacetDivision:
                            BAND_EDGES * float(np.quantile(spread, 0.9)), self.spike_reach)
 
 
-def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options, path: str = "") -> FacetDivision:
+def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options, path: str = "",
+                       shared_rim: bool = False) -> FacetDivision:
     """Clean, simplify within the tolerance and find the creases (the pieces grow on demand).
 
-    vertices (n, 3), faces (t, 3): the mesh as read.
+    vertices (n, 3), faces (t, 3): the mesh as read. shared_rim: its rim's points are shared with
+    what lies beyond it (a STEP face's neighbours), so no rim edge is split.
     """
     from .slicing import mesh_components
 
@@ -79,7 +81,7 @@ def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options
     # (not with style lines: there it made a grazing seam on the pebble's belt fail the shared checker)
     mesh, moved = collapse_short_edges(mesh, 0.0 if options.cuts else SHORT_EDGE_FRACTION * options.tolerance,
                                        chain_reach=CHAIN_FRACTION * options.tolerance)
-    facets = simplify_within(mesh, options.tolerance, moved=moved)
+    facets = simplify_within(mesh, options.tolerance, moved=moved, shared_rim=shared_rim)
     if len(facets.faces) > MAX_FACETS:
         from ..errors import BudgetError
 

@@ -298,15 +298,15 @@ def snap_to_tips(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, reach: float,
 
 
 def split_peaks(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, search: TriangleSearch,
-                tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+                tolerance: float, shared_rim: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """(vertices, faces) with each lonely peak of the deviation split at its farthest point, both ways.
 
     Where fewer than PEAK_COUNT facets (or input triangles) come within PEAK_SHARE of the largest
     distance, and it stands out by PEAK_MARGIN of the tolerance, the largest is one spot that a
     check by random samples misses, and the deviation reported would look overstated: a facet's
     farthest point gets the input's nearest point as a new corner, and an input point farthest
-    from the facets becomes a corner of its nearest facet. Returns v, f themselves where there is
-    no such peak.
+    from the facets becomes a corner of its nearest facet. With shared_rim no rim edge is split.
+    Returns v, f themselves where there is no such peak.
     """
     from .clean import edge_table
 
@@ -319,7 +319,7 @@ def split_peaks(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, search: TriangleS
         if not splits:
             break
         _, _, neighbours = edge_table(out_f)
-        out_v, out_f = _split_at(out_v, out_f, neighbours, splits)
+        out_v, out_f = _split_at(out_v, out_f, neighbours, splits, shared_rim)
     return out_v, out_f
 
 
@@ -412,7 +412,8 @@ def _nearest_facet(v: np.ndarray, f: np.ndarray, point: np.ndarray) -> tuple[int
     return int(near[best]), np.array([1.0 - w12.sum(), w12[0], w12[1]])
 
 
-def _split_at(v: np.ndarray, f: np.ndarray, neighbours: np.ndarray, splits: list) -> tuple[np.ndarray, np.ndarray]:
+def _split_at(v: np.ndarray, f: np.ndarray, neighbours: np.ndarray, splits: list,
+              shared_rim: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Each (facet, point, weights) made a new corner: in the facet (three facets) or, near an edge, in
     the edge (its two facets two each); a facet wanted twice is split once this round."""
     touched = np.zeros(len(f), dtype=bool)
@@ -422,7 +423,10 @@ def _split_at(v: np.ndarray, f: np.ndarray, neighbours: np.ndarray, splits: list
     for t, point, weights in splits:
         k = int(np.argmin(weights))  # the corner the point lies farthest from
         edge = (k + 1) % 3  # the edge opposite that corner: corner k + 1 -> k + 2
-        g = int(neighbours[t, edge]) if weights[k] < _PEAK_EDGE else -1
+        near_edge = weights[k] < _PEAK_EDGE
+        g = int(neighbours[t, edge]) if near_edge else -1
+        if near_edge and g < 0 and shared_rim:
+            continue  # (the rim's points are shared with what lies beyond it: a STEP face's neighbours)
         if touched[t] or (g >= 0 and touched[g]) or weights.max() > 1.0 - _PEAK_EDGE:
             continue  # (a point at a corner would make facets of no area: the corner is the peak's)
         n = len(v) + len(points)
@@ -435,8 +439,7 @@ def _split_at(v: np.ndarray, f: np.ndarray, neighbours: np.ndarray, splits: list
         x, y, z = (int(f[t, (k + i) % 3]) for i in (1, 2, 0))  # the edge x -> y, z opposite
         extra += [(x, n, z), (n, y, z)]
         if g >= 0:
-            touched[g] = True
-            keep[g] = False
+            touched[g], keep[g] = True, False
             w = int(next(c for c in f[g] if c != x and c != y))
             extra += [(y, n, w), (n, x, w)]
     if not points:
@@ -483,7 +486,7 @@ def _deviation(v: np.ndarray, f: np.ndarray, probe: np.ndarray, search: Triangle
     return to_surface, from_surface
 
 
-def simplify_within(mesh: CleanMesh, tolerance: float, moved: float = 0.0) -> Simplified:
+def simplify_within(mesh: CleanMesh, tolerance: float, moved: float = 0.0, shared_rim: bool = False) -> Simplified:
     """The coarsest quadric simplification found whose deviation is within BUDGET * tolerance,
     less ``moved`` (how far the mesh was already moved from the input).
 
@@ -492,6 +495,8 @@ def simplify_within(mesh: CleanMesh, tolerance: float, moved: float = 0.0) -> Si
     (deviation 0) is the fallback. An open scan (SCAN_FACES or more) that keeps more than STUCK_SHARE of its triangles
     so (fast-simplification erodes a ragged scan's rim) is simplified again with VTK's boundary
     constraints, and the one with fewer facets is kept.
+    shared_rim: the rim's points are shared with what lies beyond it (a STEP face's neighbours): no
+    peak splits a rim edge.
     """
     from .clean import edge_table
 
@@ -502,16 +507,16 @@ def simplify_within(mesh: CleanMesh, tolerance: float, moved: float = 0.0) -> Si
     probe = points if len(points) <= _PROBE else points[rng.choice(len(points), _PROBE, replace=False)]
     import copy
 
-    found = _simplify(mesh, tolerance, moved, False, search, points, probe, copy.deepcopy(rng))
+    found = _simplify(mesh, tolerance, moved, False, search, points, probe, copy.deepcopy(rng), shared_rim)
     if (len(f) >= SCAN_FACES and len(found.faces) > STUCK_SHARE * len(f) and (edge_table(f)[2] < 0).any()):
-        constrained = _simplify(mesh, tolerance, moved, True, search, points, probe, rng)
+        constrained = _simplify(mesh, tolerance, moved, True, search, points, probe, rng, shared_rim)
         if len(constrained.faces) < len(found.faces):
             return constrained
     return found
 
 
 def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, search: TriangleSearch,
-              points: np.ndarray, probe: np.ndarray, rng: np.random.Generator) -> Simplified:
+              points: np.ndarray, probe: np.ndarray, rng: np.random.Generator, shared_rim: bool = False) -> Simplified:
     budget = BUDGET * tolerance - moved
     v, f = mesh.vertices, mesh.faces
     base_v, base_f, spent = v, f, 0.0
@@ -574,7 +579,7 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
         fixed |= (tipped != v2).any(axis=1)
         v2, (to_surface, from_surface) = tipped, after
     if f2 is not f:  # lonely peaks of the deviation split at their farthest points: measured again
-        peaked_v, peaked_f = split_peaks(v2, f2, mesh, search, tolerance)
+        peaked_v, peaked_f = split_peaks(v2, f2, mesh, search, tolerance, shared_rim)
         if peaked_f is not f2:
             after = (float(search.distances(lattice_points(peaked_v, peaked_f)).max()),
                      float(TriangleSearch(peaked_v[peaked_f]).distances(points).max()))

@@ -40,7 +40,7 @@ def _facet_caps(path: str, face: Any, options: Options) -> list[CapPiece]:
     for k, tol in enumerate(tolerances):
         opts = options if tol == options.tolerance else dataclasses.replace(options, tolerance=tol)
         try:
-            division = divide_into_facets(mesh.vertices, mesh.faces, opts, path)
+            division = divide_into_facets(mesh.vertices, mesh.faces, opts, path, shared_rim=True)
             v3, pieces, _ = facet_pieces(division, opts)
         except ValueError:  # every facet collapsed
             if k == len(tolerances) - 1:
