@@ -215,7 +215,7 @@ def nesting_rows(tmp: Path, quick: bool) -> list[dict]:
 
 
 def step_rows(tmp: Path) -> list[dict]:
-    """A mechanical STEP part of about 1000 faces (tests/step_models.py: bracket(38), built with OpenCASCADE):
+    """A mechanical STEP part of 1016 faces (tests/step_models.py: bracket(38, 4), built with OpenCASCADE):
     `flatten info` and `flatten run -t 0.05%` as whole processes, the run checked by `flatten check`. Goals
     (issue 11): info within 10 s, run within 120 s, every piece within tolerance. Skipped without cadquery-ocp."""
     try:
@@ -227,7 +227,7 @@ def step_rows(tmp: Path) -> list[dict]:
     from tests.step_models import bracket, face_types, write_step
 
     path = tmp / "bracket_1000.step"
-    shape = bracket(38)
+    shape = bracket(38, 4)
     write_step(shape, str(path))
     faces = sum(face_types(shape).values())
     flatten = str(Path(sys.executable).with_name("flatten"))
