@@ -18,7 +18,7 @@ try:
 except ImportError:  # no C compiler at install: libigl's AABB tree
     _nearest = None  # type: ignore[assignment]
 
-__all__ = ["closest_points_on_triangles", "points_to_triangles", "TriangleSearch", "lattice_points"]
+__all__ = ["closest_points_on_triangles", "points_to_triangles", "TriangleSearch", "lattice_points", "lattice_weights"]
 
 
 def closest_points_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -140,13 +140,19 @@ class TriangleSearch:
         return out
 
 
-def lattice_points(vertices: np.ndarray, faces: np.ndarray, order: int = 4) -> np.ndarray:
-    """Points of a barycentric lattice of the given order on every triangle, corners included:
-    (t * (order + 1) * (order + 2) / 2, 3)."""
+def lattice_weights(order: int) -> np.ndarray:
+    """(m, 3) the barycentric weights of a lattice of the given order on a triangle, corners included:
+    m = (order + 1) * (order + 2) / 2, in lattice_points' order."""
     i, j = np.meshgrid(np.arange(order + 1), np.arange(order + 1), indexing="ij")
     keep = i + j <= order
     w1, w2 = i[keep] / order, j[keep] / order
-    w0 = 1.0 - w1 - w2
+    return np.column_stack([1.0 - w1 - w2, w1, w2])
+
+
+def lattice_points(vertices: np.ndarray, faces: np.ndarray, order: int = 4) -> np.ndarray:
+    """Points of a barycentric lattice of the given order on every triangle, corners included:
+    (t * (order + 1) * (order + 2) / 2, 3)."""
+    w = lattice_weights(order)
     a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
-    pts = a[:, None] * w0[None, :, None] + b[:, None] * w1[None, :, None] + c[:, None] * w2[None, :, None]
+    pts = a[:, None] * w[None, :, 0, None] + b[:, None] * w[None, :, 1, None] + c[:, None] * w[None, :, 2, None]
     return pts.reshape(-1, 3)

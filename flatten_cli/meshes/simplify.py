@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..distance import TriangleSearch, lattice_points
+from ..distance import TriangleSearch, lattice_points, lattice_weights
 from .clean import CleanMesh
 
 __all__ = ["Simplified", "simplify_within", "split_peaks", "flip_slivers", "snap_to_rim", "snap_to_tips", "BUDGET"]
@@ -342,14 +342,13 @@ def _facet_peaks(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, search: Triangle
     fine = search.distances(lattice.reshape(-1, 3)).reshape(len(top), -1)
     per = coarse.copy()
     per[top] = np.maximum(coarse[top], fine.max(axis=1))
-    found = []
-    for t in _lonely(per, margin):
-        rows = np.flatnonzero(top == t)
-        if len(rows) == 0:
-            continue
-        k = int(np.argmax(fine[rows[0]]))
-        found.append((int(t), _nearest_on(mesh, lattice[rows[0], k]), _lattice_weights(order)[k]))
-    return found
+    peaks = [(int(t), int(np.flatnonzero(top == t)[0])) for t in _lonely(per, margin) if (top == t).any()]
+    if not peaks:
+        return []
+    farthest = [lattice[row, int(np.argmax(fine[row]))] for _, row in peaks]
+    weights = lattice_weights(order)
+    _, on_input = _NearestTriangles(mesh.vertices[mesh.faces]).nearest(np.array(farthest))
+    return [(t, point, weights[int(np.argmax(fine[row]))]) for (t, row), point in zip(peaks, on_input, strict=True)]
 
 
 def _input_peaks(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, margin: float) -> list:
@@ -361,55 +360,43 @@ def _input_peaks(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, margin: float) -
     near = np.flatnonzero(d >= min(PEAK_SHARE * top, top - margin))
     if top <= margin or len(near) > _PEAK_POINTS:
         return []
-    found: dict[int, tuple[float, np.ndarray, np.ndarray]] = {}
-    for k in near[np.argsort(d[near])[::-1]]:
-        facet, weights = _nearest_facet(v, f, points[k])
+    near = near[np.argsort(d[near])[::-1]]
+    tri = v[f]
+    facets, closest = _NearestTriangles(tri).nearest(points[near])
+    found: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    for k, facet, c in zip(near, facets, closest, strict=True):
         if facet not in found:
-            found[facet] = (float(d[k]), points[k], weights)
+            a, b, cc = tri[facet]
+            w12 = np.linalg.lstsq(np.column_stack([b - a, cc - a]), c - a, rcond=None)[0]
+            found[int(facet)] = (points[k], np.array([1.0 - w12.sum(), w12[0], w12[1]]))
         if len(found) >= PEAK_COUNT:
             return []
-    return [(facet, point, weights) for facet, (_, point, weights) in found.items()]
+    return [(facet, point, weights) for facet, (point, weights) in found.items()]
 
 
-def _lattice_weights(order: int) -> np.ndarray:
-    """(m, 3) the barycentric weights of lattice_points' points on a triangle, in its order."""
-    i, j = np.meshgrid(np.arange(order + 1), np.arange(order + 1), indexing="ij")
-    keep = i + j <= order
-    w1, w2 = i[keep] / order, j[keep] / order
-    return np.column_stack([1.0 - w1 - w2, w1, w2])
+class _NearestTriangles:
+    """The nearest of some triangles (m, 3, 3) to points, among those with the nearest centroids: a
+    few points' exact nearest points, without the hierarchy TriangleSearch builds for many."""
 
+    def __init__(self, tri: np.ndarray):
+        from scipy.spatial import cKDTree
 
-def _nearest_on(mesh: CleanMesh, point: np.ndarray) -> np.ndarray:
-    """The input surface's nearest point to a point (among the triangles with the nearest centroids)."""
-    from scipy.spatial import cKDTree
+        self.tri = tri
+        self.tree = cKDTree(tri.mean(axis=1))
 
-    from ..distance import closest_points_on_triangles
+    def nearest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(k,) the triangle nearest each point (k, 3), and (k, 3) its nearest point there."""
+        from ..distance import closest_points_on_triangles
 
-    tri = mesh.vertices[mesh.faces]
-    _, near = cKDTree(tri.mean(axis=1)).query(point, k=min(_PEAK_CANDIDATES, len(tri)))
-    near = np.atleast_1d(near)
-    p = np.repeat(point[None], len(near), axis=0)
-    c = closest_points_on_triangles(p, tri[near, 0], tri[near, 1], tri[near, 2])
-    return c[np.argmin(np.linalg.norm(c - p, axis=1))]
-
-
-def _nearest_facet(v: np.ndarray, f: np.ndarray, point: np.ndarray) -> tuple[int, np.ndarray]:
-    """The facet nearest a point (among those with the nearest centroids) and the barycentric weights
-    of its nearest point there."""
-    from scipy.spatial import cKDTree
-
-    from ..distance import closest_points_on_triangles
-
-    tri = v[f]
-    _, near = cKDTree(tri.mean(axis=1)).query(point, k=min(_PEAK_CANDIDATES, len(tri)))
-    near = np.atleast_1d(near)
-    p = np.repeat(point[None], len(near), axis=0)
-    c = closest_points_on_triangles(p, tri[near, 0], tri[near, 1], tri[near, 2])
-    best = int(np.argmin(np.linalg.norm(c - p, axis=1)))
-    a, b, cc = tri[near[best]]
-    m = np.column_stack([b - a, cc - a])
-    w12 = np.linalg.lstsq(m, c[best] - a, rcond=None)[0]
-    return int(near[best]), np.array([1.0 - w12.sum(), w12[0], w12[1]])
+        k = min(_PEAK_CANDIDATES, len(self.tri))
+        _, near = self.tree.query(points, k=k)
+        near = np.asarray(near).reshape(len(points), k)
+        p = np.repeat(points, k, axis=0)
+        t = self.tri[near.reshape(-1)]
+        c = closest_points_on_triangles(p, t[:, 0], t[:, 1], t[:, 2]).reshape(len(points), k, 3)
+        best = np.argmin(np.linalg.norm(c - points[:, None], axis=2), axis=1)
+        rows = np.arange(len(points))
+        return near[rows, best], c[rows, best]
 
 
 def _split_at(v: np.ndarray, f: np.ndarray, neighbours: np.ndarray, splits: list,
