@@ -279,10 +279,10 @@ def _take_spike(piece: GrownPiece, g: int, corners: np.ndarray, side: int, verti
     the facet on its right); False where its third corner is in the piece already or it would overlap."""
     x, y = int(corners[(side + 1) % 3]), int(corners[side])  # the facet runs y -> x; the piece x -> y
     z = int(corners[(side + 2) % 3])
-    local = {int(v): i for i, v in enumerate(piece.vertices)}
-    if z in local or x not in local or y not in local:
+    at_x, at_y = np.flatnonzero(piece.vertices == x), np.flatnonzero(piece.vertices == y)
+    if (piece.vertices == z).any() or len(at_x) == 0 or len(at_y) == 0:
         return False
-    lx, ly = local[x], local[y]
+    lx, ly = int(at_x[0]), int(at_y[0])
     at = np.flatnonzero(piece.outline == lx)
     if len(at) != 1 or piece.outline[(at[0] + 1) % len(piece.outline)] != ly:
         return False
