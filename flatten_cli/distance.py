@@ -156,3 +156,60 @@ def lattice_points(vertices: np.ndarray, faces: np.ndarray, order: int = 4) -> n
     a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
     pts = a[:, None] * w[None, :, 0, None] + b[:, None] * w[None, :, 1, None] + c[:, None] * w[None, :, 2, None]
     return pts.reshape(-1, 3)
+
+
+def surface_samples(vertices: np.ndarray, faces: np.ndarray, spacing: float, limit: int = 2_000_000) -> np.ndarray:
+    """Points (p, 3) that stand for the surface of a mesh: the vertices it uses, each triangle's centre, and
+    on a triangle longer than twice ``spacing`` the inside of a barycentric lattice about that
+    fine (a coarser one where the whole would pass ``limit`` points).
+
+    Vertices and centres alone miss what lies inside a CAD export's long triangles (CGAL's mpi: a
+    point 0.56 from the pieces inside a triangle whose corners and centre lie within 0.01).
+    """
+    v, f = np.asarray(vertices, dtype=float), np.asarray(faces)
+    p = v[f]
+    longest = np.linalg.norm(np.roll(p, -1, axis=1) - p, axis=2).max(axis=1) if len(f) else np.zeros(0)
+    order = np.ceil(longest / max(spacing, 1e-300)).astype(np.int64) if spacing > 0 else np.ones(len(f), np.int64)
+    order = np.minimum(order, 64)
+    while True:  # (order + 1)(order + 2) / 2 points, less the corners, on each triangle above order 2
+        count = int(np.where(order > 2, (order + 1) * (order + 2) // 2 - 3, 0).sum())
+        if count <= limit or order.max() <= 2:
+            break
+        order = np.maximum(order // 2, 1)
+    out = [v[np.unique(f)], p.mean(axis=1)]
+    for k in np.unique(order[order > 2]):
+        w = lattice_weights(int(k))
+        w = w[(w < 1.0 - 1e-12).all(axis=1)]  # (the corners are the vertices)
+        out.append(np.einsum("mk,tkd->tmd", w, p[order == k]).reshape(-1, 3))
+    return np.vstack(out)
+
+
+def farthest_on_triangles(search: TriangleSearch, vertices: np.ndarray, faces: np.ndarray, spacing: float,
+                          order: int = 4, budget: int = 500_000) -> np.ndarray:
+    """(t,) the largest distance from each triangle to what ``search`` holds, by a lattice of the
+    given order, then a lattice about ``spacing`` fine on the triangles that may hide more.
+
+    The distance moves by at most as much as the point does, so a triangle's largest distance is
+    at most its lattice's largest plus the lattice's spacing: the triangles where that bound passes
+    the largest found are measured again finely, the likeliest first, up to ``budget`` points (a
+    low-poly pig's facets at 0.6 tolerances apart gave 0.0039 where samples found 0.0058).
+    """
+    v, f = np.asarray(vertices, dtype=float), np.asarray(faces)
+    if len(f) == 0:
+        return np.zeros(0)
+    per = (order + 1) * (order + 2) // 2
+    out = search.distances(lattice_points(v, f, order)).reshape(len(f), per).max(axis=1)
+    p = v[f]
+    longest = np.linalg.norm(np.roll(p, -1, axis=1) - p, axis=2).max(axis=1)
+    bound = out + longest / order
+    fine = np.minimum(np.ceil(longest / max(spacing, 1e-300)).astype(np.int64), 64)
+    doubt = np.flatnonzero((bound > out.max()) & (fine > order))
+    doubt = doubt[np.argsort(-bound[doubt])]
+    cost = np.cumsum((fine[doubt] + 1) * (fine[doubt] + 2) // 2)
+    doubt = doubt[cost <= budget]
+    for k in np.unique(fine[doubt]):
+        rows = doubt[fine[doubt] == k]
+        w = lattice_weights(int(k))
+        d = search.distances(np.einsum("mk,tkd->tmd", w, p[rows]).reshape(-1, 3)).reshape(len(rows), len(w))
+        out[rows] = np.maximum(out[rows], d.max(axis=1))
+    return out

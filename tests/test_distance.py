@@ -103,3 +103,39 @@ def test_without_the_compiled_search_libigl_measures_the_same(monkeypatch):
     search = distance.TriangleSearch(tri)
     np.testing.assert_allclose(search.distances(pts), _brute_force(pts, tri), rtol=0, atol=1e-9)
     assert search.distances(np.zeros((0, 3))).shape == (0,)
+
+
+def test_surface_samples_reach_inside_long_triangles() -> None:
+    """Vertices and centres, and inside a triangle longer than twice the spacing a lattice as fine."""
+    from flatten_cli.distance import surface_samples
+
+    v = np.array([[0.0, 0, 0], [10, 0, 0], [0, 10, 0], [0.5, 0.5, 0]])
+    f = np.array([[0, 1, 2]])
+    coarse = surface_samples(v, f, 100.0)
+    assert len(coarse) == 4  # three corners (the unused vertex left out) and the centre
+    fine = surface_samples(v, f, 1.0)
+    assert len(fine) == 4 + (16 * 17 // 2 - 3)  # order 15: the longest edge, 14.1, over the spacing
+    assert (fine[:, :2] >= -1e-12).all() and (fine[:, 0] + fine[:, 1] <= 10 + 1e-9).all()
+    # the largest gap between a point of the triangle and the samples is about the spacing
+    rng = np.random.default_rng(0)
+    s = rng.random((5000, 2))
+    s[s.sum(1) > 1] = 1 - s[s.sum(1) > 1]
+    probe = np.column_stack([10 * s, np.zeros(len(s))])
+    gap = np.linalg.norm(probe[:, None] - fine[None], axis=2).min(axis=1)
+    assert gap.max() <= 1.0
+
+
+def test_farthest_point_of_a_triangle_found_between_its_lattice_points() -> None:
+    """A facet over three small triangles at its corners: its farthest point (5, 5), 7.07 from each,
+    lies between the points of a lattice of order 3 (which find 4.71); the finer pass finds it."""
+    from flatten_cli.distance import TriangleSearch, farthest_on_triangles, lattice_points
+
+    facet = np.array([[0.0, 0, 0], [10, 0, 0], [0, 10, 0]])
+    small = np.array([[0, 0, 0], [0.01, 0, 0], [0, 0.01, 0]])
+    corners = np.stack([small + c for c in facet])
+    search = TriangleSearch(corners)
+    f = np.array([[0, 1, 2]])
+    lattice = float(search.distances(lattice_points(facet, f, 3)).max())
+    assert lattice < 5.0
+    found = farthest_on_triangles(search, facet, f, spacing=0.2, order=3)
+    assert found.shape == (1,) and 7.07 - 0.15 <= found[0] <= np.sqrt(50) + 1e-9

@@ -367,6 +367,47 @@ def test_two_slivers_on_one_facet_are_both_flipped() -> None:
     assert (nb >= 0).sum() == 4  # two inner edges, oriented alike on both sides
 
 
+def test_a_sliver_along_the_rim_is_dropped() -> None:
+    """A sliver whose longest edge is on the rim has no neighbour to flip with; as a piece of its own
+    its long side would run a hair from its short ones (CGAL's ALSTOM_TEST4 at 1 %). It goes, its
+    corner joins the rim, and what it covered lies within its height of the facets beside it."""
+    from flatten_cli.meshes.simplify import drop_rim_slivers
+
+    # a fan of two facets under a corner 0.03 above the rim edge 0 -> 1: the sliver (0, 1, 4)
+    v = np.array([[0, 0, 0], [10, 0, 0], [10, 5, 0], [0, 5, 0], [5, 0.03, 0]], dtype=float)
+    f = np.array([[0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]])
+    kept = drop_rim_slivers(v, f, 0.1)
+    assert kept.tolist() == f[1:].tolist()
+    assert drop_rim_slivers(v, f, 0.02) is f  # higher than asked: kept
+    # a sliver whose corner is on the rim already would leave that corner on it twice: kept
+    notched = f[[0, 1, 3]]  # (without the facet 2, 3, 4 the corner 4 is on the rim)
+    assert drop_rim_slivers(v, notched, 0.1) is notched
+
+
+def test_an_open_cube_reports_the_deviation_its_corners_have(tmp_path: Path) -> None:
+    """Ten big triangles: whatever divides them, the report's largest deviation is what dense samples
+    of the input find (a field's bands cut the corners by 1.6 where their own figure said 1.1)."""
+    from flatten_cli.check import read_stripes
+    from flatten_cli.distance import surface_samples
+
+    v = np.array([[0, 0, 0], [100, 0, 0], [100, 100, 0], [0, 100, 0], [100, 0, 100], [100, 100, 100],
+                  [0, 100, 100], [0, 0, 100]], dtype=float)
+    f = np.array([[0, 1, 2], [0, 2, 3], [1, 4, 2], [2, 4, 5], [2, 5, 6], [2, 6, 3], [5, 4, 7], [5, 7, 6],
+                  [6, 7, 3], [3, 7, 0]])
+    path = tmp_path / "open_cube.obj"
+    path.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in v) + "".join(f"f {a + 1} {b + 1} {c + 1}\n"
+                                                                            for a, b, c in f))
+    out = tmp_path / "out"
+    assert runner.invoke(app, ["run", str(path), "-o", str(out), "-t", "1%", "--quiet"]).exit_code == 0
+    report = json.loads((out / "open_cube" / "open_cube.report.json").read_text())
+    stripes = read_stripes(out / "open_cube" / "open_cube.stripes.obj")
+    dense = surface_samples(v, f, 0.5)  # (a lattice 0.5 apart on every triangle)
+    measured = max(float(TriangleSearch(stripes.v[stripes.tri_v]).distances(dense).max()),
+                   float(TriangleSearch(v[f]).distances(surface_samples(stripes.v, stripes.tri_v, 0.5)).max()))
+    assert measured <= report["summary"]["max_deviation"] * (1 + 1e-6) + 1e-9
+    assert report["summary"]["max_deviation"] <= max(1.3 * measured, measured + 0.1 * report["tolerance"])
+
+
 def test_a_sliver_folded_back_over_its_neighbour_is_flipped() -> None:
     """A rim sliver standing up from its neighbour and leaning back over it (its quadrangle is not
     convex in its mean plane): the flip lays two facets beside its corner, facing the neighbour's way."""

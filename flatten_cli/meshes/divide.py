@@ -14,12 +14,12 @@ from typing import Any
 
 import numpy as np
 
-from ..distance import TriangleSearch, lattice_points
+from ..distance import TriangleSearch, farthest_on_triangles, lattice_points, surface_samples
 from ..errors import InputError
 from ..model import FlatPiece, PieceStats
 from ..options import Options
 from .clean import CleanMesh, clean_mesh, collapse_short_edges, edge_table
-from .simplify import Simplified, simplify_within
+from .simplify import SAMPLE_SPACING, Simplified, simplify_within
 from .unfold import GrownPiece, crease_edges, grow_pieces, guide_field
 
 __all__ = ["FacetDivision", "divide_into_facets", "facet_pieces", "sections_may_serve", "BAND_EDGES"]
@@ -289,9 +289,9 @@ def facet_pieces(division: FacetDivision, options: Options, offset: int = 0, pre
     per = (order + 1) * (order + 2) // 2
     lattice = lattice_points(v3, f3, order)
     surface = TriangleSearch(mesh.vertices[mesh.faces])
-    to_surface = surface.distances(lattice).reshape(len(f3), per).max(axis=1)
+    to_surface = farthest_on_triangles(surface, v3, f3, SAMPLE_SPACING * options.tolerance, order)
     # every point of the input to the facets: its distance, and the piece of the nearest facet
-    probe = np.vstack([mesh.vertices, mesh.vertices[mesh.faces].mean(axis=1)])
+    probe = surface_samples(mesh.vertices, mesh.faces, SAMPLE_SPACING * options.tolerance)
     cover = TriangleSearch(v3[f3]).distances(probe)
     from scipy.spatial import cKDTree
 

@@ -145,7 +145,7 @@ def _sections_candidate(cleaned: Any, division: Any, options: Options) -> tuple[
     if not sections_may_serve(division, axis, seam_vector(options.seam.value)):
         return None, "sections: a dry run on the facets left part of the mesh uncovered, or creases run along the axis"
     result = _stripe_parts(cleaned, options, whole_only=True)
-    reach = _reach(result, division.reference)
+    reach = _reach(result, division.reference, options.tolerance)
     facets_win = result.junctions and len(division.pieces) <= JUNCTION_PIECES * len(result.pieces)
     if result.complete and reach <= options.tolerance and not facets_win:
         return result, ""
@@ -180,7 +180,7 @@ def _field_candidate(cleaned: Any, division: Any, options: Options) -> tuple[Par
         return None, "field: a stripe outside tolerance"
     if len(result.pieces) > FIELD_PIECES * len(division.pieces):
         return None, f"field: {len(result.pieces)} pieces, the facets {len(division.pieces)}"
-    reach = _reach(result, division.reference)
+    reach = _reach(result, division.reference, options.tolerance)
     if reach > options.tolerance:
         return None, f"field: a point of the mesh {reach:.4g} from every piece"
     unequal = _seam_mismatch(result.points_3d, result.pieces, options.tolerance)
@@ -190,23 +190,47 @@ def _field_candidate(cleaned: Any, division: Any, options: Options) -> tuple[Par
     return result, ""
 
 
-def _reach(result: PartsResult, mesh: Any) -> float:
-    """The largest distance between the pieces and the mesh, both ways (its vertices and centres
+def _reach(result: PartsResult, mesh: Any, tolerance: float) -> float:
+    """The largest distance between the pieces and the mesh, both ways (the mesh's surface samples
     to the pieces, a lattice of points over every triangle of the pieces to the mesh), exact: a
-    check of the stripes' own measurement, which follows the sections and cannot see what they miss (a fin, a flap)."""
-    triangles = np.vstack([result.points_3d[p.vertex_ids][p.triangles] for p in result.pieces])
-    return _reach_of(triangles, mesh.vertices, mesh.faces)
+    check of the stripes' own measurement, which follows the sections and cannot see what they miss
+    (a fin, a flap, the inside of a long triangle). Each piece's figures are raised to what is found
+    nearest it (a cube's corner cut by a field's band: 1.6 where the band measured 1.1)."""
+    per_piece = [result.points_3d[p.vertex_ids][p.triangles] for p in result.pieces]
+    owner = np.repeat(np.arange(len(per_piece)), [len(t) for t in per_piece])
+    found = _reach_of(np.vstack(per_piece), mesh.vertices, mesh.faces, tolerance, owner, len(per_piece))
+    for piece, worst in zip(result.pieces, found, strict=True):
+        if worst > piece.stats.max_deviation:
+            piece.stats = dataclasses.replace(piece.stats, max_deviation=float(worst),
+                                              within_tolerance=piece.stats.within_tolerance and worst <= tolerance)
+    return float(found.max(initial=0.0))
 
 
-def _reach_of(triangles: np.ndarray, v: np.ndarray, f: np.ndarray) -> float:
-    """_reach between pieces' triangles (m, 3, 3) and the faces f of a mesh (only the vertices they use)."""
-    from ..distance import TriangleSearch, lattice_points
+def _reach_of(triangles: np.ndarray, v: np.ndarray, f: np.ndarray, tolerance: float,
+              owner: np.ndarray | None = None, count: int = 1) -> np.ndarray:
+    """_reach between pieces' triangles (m, 3, 3) and the faces f of a mesh: (count,) the largest
+    distance nearest each piece, by the triangles' owner (m,) (one piece where none is given)."""
+    from scipy.spatial import cKDTree
 
-    covered = TriangleSearch(triangles).distances(np.vstack([v[np.unique(f)], v[f].mean(axis=1)]))
+    from ..distance import TriangleSearch, farthest_on_triangles, lattice_points, surface_samples
+    from .simplify import SAMPLE_SPACING
+
+    owner = np.zeros(len(triangles), dtype=np.int64) if owner is None else owner
+    samples = surface_samples(v, f, SAMPLE_SPACING * tolerance)
+    covered = TriangleSearch(triangles).distances(samples)
     corners = triangles.reshape(-1, 3)
     on_pieces = lattice_points(corners, np.arange(len(corners)).reshape(-1, 3), order=3)
-    hugged = TriangleSearch(v[f]).distances(on_pieces)
-    return float(max(covered.max(), hugged.max()))
+    per = len(on_pieces) // max(len(triangles), 1)
+    hugged = farthest_on_triangles(TriangleSearch(v[f]), corners, np.arange(len(corners)).reshape(-1, 3),
+                                   SAMPLE_SPACING * tolerance, order=3)
+    out = np.zeros(count)
+    np.maximum.at(out, owner, hugged)
+    if count > 1:
+        _, nearest = cKDTree(on_pieces).query(samples)
+        np.maximum.at(out, owner[nearest // per], covered)
+    else:
+        out[0] = max(out[0], float(covered.max(initial=0.0)))
+    return out
 
 
 JUNCTION_PIECES = 1.5  # facets over sections with junctions while they need at most this many times the pieces
@@ -344,8 +368,8 @@ def _assemble(data: Any, parts: list[Part], division: dict[str, Any], options: O
                     a, b, x, y = unequal
                     raise _PartRejected(f"the seam of {a} and {b} is {x:.4g} long on one side, {y:.4g} on the other")
                 slicer = part.surface.slicer
-                reach = _reach_of(np.vstack([pts[p.vertex_ids - total][p.triangles] for p in group]),
-                                  slicer.vertices, slicer.faces)
+                reach = float(_reach_of(np.vstack([pts[p.vertex_ids - total][p.triangles] for p in group]),
+                                        slicer.vertices, slicer.faces, options.tolerance)[0])
                 if reach > options.tolerance + part.margin:  # (margin: what the mesh striped may lie off the input)
                     raise _PartRejected(f"a point of the mesh {reach:.4g} from every piece of {part.name}")
             flattened[id(part)] = (stripes, pts, total, range(len(pieces), len(pieces) + len(group)))

@@ -13,10 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..distance import TriangleSearch, lattice_points, lattice_weights
+from ..distance import TriangleSearch, farthest_on_triangles, lattice_points, lattice_weights, surface_samples
 from .clean import CleanMesh
 
-__all__ = ["Simplified", "simplify_within", "split_peaks", "flip_slivers", "snap_to_rim", "snap_to_tips", "BUDGET"]
+__all__ = ["Simplified", "simplify_within", "split_peaks", "flip_slivers", "drop_rim_slivers", "snap_to_rim",
+           "snap_to_tips", "BUDGET", "SAMPLE_SPACING"]
 
 RIM_FRACTION = 0.25  # a facets' rim corner farther than this share of the tolerance out past the input's rim goes on it
 _RIM_STEPS = np.array([1.0, 0.75, 0.5, 0.25])  # shares of the way a corner is moved, tried in turn
@@ -25,7 +26,9 @@ TIP_FRACTION = 0.25  # an input vertex this share of the tolerance off the facet
 TIP_ISOLATION = 1.5  # ... and this many times as far as each of its neighbours is a tip (a horn's point)
 TIP_TOP = 0.75  # ... if it is at least this share of the farthest (the deviation's points: a corner moved elsewhere
 #   on a thin part made two sheets' facets cross, the mannequin-devil at 0.5 % failed the seam test)
+RIM_SLIVER_FRACTION = 0.1  # a facet along the rim lower than this share of the tolerance is dropped
 SLIVER_FRACTION = 0.25  # a facet lower than this share of the tolerance is flipped (the seam check's reach is 1/20)
+SAMPLE_SPACING = 0.25  # the input is measured at points this share of the tolerance apart (and its vertices)
 BUDGET = 0.8  # share of the tolerance the facets may use; the rest covers what sampling misses
 _PRE_SIMPLIFY = (200_000, 40_000)  # a larger mesh is first simplified to these sizes, each measured once
 BOUNDARY_WEIGHT = 100.0  # VTK's weight of an open boundary's constraint planes (1 lets a scan's rim erode)
@@ -58,9 +61,13 @@ class Simplified:
     from_surface: float  # largest distance of the input's points to the facets
 
 
-def _surface_points(mesh: CleanMesh) -> np.ndarray:
-    v, f = mesh.vertices, mesh.faces
-    return np.vstack([v, v[f].mean(axis=1)])
+def _hug(search: TriangleSearch, v: np.ndarray, f: np.ndarray, tolerance: float) -> float:
+    """The largest distance of the facets (v, f) to the input held by search."""
+    return float(farthest_on_triangles(search, v, f, SAMPLE_SPACING * tolerance).max(initial=0.0))
+
+
+def _surface_points(mesh: CleanMesh, tolerance: float) -> np.ndarray:
+    return surface_samples(mesh.vertices, mesh.faces, SAMPLE_SPACING * tolerance)
 
 
 def _islands(v: np.ndarray, f: np.ndarray) -> np.ndarray:
@@ -178,6 +185,41 @@ def flip_slivers(v: np.ndarray, f: np.ndarray, min_height: float) -> np.ndarray:
         f[sliver[ok]] = first[ok, 0]
         f[g[ok]] = first[ok, 1]
     return f
+
+
+def drop_rim_slivers(v: np.ndarray, f: np.ndarray, min_height: float) -> np.ndarray:
+    """Faces (t', 3) without the slivers along the rim: a facet whose longest edge is on the rim,
+    whose corner opposite lies within min_height of that edge, and whose two other edges are
+    inside the facets (the corner then joins the rim: a facet does not hang by one corner).
+
+    Such a sliver has no neighbour to flip with, and as a piece of its own its outline's long
+    side runs a hair from its two short ones, along the neighbouring piece's outline: no seam
+    could be sewn (CGAL's ALSTOM_TEST4 at 1 %: a 17 mm sliver 0.04 mm high). What it covered
+    lies within min_height of its neighbours' edges.
+    """
+    from .clean import edge_table
+
+    p = v[f]
+    lengths = np.linalg.norm(np.roll(p, -1, axis=1) - p, axis=2)  # edge k: corner k -> k + 1
+    height = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1) / np.maximum(
+        lengths.max(axis=1), 1e-300)
+    longest = lengths.argmax(axis=1)
+    _, _, nb = edge_table(f)
+    rows = np.arange(len(f))
+    sliver = (height < min_height) & (nb[rows, longest] < 0)
+    sliver &= (nb[rows, (longest + 1) % 3] >= 0) & (nb[rows, (longest + 2) % 3] >= 0)
+    if not sliver.any():
+        return f
+    rim = np.zeros(len(v), dtype=bool)
+    rim[_rim_edges(f).ravel()] = True
+    sliver &= ~rim[f[rows, (longest + 2) % 3]]  # (else its corner would be on the rim twice)
+    # two slivers side by side: the thinner goes, the other is judged again next time
+    ok = sliver.copy()
+    for k in (1, 2):
+        beside = nb[rows, (longest + k) % 3]
+        thinner = (height[beside] < height) | ((height[beside] == height) & (beside < rows))
+        ok &= ~(sliver[beside] & thinner)
+    return f if not ok.any() else f[~ok]
 
 
 def snap_to_rim(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, search: TriangleSearch, reach: float) -> np.ndarray:
@@ -311,11 +353,12 @@ def split_peaks(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, search: TriangleS
     from .clean import edge_table
 
     out_v, out_f = v, f
+    points = _surface_points(mesh, tolerance)
     for _ in range(_PEAK_ROUNDS):
         if len(out_f) <= PEAK_COUNT:
             break
         margin = PEAK_MARGIN * tolerance
-        splits = _input_peaks(out_v, out_f, mesh, margin) + _facet_peaks(out_v, out_f, mesh, search, margin)
+        splits = _input_peaks(out_v, out_f, points, margin) + _facet_peaks(out_v, out_f, mesh, search, margin)
         if not splits:
             break
         _, _, neighbours = edge_table(out_f)
@@ -351,10 +394,10 @@ def _facet_peaks(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, search: Triangle
     return [(t, point, weights[int(np.argmax(fine[row]))]) for (t, row), point in zip(peaks, on_input, strict=True)]
 
 
-def _input_peaks(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, margin: float) -> list:
+def _input_peaks(v: np.ndarray, f: np.ndarray, points: np.ndarray, margin: float) -> list:
     """(facet, point, barycentric) for the input's points farthest from the facets, where they are a
-    lonely peak: the farthest point near each of the few facets they are nearest, put in it."""
-    points = _surface_points(mesh)
+    lonely peak: the farthest point near each of the few facets they are nearest, put in it.
+    points: the input's surface samples."""
     d = TriangleSearch(v[f]).distances(points)
     top = float(d.max())
     near = np.flatnonzero(d >= min(PEAK_SHARE * top, top - margin))
@@ -489,7 +532,7 @@ def simplify_within(mesh: CleanMesh, tolerance: float, moved: float = 0.0, share
 
     v, f = mesh.vertices, mesh.faces
     search = TriangleSearch(v[f])  # the input as measured by both passes
-    points = _surface_points(mesh)
+    points = _surface_points(mesh, tolerance)
     rng = np.random.default_rng(0)
     probe = points if len(points) <= _PROBE else points[rng.choice(len(points), _PROBE, replace=False)]
     import copy
@@ -518,7 +561,7 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
     best: tuple[np.ndarray, np.ndarray, float, float] = (v, f, 0.0, 0.0)
     lo, hi = 4.0, float(len(base_f))  # triangles kept: hi is known good
     base_search = search if base_f is f else TriangleSearch(base_v[base_f])
-    base_probe = probe if base_f is f else _surface_points(CleanMesh(base_v, base_f, mesh.diagonal))
+    base_probe = probe if base_f is f else _surface_points(CleanMesh(base_v, base_f, mesh.diagonal), tolerance)
     if len(base_probe) > _PROBE:
         base_probe = base_probe[rng.choice(len(base_probe), _PROBE, replace=False)]
     if base_f is not f:
@@ -537,11 +580,11 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
             lo = float(keep)
     v2, f2 = best[0], best[1]
     if f2 is not f:  # the whole input measured, against the input itself
-        to_surface = float(search.distances(lattice_points(v2, f2)).max())
+        to_surface = _hug(search, v2, f2, tolerance)
         from_surface = float(TriangleSearch(v2[f2]).distances(points).max())
         if max(to_surface, from_surface) > budget and base_f is not f and max(best[2], best[3]) <= budget:
             v2, f2 = base_v, base_f
-            to_surface = float(search.distances(lattice_points(v2, f2)).max())
+            to_surface = _hug(search, v2, f2, tolerance)
             from_surface = float(TriangleSearch(v2[f2]).distances(points).max())
         if max(to_surface, from_surface) > tolerance:  # the bisection's probe missed something: keep the input
             v2, f2, to_surface, from_surface = v, f, 0.0, 0.0
@@ -550,7 +593,7 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
     if f2 is not f:  # corners out past the input's rim put back on it: measured again
         snapped = snap_to_rim(v2, f2, mesh, search, RIM_FRACTION * tolerance)
         if snapped is not v2:
-            after = (float(search.distances(lattice_points(snapped, f2)).max()),
+            after = (_hug(search, snapped, f2, tolerance),
                      float(TriangleSearch(snapped[f2]).distances(points).max()))
             if max(after) <= max(to_surface, from_surface):  # else the facets stay as they were measured
                 v2, (to_surface, from_surface) = snapped, after
@@ -559,7 +602,7 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
         tipped = snap_to_tips(v2, f2, mesh, TIP_FRACTION * tolerance, fixed)
         if tipped is v2:
             break
-        after = (float(search.distances(lattice_points(tipped, f2)).max()),
+        after = (_hug(search, tipped, f2, tolerance),
                  float(TriangleSearch(tipped[f2]).distances(points).max()))
         if max(after) >= max(to_surface, from_surface):  # else the facets stay as they were measured
             break
@@ -568,17 +611,23 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
     if f2 is not f:  # lonely peaks of the deviation split at their farthest points: measured again
         peaked_v, peaked_f = split_peaks(v2, f2, mesh, search, tolerance, shared_rim)
         if peaked_f is not f2:
-            after = (float(search.distances(lattice_points(peaked_v, peaked_f)).max()),
+            after = (_hug(search, peaked_v, peaked_f, tolerance),
                      float(TriangleSearch(peaked_v[peaked_f]).distances(points).max()))
             if max(after) <= max(to_surface, from_surface):  # else the facets stay as they were measured
                 v2, f2, (to_surface, from_surface) = peaked_v, peaked_f, after
     if f2 is not f:  # slivers flipped with their neighbours: measured again
         flipped = flip_slivers(v2, f2, SLIVER_FRACTION * tolerance)
         if not np.array_equal(flipped, f2):
-            after = (float(search.distances(lattice_points(v2, flipped)).max()),
+            after = (_hug(search, v2, flipped, tolerance),
                      float(TriangleSearch(v2[flipped]).distances(points).max()))
             # (facets kept over budget, within the tolerance, need not get worse to be flipped)
             if max(after) <= max(budget, to_surface, from_surface):  # else they stay as they were measured
                 f2, (to_surface, from_surface) = flipped, after
+        dropped = drop_rim_slivers(v2, f2, RIM_SLIVER_FRACTION * tolerance)
+        if dropped is not f2:  # slivers along the rim dropped: measured again
+            after = (_hug(search, v2, dropped, tolerance),
+                     float(TriangleSearch(v2[dropped]).distances(points).max()))
+            if max(after) <= max(budget, to_surface, from_surface):
+                f2, (to_surface, from_surface) = dropped, after
     used, f2 = np.unique(f2, return_inverse=True)
     return Simplified(v2[used], f2.reshape(-1, 3), max(to_surface, from_surface), to_surface, from_surface)
