@@ -353,7 +353,8 @@ def split_peaks(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, search: TriangleS
     from .clean import edge_table
 
     out_v, out_f = v, f
-    points = _surface_points(mesh, tolerance)
+    # the input's corners and centres: a point inside a long triangle split in made spikes (a teapot at 1 %)
+    points = np.vstack([mesh.vertices, mesh.vertices[mesh.faces].mean(axis=1)])
     for _ in range(_PEAK_ROUNDS):
         if len(out_f) <= PEAK_COUNT:
             break
@@ -397,7 +398,7 @@ def _facet_peaks(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, search: Triangle
 def _input_peaks(v: np.ndarray, f: np.ndarray, points: np.ndarray, margin: float) -> list:
     """(facet, point, barycentric) for the input's points farthest from the facets, where they are a
     lonely peak: the farthest point near each of the few facets they are nearest, put in it.
-    points: the input's surface samples."""
+    points: the input's points to measure."""
     d = TriangleSearch(v[f]).distances(points)
     top = float(d.max())
     near = np.flatnonzero(d >= min(PEAK_SHARE * top, top - margin))
@@ -532,9 +533,10 @@ def simplify_within(mesh: CleanMesh, tolerance: float, moved: float = 0.0, share
 
     v, f = mesh.vertices, mesh.faces
     search = TriangleSearch(v[f])  # the input as measured by both passes
-    points = _surface_points(mesh, tolerance)
+    points = _surface_points(mesh, tolerance)  # what the facets are accepted by
+    corners = np.vstack([v, v[f].mean(axis=1)])  # what the bisection steers by (it is measured again on points)
     rng = np.random.default_rng(0)
-    probe = points if len(points) <= _PROBE else points[rng.choice(len(points), _PROBE, replace=False)]
+    probe = corners if len(corners) <= _PROBE else corners[rng.choice(len(corners), _PROBE, replace=False)]
     import copy
 
     found = _simplify(mesh, tolerance, moved, False, search, points, probe, copy.deepcopy(rng), shared_rim)
@@ -561,7 +563,7 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
     best: tuple[np.ndarray, np.ndarray, float, float] = (v, f, 0.0, 0.0)
     lo, hi = 4.0, float(len(base_f))  # triangles kept: hi is known good
     base_search = search if base_f is f else TriangleSearch(base_v[base_f])
-    base_probe = probe if base_f is f else _surface_points(CleanMesh(base_v, base_f, mesh.diagonal), tolerance)
+    base_probe = probe if base_f is f else np.vstack([base_v, base_v[base_f].mean(axis=1)])
     if len(base_probe) > _PROBE:
         base_probe = base_probe[rng.choice(len(base_probe), _PROBE, replace=False)]
     if base_f is not f:
