@@ -219,15 +219,14 @@ def _reach_of(triangles: np.ndarray, v: np.ndarray, f: np.ndarray, tolerance: fl
     samples = surface_samples(v, f, SAMPLE_SPACING * tolerance)
     covered = TriangleSearch(triangles).distances(samples)
     corners = triangles.reshape(-1, 3)
-    on_pieces = lattice_points(corners, np.arange(len(corners)).reshape(-1, 3), order=3)
-    per = len(on_pieces) // max(len(triangles), 1)
-    hugged = farthest_on_triangles(TriangleSearch(v[f]), corners, np.arange(len(corners)).reshape(-1, 3),
-                                   SAMPLE_SPACING * tolerance, order=3)
+    each = np.arange(len(corners)).reshape(-1, 3)
+    hugged = farthest_on_triangles(TriangleSearch(v[f]), corners, each, SAMPLE_SPACING * tolerance, order=3)
     out = np.zeros(count)
     np.maximum.at(out, owner, hugged)
-    if count > 1:
+    if count > 1:  # each sample's distance goes to the piece of its nearest lattice point
+        on_pieces = lattice_points(corners, each, order=3)
         _, nearest = cKDTree(on_pieces).query(samples)
-        np.maximum.at(out, owner[nearest // per], covered)
+        np.maximum.at(out, owner[nearest // (len(on_pieces) // len(triangles))], covered)
     else:
         out[0] = max(out[0], float(covered.max(initial=0.0)))
     return out
