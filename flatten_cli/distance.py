@@ -189,8 +189,9 @@ def farthest_on_triangles(search: TriangleSearch, vertices: np.ndarray, faces: n
     """(t,) the largest distance from each triangle to what ``search`` holds, by a lattice of the
     given order, then a lattice about ``spacing`` fine on the triangles that may hide more.
 
-    The distance moves by at most as much as the point does, so a triangle's largest distance is
-    at most its lattice's largest plus the lattice's spacing: the triangles where that bound passes
+    The distance moves by at most as much as the point does, so a triangle's largest distance is at
+    most its lattice's largest plus how far a point can be from the lattice (a cell's circumradius, at
+    most the longest edge over order times the square root of 3): the triangles where that bound passes
     the largest found are measured again finely, the likeliest first, up to ``budget`` points (a
     low-poly pig's facets at 0.6 tolerances apart gave 0.0039 where samples found 0.0058).
     """
@@ -201,7 +202,7 @@ def farthest_on_triangles(search: TriangleSearch, vertices: np.ndarray, faces: n
     out = search.distances(lattice_points(v, f, order)).reshape(len(f), per).max(axis=1)
     p = v[f]
     longest = np.linalg.norm(np.roll(p, -1, axis=1) - p, axis=2).max(axis=1)
-    bound = out + longest / order
+    bound = out + longest / (np.sqrt(3.0) * order)  # (a lattice cell's farthest point from its corners)
     fine = np.minimum(np.ceil(longest / max(spacing, 1e-300)).astype(np.int64), 64)
     doubt = np.flatnonzero((bound > out.max()) & (fine > order))
     doubt = doubt[np.argsort(-bound[doubt])]
