@@ -482,6 +482,43 @@ def test_two_patches_meeting_at_t_junctions_are_zipped_into_one_seam(tmp_path: P
     assert_check_passes(tmp_path / "out", path, tolerance)
 
 
+def _area(v: np.ndarray, f: np.ndarray) -> float:
+    return float(0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1).sum())
+
+
+def test_a_sliver_along_the_rim_is_not_zipped_into_its_own_edge() -> None:
+    """Stitching cracks puts rim vertices into the rim edges of the other side; a rim sliver's own
+    corner within the reach of its own long edge is no such vertex (CGAL's b9_mesh lost a triangle
+    3.4 mm from everything that way, its split triangles having no area)."""
+    # a square with a notch cut from its top down to z, 0.02 above the rim edge x -> y below it
+    x, y, z, left, right, notch_left, notch_right = range(7)
+    v = np.array([[0, 0, 0], [10, 0, 0], [5, 0.02, 0], [0, 5, 0], [10, 5, 0], [4.9, 5, 0], [5.1, 5, 0]])
+    f = np.array([[x, y, z], [x, z, notch_left], [x, notch_left, left], [z, y, right], [z, right, notch_right]])
+    cleaned = clean_mesh(v, f, crack=0.1)
+    assert _area(cleaned.vertices, cleaned.faces) == pytest.approx(_area(v, f))
+    assert len(cleaned.faces) == 5
+
+
+def test_a_finely_sampled_crack_is_stitched_pair_by_pair() -> None:
+    """Two sheets meeting along a crack 0.01 wide, each side sampled every 0.05 (finer than the reach
+    0.2): every vertex merges with its twin only, not along the whole chain of near pairs."""
+    x = np.linspace(0.0, 10.0, 201)
+    top = np.column_stack([x, np.full_like(x, 0.005), np.zeros_like(x)])
+    bottom = np.column_stack([x, np.full_like(x, -0.005), np.zeros_like(x)])
+    far_top = top + [0, 1, 0]
+    far_bottom = bottom - [0, 1, 0]
+    v = np.vstack([top, far_top, bottom, far_bottom])
+    n = len(x)
+    quads = [(k, k + 1, n + k + 1, n + k) for k in range(n - 1)]  # the top sheet, y from 0.005 to 1.005
+    quads += [(2 * n + k + 1, 2 * n + k, 3 * n + k, 3 * n + k + 1) for k in range(n - 1)]
+    f = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
+    cleaned = clean_mesh(v, f, crack=0.2)
+    assert len(cleaned.vertices) == 3 * n  # the crack's two rows are one
+    assert _area(cleaned.vertices, cleaned.faces) == pytest.approx(2 * 10 * 1.005)  # (each side half the gap)
+    _, _, nb = edge_table(cleaned.faces)
+    assert (nb < 0).sum() == 2 * (n - 1) + 4  # only the far rims and the ends are open
+
+
 def test_a_fin_root_over_another_parts_edge_is_put_into_it() -> None:
     from flatten_cli.meshes.divide import rims_into_edges
 

@@ -203,9 +203,10 @@ def _unique_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _stitch_cracks(v: np.ndarray, f: np.ndarray, gap: float) -> tuple[np.ndarray, np.ndarray]:
-    """Boundary vertices within `gap` of each other merged at their mean position, where they lie
-    on two sides of a crack: on different boundary loops, or at least 4 x gap apart along one (a
-    finely sampled rim has its neighbours within the gap too, and stays as it is)."""
+    """Boundary vertices within `gap` of each other merged in pairs at their mean position, where they
+    lie on two sides of a crack (on different boundary loops, or at least 4 x gap apart along one: a
+    finely sampled rim has its neighbours within the gap too, and stays as it is) and each is the
+    other's nearest such vertex."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
@@ -222,6 +223,20 @@ def _stitch_cracks(v: np.ndarray, f: np.ndarray, gap: float) -> tuple[np.ndarray
     along = np.minimum(along, loop_length[loop_of[i]] - along)
     crack = (loop_of[i] != loop_of[j]) | (along > 4 * gap)
     i, j = i[crack], j[crack]
+    if len(i) == 0:
+        return v, f
+    # each vertex with its nearest partner only, where that one's nearest is it too: a finely sampled
+    # crack pairs every vertex with several across, and those chains would merge a whole seam into
+    # one point (a CAD export's triangle lost 3.4 mm from the pieces)
+    a, b = np.concatenate([i, j]), np.concatenate([j, i])
+    order = np.lexsort((np.linalg.norm(v[a] - v[b], axis=1), a))
+    a, b = a[order], b[order]
+    first = np.ones(len(a), dtype=bool)
+    first[1:] = a[1:] != a[:-1]
+    nearest = np.full(len(v), -1, dtype=np.int64)
+    nearest[a[first]] = b[first]
+    mutual = nearest[nearest[i]] == i
+    i, j = i[mutual & (nearest[i] == j)], j[mutual & (nearest[i] == j)]
     if len(i) == 0:
         return v, f
     n = len(v)
@@ -281,8 +296,8 @@ def _zip_t_junctions(v: np.ndarray, f: np.ndarray, gap: float) -> np.ndarray:
         for w, found in zip(rim, hits, strict=True):
             for e in set(edge_of[found].tolist()):
                 x, y = ea[e], eb[e]
-                if x == w or y == w:
-                    continue
+                if w in f[face[e]]:
+                    continue  # (its own triangle's corner: a sliver along the rim, split into nothing)
                 d = pb[e] - pa[e]
                 s = float((v[w] - pa[e]) @ d) / max(float(d @ d), 1e-300)
                 if not 0.0 < s < 1.0:
