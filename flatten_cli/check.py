@@ -12,7 +12,8 @@ imported (only a reader of the input surface and the exact distance search):
 - the DXF's OUTLINE polylines are the OBJ's flat pieces (same count, areas and positions), each
   inside a CUT polyline; the SVG is sized in real units with a viewBox and a shape per piece;
 - seams: where two pieces' 3D boundaries run through the same points, the length shared measured
-  on one side equals the length measured on the other;
+  on one side equals the length measured on the other; and the same where they come within a
+  twentieth of the tolerance of each other (what a check by samples takes for a seam);
 - the stripes deviate from the input surface by at most T both ways (samples of the surface to
   the stripes, samples of the stripes to the surface, exact point-to-triangle distances);
 - the report's figures (piece count and entries, areas, maximum deviation) agree with the files.
@@ -195,6 +196,7 @@ _V_LINE = re.compile(rb"^v" + (_SEP + b"(" + _REAL + b")") * 3 + rb"(?:" + _SEP 
 _VT_LINE = re.compile(rb"^vt" + (_SEP + b"(" + _REAL + b")") * 2 + rb"(?:" + _SEP + _REAL + b")?" + _END, re.M)
 _F_LINE = re.compile(rb"^f" + (_SEP + rb"(\d+)/(\d+)(?:/\d*)?") * 3 + _END, re.M)
 _G_LINE = re.compile(rb"^g(?:[ \t]+([^\r\n]*?))?" + _END, re.M)
+NEAR_SEAM_SHARE = 1 / 20  # of the tolerance: boundaries this near each other are taken for a seam
 _EXPECTED = {b"v": "v X Y Z", b"vt": "vt U V", b"f": "f V/VT V/VT V/VT (a triangle)", b"g": "g PIECE_ID"}
 
 
@@ -875,6 +877,10 @@ def check_run(folder: str | Path, surface: str | Path | None = None, tolerance: 
     findings += found
     pairs, length = seam_lengths(stripes.v, boundary, settings.seam_reach * diagonal)
     findings.append(_seam_finding(stripes.names, pairs, length, settings, UNIT_MM[units]))
+    # outlines that come within a twentieth of the tolerance of each other are taken for a seam by
+    # a check that samples (two sheets of a thin lip, overlapping patches): they too must agree
+    pairs, length = seam_lengths(stripes.v, boundary, max(NEAR_SEAM_SHARE * tolerance, settings.seam_reach * diagonal))
+    findings.append(_seam_finding(stripes.names, pairs, length, settings, UNIT_MM[units], near=True))
     if run.dxf is not None:
         findings += _dxf_findings(run.dxf, polygons, units, settings)
     else:
@@ -931,9 +937,10 @@ def _outline_findings(stripes: Stripes, boundary: Boundary,
 
 
 def _seam_finding(names: Sequence[str], pairs: np.ndarray, length: np.ndarray, settings: CheckSettings,
-                  mm_per_unit: float) -> Finding:
+                  mm_per_unit: float, near: bool = False) -> Finding:
+    check = "near-seams" if near else "seams"
     if not len(pairs):
-        return _info("seams", "seams: no two pieces share a boundary in 3D")
+        return _info(check, f"{check}: no two pieces' boundaries {'come near each other' if near else 'meet'} in 3D")
     n = len(names)
     code = pairs[:, 0] * n + pairs[:, 1]
     back = pairs[:, 1] * n + pairs[:, 0]
@@ -948,8 +955,10 @@ def _seam_finding(names: Sequence[str], pairs: np.ndarray, length: np.ndarray, s
     once = (pairs[:, 0] < pairs[:, 1]) | ~found
     failing = int(np.count_nonzero(once & (excess > 0)))
     a, b = names[pairs[worst, 0]], names[pairs[worst, 1]]
-    return _verdict("seams", failing == 0,
-                    f"seams of equal length on both sides ({int(once.sum())} shared boundaries, {failing} unequal;"
+    what = ("outlines within a twentieth of the tolerance of each other of equal length on both sides"
+            if near else "seams of equal length on both sides")
+    return _verdict(check, failing == 0,
+                    f"{what} ({int(once.sum())} shared boundaries, {failing} unequal;"
                     f" worst {a}/{b}: {length[worst]:.4f} vs {other[worst]:.4f}, limit {settings.seam_abs_mm:g} mm"
                     f" + {settings.seam_relative:.2%})")
 

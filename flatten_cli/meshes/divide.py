@@ -79,7 +79,9 @@ def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options
         raise InputError(path, "no triangle of the mesh has any area")
     mesh = clean_mesh(reference.vertices, reference.faces, crack=CRACK_FRACTION * options.tolerance)
     # (not with style lines: there it made a grazing seam on the pebble's belt fail the shared checker)
-    mesh, moved = collapse_short_edges(mesh, 0.0 if options.cuts else SHORT_EDGE_FRACTION * options.tolerance,
+    # (nor on a STEP face: its rim's points are its neighbours' too)
+    short = 0.0 if options.cuts or shared_rim else SHORT_EDGE_FRACTION * options.tolerance
+    mesh, moved = collapse_short_edges(mesh, short,
                                        chain_reach=CHAIN_FRACTION * options.tolerance)
     facets = simplify_within(mesh, options.tolerance, moved=moved, shared_rim=shared_rim)
     if len(facets.faces) > MAX_FACETS:

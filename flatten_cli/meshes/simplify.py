@@ -79,7 +79,7 @@ def _islands(v: np.ndarray, f: np.ndarray) -> np.ndarray:
 
 
 def _collapse(v: np.ndarray, f: np.ndarray, keep: int, island: np.ndarray,
-              open_mesh: bool = False) -> tuple[np.ndarray, np.ndarray]:
+              open_mesh: bool = False, keep_rim: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """About ``keep`` triangles by quadric edge collapse. Parts of the mesh with fewer than
     ISLAND_FACES triangles and ISLAND_SHARE of all (a scan's debris) are kept as they are: a collapse over the whole
     mesh deletes them, and then no reduction at all meets the deviation budget.
@@ -87,6 +87,8 @@ def _collapse(v: np.ndarray, f: np.ndarray, keep: int, island: np.ndarray,
     open_mesh: VTK's quadric decimation with boundary constraints (measured on a range scan: 10k
     facets within 0.38 mm where fast-simplification, which erodes the rim's spikes, leaves 5.5 mm;
     5x slower, and its long facets along a rim can part from a neighbour's at a grazing angle);
+    keep_rim: VTK's vertex decimation, which never deletes a rim vertex (a STEP face's rim is its
+    neighbours' too: a coarser one would meet theirs in only some of its points);
     else fast-simplification."""
     from .clean import clean_mesh
 
@@ -97,7 +99,14 @@ def _collapse(v: np.ndarray, f: np.ndarray, keep: int, island: np.ndarray,
     reduction = 1.0 - max(keep - int(island.sum()), 4) / max(len(bulk), 1)
     if reduction <= 0 or len(bulk) == 0:
         return v, f
-    if open_mesh:
+    if keep_rim:
+        import pyvista as pv
+
+        poly = pv.PolyData(v, np.hstack([np.full((len(bulk), 1), 3), bulk]).ravel())
+        out = poly.decimate_pro(float(reduction), preserve_topology=True, boundary_vertex_deletion=False,
+                                splitting=False)
+        v2, f2 = np.asarray(out.points, dtype=float), np.asarray(out.faces, dtype=np.int64).reshape(-1, 4)[:, 1:]
+    elif open_mesh:
         import pyvista as pv
 
         poly = pv.PolyData(v, np.hstack([np.full((len(bulk), 1), 3), bulk]).ravel())
@@ -540,7 +549,8 @@ def simplify_within(mesh: CleanMesh, tolerance: float, moved: float = 0.0, share
     import copy
 
     found = _simplify(mesh, tolerance, moved, False, search, points, probe, copy.deepcopy(rng), shared_rim)
-    if (len(f) >= SCAN_FACES and len(found.faces) > STUCK_SHARE * len(f) and (edge_table(f)[2] < 0).any()):
+    if (not shared_rim and len(f) >= SCAN_FACES and len(found.faces) > STUCK_SHARE * len(f)
+            and (edge_table(f)[2] < 0).any()):
         constrained = _simplify(mesh, tolerance, moved, True, search, points, probe, rng, shared_rim)
         if len(constrained.faces) < len(found.faces):
             return constrained
@@ -555,7 +565,7 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
     for size in _PRE_SIMPLIFY:  # collapse the bulk first, measured, then bisect on the smaller mesh
         if len(base_f) <= 2 * size:
             continue
-        pv_, pf = _collapse(base_v, base_f, size, _islands(base_v, base_f), open_mesh)
+        pv_, pf = _collapse(base_v, base_f, size, _islands(base_v, base_f), open_mesh, shared_rim)
         t, s = _deviation(pv_, pf, probe, search)
         if max(t, s) >= 0.25 * budget:
             break
@@ -573,7 +583,7 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
         if hi / lo < 1.08:
             break
         keep = int(round(np.sqrt(lo * hi)))
-        v2, f2 = _collapse(base_v, base_f, keep, base_island, open_mesh)
+        v2, f2 = _collapse(base_v, base_f, keep, base_island, open_mesh, shared_rim)
         t, s = _deviation(v2, f2, base_probe, base_search)
         if max(t, s) + spent <= budget:
             hi = float(keep)
@@ -600,6 +610,8 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
             if max(after) <= max(to_surface, from_surface):  # else the facets stay as they were measured
                 v2, (to_surface, from_surface) = snapped, after
     fixed = np.zeros(len(v2), dtype=bool)
+    if shared_rim and len(f2):  # (a rim corner is a neighbour's too: it stays where it is)
+        fixed[_rim_edges(f2).ravel()] = True
     for _ in range(_TIP_ROUNDS if f2 is not f else 0):  # facet corners put on the input's tips: measured again
         tipped = snap_to_tips(v2, f2, mesh, TIP_FRACTION * tolerance, fixed)
         if tipped is v2:
@@ -625,7 +637,7 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
             # (facets kept over budget, within the tolerance, need not get worse to be flipped)
             if max(after) <= max(budget, to_surface, from_surface):  # else they stay as they were measured
                 f2, (to_surface, from_surface) = flipped, after
-        dropped = drop_rim_slivers(v2, f2, RIM_SLIVER_FRACTION * tolerance)
+        dropped = f2 if shared_rim else drop_rim_slivers(v2, f2, RIM_SLIVER_FRACTION * tolerance)
         if dropped is not f2:  # slivers along the rim dropped: measured again
             after = (_hug(search, v2, dropped, tolerance),
                      float(TriangleSearch(v2[dropped]).distances(points).max()))
