@@ -125,6 +125,27 @@ def test_simplification_meets_its_budget_and_collapses_noise() -> None:
     assert (neighbours >= 0).all()  # still closed and consistently oriented
 
 
+def test_a_step_faces_facets_keep_every_point_of_its_rim() -> None:
+    """A STEP face's rim is its neighbours' too: with shared_rim the facets keep all its points (a
+    coarser rim would meet the plane around a knob in only some of them), and still simplify inside."""
+    import pyvista as pv
+
+    m = pv.Sphere(radius=20, theta_resolution=90, phi_resolution=90, end_phi=70).triangulate().clean()
+    mesh = clean_mesh(np.array(m.points), np.array(m.faces).reshape(-1, 4)[:, 1:])
+    rim = np.unique(np.sort(np.vstack([mesh.faces[:, [0, 1]], mesh.faces[:, [1, 2]], mesh.faces[:, [2, 0]]]), axis=1),
+                    axis=0, return_counts=True)
+    edges = rim[0][rim[1] == 1]
+    ring = mesh.vertices[np.unique(edges)]
+    for shared, kept in ((True, len(ring)), (False, None)):
+        facets = simplify_within(mesh, 0.2, shared_rim=shared)
+        assert len(facets.faces) < len(mesh.faces) / 4
+        found = np.linalg.norm(ring[:, None] - facets.vertices[None], axis=2).min(axis=1) < 1e-9
+        if kept is not None:
+            assert found.sum() == kept  # every rim point, where it was
+        else:
+            assert found.sum() < len(ring)  # (quadric collapse thins the rim out)
+
+
 def test_relative_tolerance_is_a_share_of_the_diagonal(tmp_path: Path) -> None:
     path = _box(tmp_path / "box.stl")
     out = tmp_path / "out"
