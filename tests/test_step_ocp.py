@@ -91,11 +91,11 @@ def test_planes_cylinders_and_cones_are_exact_pieces(boss_data) -> None:
 
 
 def test_a_run_passes_flatten_check(boss: Path, tmp_path: Path) -> None:
-    """`flatten check` against the STEP file itself. The knob's facets keep their rim's points (the
-    plane around them has the same ones: before, their coarser rim met it in only some points, 6 pairs
-    failed the shared checker's mating edges). Known defect: where the cone meets the plane below it,
-    outlines within a twentieth of the tolerance measure 20.42 on the plane and 20.62 on the cone
-    (the shared checker flags that pair too)."""
+    """`flatten check` against the STEP file itself, its outlines within a twentieth of the tolerance
+    of each other included: the knob's facets keep their rim's points (the plane around them has the
+    same ones: before, their coarser rim met it in only some points, 6 pairs failed the shared
+    checker's mating edges), and where the cone meets the plane below it each side has the other's
+    points (before: 20.42 on the plane, 20.62 on the cone)."""
     from flatten_cli.check import check_run
 
     out = tmp_path / "out"
@@ -106,9 +106,8 @@ def test_a_run_passes_flatten_check(boss: Path, tmp_path: Path) -> None:
     assert report["summary"]["within_tolerance"] is True
     assert Counter(f["as"] for f in report["surface"]["division"]["faces"]) == {"exact": 18, "facets": 1}
     findings = check_run(out / "boss", surface=boss, tolerance=report["tolerance"])
-    assert not any(f.failed and f.check != "near-seams" for f in findings), "\n".join(f.line for f in findings)
-    near = next(f for f in findings if f.check == "near-seams")
-    assert not near.failed or "worst F16-P1/F18-P1" in near.message, near.line
+    assert not any(f.failed for f in findings), "\n".join(f.line for f in findings)
+    assert any(f.check == "near-seams" and not f.failed for f in findings)
     assert len([f for f in findings if f.check == "deviation" and not f.failed]) == 2
 
 

@@ -19,7 +19,9 @@ from .regions import CapPiece, Part
 __all__ = ["step_parts"]
 
 GRID_FACES = False  # untrimmed freeform faces as stripes of their (u, v) grid, else as facets of their mesh
-SEAM_REACH_SHARE = 1e-3  # a vertex this share of the tolerance from a neighbour's edge lies on it
+SEAM_REACH_SHARE = 0.25  # a vertex this share of the tolerance from a neighbour's edge lies on it: the
+# chords of two faces along their common circle part by up to their sagitta (cad_faces.SAGITTA_SHARE; a fillet
+# torus's band and its cylinder 0.02 mm apart over 21 mm failed the seam test at 1e-3)
 
 
 def _built(cap: CapPiece):
