@@ -18,7 +18,8 @@ try:
 except ImportError:  # no C compiler at install: libigl's AABB tree
     _nearest = None  # type: ignore[assignment]
 
-__all__ = ["closest_points_on_triangles", "points_to_triangles", "TriangleSearch", "lattice_points", "lattice_weights"]
+__all__ = ["closest_points_on_triangles", "points_to_triangles", "TriangleSearch", "lattice_points", "lattice_weights",
+           "surface_samples", "farthest_on_triangles"]
 
 
 def closest_points_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -152,10 +153,19 @@ def lattice_weights(order: int) -> np.ndarray:
 def lattice_points(vertices: np.ndarray, faces: np.ndarray, order: int = 4) -> np.ndarray:
     """Points of a barycentric lattice of the given order on every triangle, corners included:
     (t * (order + 1) * (order + 2) / 2, 3)."""
-    w = lattice_weights(order)
-    a, b, c = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
-    pts = a[:, None] * w[None, :, 0, None] + b[:, None] * w[None, :, 1, None] + c[:, None] * w[None, :, 2, None]
-    return pts.reshape(-1, 3)
+    return _on_triangles(lattice_weights(order), vertices[faces])
+
+
+def _on_triangles(weights: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """(t * m, 3) the points of barycentric weights (m, 3) on each triangle (t, 3, 3), triangle by triangle."""
+    w = weights[None, :, :, None]
+    a, b, c = tri[:, None, 0], tri[:, None, 1], tri[:, None, 2]
+    return (a * w[:, :, 0] + b * w[:, :, 1] + c * w[:, :, 2]).reshape(-1, 3)
+
+
+def _longest_edges(tri: np.ndarray) -> np.ndarray:
+    """(t,) the longest edge of each triangle (t, 3, 3)."""
+    return np.linalg.norm(np.roll(tri, -1, axis=1) - tri, axis=2).max(axis=1)
 
 
 def surface_samples(vertices: np.ndarray, faces: np.ndarray, spacing: float, limit: int = 2_000_000) -> np.ndarray:
@@ -168,7 +178,7 @@ def surface_samples(vertices: np.ndarray, faces: np.ndarray, spacing: float, lim
     """
     v, f = np.asarray(vertices, dtype=float), np.asarray(faces)
     p = v[f]
-    longest = np.linalg.norm(np.roll(p, -1, axis=1) - p, axis=2).max(axis=1) if len(f) else np.zeros(0)
+    longest = _longest_edges(p)
     order = np.ceil(longest / max(spacing, 1e-300)).astype(np.int64) if spacing > 0 else np.ones(len(f), np.int64)
     order = np.minimum(order, 64)
     while True:  # (order + 1)(order + 2) / 2 points, less the corners, on each triangle above order 2
@@ -180,7 +190,7 @@ def surface_samples(vertices: np.ndarray, faces: np.ndarray, spacing: float, lim
     for k in np.unique(order[order > 2]):
         w = lattice_weights(int(k))
         w = w[(w < 1.0 - 1e-12).all(axis=1)]  # (the corners are the vertices)
-        out.append(np.einsum("mk,tkd->tmd", w, p[order == k]).reshape(-1, 3))
+        out.append(_on_triangles(w, p[order == k]))
     return np.vstack(out)
 
 
@@ -199,9 +209,9 @@ def farthest_on_triangles(search: TriangleSearch, vertices: np.ndarray, faces: n
     if len(f) == 0:
         return np.zeros(0)
     per = (order + 1) * (order + 2) // 2
-    out = search.distances(lattice_points(v, f, order)).reshape(len(f), per).max(axis=1)
+    out = search.distances(_on_triangles(lattice_weights(order), v[f])).reshape(len(f), per).max(axis=1)
     p = v[f]
-    longest = np.linalg.norm(np.roll(p, -1, axis=1) - p, axis=2).max(axis=1)
+    longest = _longest_edges(p)
     bound = out + longest / (np.sqrt(3.0) * order)  # (a lattice cell's farthest point from its corners)
     fine = np.minimum(np.ceil(longest / max(spacing, 1e-300)).astype(np.int64), 64)
     doubt = np.flatnonzero((bound > out.max()) & (fine > order))
@@ -211,6 +221,6 @@ def farthest_on_triangles(search: TriangleSearch, vertices: np.ndarray, faces: n
     for k in np.unique(fine[doubt]):
         rows = doubt[fine[doubt] == k]
         w = lattice_weights(int(k))
-        d = search.distances(np.einsum("mk,tkd->tmd", w, p[rows]).reshape(-1, 3)).reshape(len(rows), len(w))
+        d = search.distances(_on_triangles(w, p[rows])).reshape(len(rows), len(w))
         out[rows] = np.maximum(out[rows], d.max(axis=1))
     return out

@@ -72,12 +72,10 @@ def _dxf_marks(path: Path) -> dict[str, list[Any]]:
     from .writers.dxf import ASTM_LAYERS
 
     try:
-        doc = ezdxf.readfile(str(path))  # (half the time of recover's on a run's own, well-formed file)
-    except ezdxf.DXFStructureError:
         try:
+            doc = ezdxf.readfile(str(path))  # (half the time of recover's on a run's own, well-formed file)
+        except ezdxf.DXFStructureError:
             doc, _ = recover.readfile(str(path))
-        except (OSError, ezdxf.DXFError) as exc:
-            raise InputError(path, f"not a readable DXF file ({exc})") from None
     except (OSError, ezdxf.DXFError) as exc:
         raise InputError(path, f"not a readable DXF file ({exc})") from None
     kind_of = {name: kind for kind, name in ASTM_LAYERS.items()}

@@ -207,8 +207,6 @@ def _stitch_cracks(v: np.ndarray, f: np.ndarray, gap: float) -> tuple[np.ndarray
     lie on two sides of a crack (on different boundary loops, or at least 4 x gap apart along one: a
     finely sampled rim has its neighbours within the gap too, and stays as it is) and each is the
     other's nearest such vertex."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
 
     single, loop_of, arc, loop_length, _, _ = _rim_loops(v, f)
@@ -235,17 +233,16 @@ def _stitch_cracks(v: np.ndarray, f: np.ndarray, gap: float) -> tuple[np.ndarray
     first[1:] = a[1:] != a[:-1]
     nearest = np.full(len(v), -1, dtype=np.int64)
     nearest[a[first]] = b[first]
-    mutual = nearest[nearest[i]] == i
-    i, j = i[mutual & (nearest[i] == j)], j[mutual & (nearest[i] == j)]
+    pair = (nearest[i] == j) & (nearest[j] == i)
+    i, j = i[pair], j[pair]
     if len(i) == 0:
         return v, f
-    n = len(v)
-    graph = coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
-    _, label = connected_components(graph, directed=False)
-    sums = np.zeros((label.max() + 1, 3))
-    np.add.at(sums, label, v)
-    size = np.bincount(label)
-    return sums / size[:, None], label[f]
+    # (i < j: j goes into i; the vertices j are left unused, and clean_mesh drops them)
+    out = v.copy()
+    out[i] = 0.5 * (v[i] + v[j])
+    label = np.arange(len(v))
+    label[j] = i
+    return out, label[f]
 
 
 def _rim_loops(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, ...]:

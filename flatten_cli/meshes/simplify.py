@@ -61,9 +61,16 @@ class Simplified:
     from_surface: float  # largest distance of the input's points to the facets
 
 
-def _hug(search: TriangleSearch, v: np.ndarray, f: np.ndarray, tolerance: float) -> float:
-    """The largest distance of the facets (v, f) to the input held by search."""
-    return float(farthest_on_triangles(search, v, f, SAMPLE_SPACING * tolerance).max(initial=0.0))
+def _both_ways(search: TriangleSearch, points: np.ndarray, v: np.ndarray, f: np.ndarray,
+               tolerance: float) -> tuple[float, float]:
+    """(facets to surface, surface to facets): the largest distance of the facets (v, f) to the input
+    held by search, and of the input's points to the facets."""
+    to_surface = float(farthest_on_triangles(search, v, f, SAMPLE_SPACING * tolerance).max(initial=0.0))
+    return to_surface, float(TriangleSearch(v[f]).distances(points).max())
+
+
+def _corners_and_centres(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    return np.vstack([v, v[f].mean(axis=1)])
 
 
 def _surface_points(mesh: CleanMesh, tolerance: float) -> np.ndarray:
@@ -220,7 +227,7 @@ def drop_rim_slivers(v: np.ndarray, f: np.ndarray, min_height: float) -> np.ndar
     if not sliver.any():
         return f
     rim = np.zeros(len(v), dtype=bool)
-    rim[_rim_edges(f).ravel()] = True
+    rim[f[nb < 0]] = rim[np.roll(f, -1, axis=1)[nb < 0]] = True  # (both ends of each rim edge k)
     sliver &= ~rim[f[rows, (longest + 2) % 3]]  # (else its corner would be on the rim twice)
     # two slivers side by side: the thinner goes, the other is judged again next time
     ok = sliver.copy()
@@ -363,7 +370,7 @@ def split_peaks(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, search: TriangleS
 
     out_v, out_f = v, f
     # the input's corners and centres: a point inside a long triangle split in made spikes (a teapot at 1 %)
-    points = np.vstack([mesh.vertices, mesh.vertices[mesh.faces].mean(axis=1)])
+    points = _corners_and_centres(mesh.vertices, mesh.faces)
     for _ in range(_PEAK_ROUNDS):
         if len(out_f) <= PEAK_COUNT:
             break
@@ -520,7 +527,7 @@ def _deviation(v: np.ndarray, f: np.ndarray, probe: np.ndarray, search: Triangle
     if len(f) == 0:
         return np.inf, np.inf
     # a fine mesh is sampled at its corners and centres; coarse facets need the lattice inside them
-    samples = np.vstack([v, v[f].mean(axis=1)]) if len(f) > 20_000 else lattice_points(v, f)
+    samples = _corners_and_centres(v, f) if len(f) > 20_000 else lattice_points(v, f)
     to_surface = float(search.distances(samples).max())
     from_surface = float(TriangleSearch(v[f]).distances(probe).max())
     return to_surface, from_surface
@@ -543,7 +550,7 @@ def simplify_within(mesh: CleanMesh, tolerance: float, moved: float = 0.0, share
     v, f = mesh.vertices, mesh.faces
     search = TriangleSearch(v[f])  # the input as measured by both passes
     points = _surface_points(mesh, tolerance)  # what the facets are accepted by
-    corners = np.vstack([v, v[f].mean(axis=1)])  # what the bisection steers by (it is measured again on points)
+    corners = _corners_and_centres(v, f)  # what the bisection steers by (it is measured again on points)
     rng = np.random.default_rng(0)
     probe = corners if len(corners) <= _PROBE else corners[rng.choice(len(corners), _PROBE, replace=False)]
     import copy
@@ -573,7 +580,7 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
     best: tuple[np.ndarray, np.ndarray, float, float] = (v, f, 0.0, 0.0)
     lo, hi = 4.0, float(len(base_f))  # triangles kept: hi is known good
     base_search = search if base_f is f else TriangleSearch(base_v[base_f])
-    base_probe = probe if base_f is f else np.vstack([base_v, base_v[base_f].mean(axis=1)])
+    base_probe = probe if base_f is f else _corners_and_centres(base_v, base_f)
     if len(base_probe) > _PROBE:
         base_probe = base_probe[rng.choice(len(base_probe), _PROBE, replace=False)]
     if base_f is not f:
@@ -592,12 +599,10 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
             lo = float(keep)
     v2, f2 = best[0], best[1]
     if f2 is not f:  # the whole input measured, against the input itself
-        to_surface = _hug(search, v2, f2, tolerance)
-        from_surface = float(TriangleSearch(v2[f2]).distances(points).max())
+        to_surface, from_surface = _both_ways(search, points, v2, f2, tolerance)
         if max(to_surface, from_surface) > budget and base_f is not f and max(best[2], best[3]) <= budget:
             v2, f2 = base_v, base_f
-            to_surface = _hug(search, v2, f2, tolerance)
-            from_surface = float(TriangleSearch(v2[f2]).distances(points).max())
+            to_surface, from_surface = _both_ways(search, points, v2, f2, tolerance)
         if max(to_surface, from_surface) > tolerance:  # the bisection's probe missed something: keep the input
             v2, f2, to_surface, from_surface = v, f, 0.0, 0.0
     else:
@@ -605,8 +610,7 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
     if f2 is not f:  # corners out past the input's rim put back on it: measured again
         snapped = snap_to_rim(v2, f2, mesh, search, RIM_FRACTION * tolerance)
         if snapped is not v2:
-            after = (_hug(search, snapped, f2, tolerance),
-                     float(TriangleSearch(snapped[f2]).distances(points).max()))
+            after = _both_ways(search, points, snapped, f2, tolerance)
             if max(after) <= max(to_surface, from_surface):  # else the facets stay as they were measured
                 v2, (to_surface, from_surface) = snapped, after
     fixed = np.zeros(len(v2), dtype=bool)
@@ -616,8 +620,7 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
         tipped = snap_to_tips(v2, f2, mesh, TIP_FRACTION * tolerance, fixed)
         if tipped is v2:
             break
-        after = (_hug(search, tipped, f2, tolerance),
-                 float(TriangleSearch(tipped[f2]).distances(points).max()))
+        after = _both_ways(search, points, tipped, f2, tolerance)
         if max(after) >= max(to_surface, from_surface):  # else the facets stay as they were measured
             break
         fixed |= (tipped != v2).any(axis=1)
@@ -625,22 +628,19 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
     if f2 is not f:  # lonely peaks of the deviation split at their farthest points: measured again
         peaked_v, peaked_f = split_peaks(v2, f2, mesh, search, tolerance, shared_rim)
         if peaked_f is not f2:
-            after = (_hug(search, peaked_v, peaked_f, tolerance),
-                     float(TriangleSearch(peaked_v[peaked_f]).distances(points).max()))
+            after = _both_ways(search, points, peaked_v, peaked_f, tolerance)
             if max(after) <= max(to_surface, from_surface):  # else the facets stay as they were measured
                 v2, f2, (to_surface, from_surface) = peaked_v, peaked_f, after
     if f2 is not f:  # slivers flipped with their neighbours: measured again
         flipped = flip_slivers(v2, f2, SLIVER_FRACTION * tolerance)
         if not np.array_equal(flipped, f2):
-            after = (_hug(search, v2, flipped, tolerance),
-                     float(TriangleSearch(v2[flipped]).distances(points).max()))
+            after = _both_ways(search, points, v2, flipped, tolerance)
             # (facets kept over budget, within the tolerance, need not get worse to be flipped)
             if max(after) <= max(budget, to_surface, from_surface):  # else they stay as they were measured
                 f2, (to_surface, from_surface) = flipped, after
         dropped = f2 if shared_rim else drop_rim_slivers(v2, f2, RIM_SLIVER_FRACTION * tolerance)
         if dropped is not f2:  # slivers along the rim dropped: measured again
-            after = (_hug(search, v2, dropped, tolerance),
-                     float(TriangleSearch(v2[dropped]).distances(points).max()))
+            after = _both_ways(search, points, v2, dropped, tolerance)
             if max(after) <= max(budget, to_surface, from_surface):
                 f2, (to_surface, from_surface) = dropped, after
     used, f2 = np.unique(f2, return_inverse=True)
