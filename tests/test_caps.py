@@ -230,3 +230,37 @@ def test_a_slanted_section_turns_to_meet_the_rim_square() -> None:
     # the section itself is kept from where it lies `depth` inside the rim (up to the rim's chords)
     inside = (squared[:, 1] == y)
     assert RADIUS - turned[inside].max() == pytest.approx(depth, abs=0.01)
+
+
+def _rectangle(x0: float, x1: float, y0: float, y1: float):
+    from flatten_cli.meshes.regions import CapPiece
+
+    flat = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+    return CapPiece(np.column_stack([flat, np.zeros(4)]), flat.copy(), np.array([[0, 1, 2], [0, 2, 3]]),
+                    np.arange(4))
+
+
+def test_a_neighbours_vertex_near_an_edges_end_is_sewn_into_it() -> None:
+    """Below a plane cut into two pieces 0.05 from its corner: the piece below takes the cut's end
+    into its edge, though it lies nearer that edge's end than the reach (0.1), so each side of each
+    seam has the same length (before: 1.0 against the wide piece's 0.95)."""
+    from flatten_cli.check import Boundary, seam_lengths
+    from flatten_cli.meshes.cad_faces import sew_seams
+
+    pieces = sew_seams([_rectangle(0, 1, -1, 0), _rectangle(0, 0.05, 0, 1), _rectangle(0.05, 1, 0, 1)], 0.1)
+    below = pieces[0]
+    assert len(below.outline) == 5
+    assert np.isclose(np.linalg.norm(below.points[below.outline] - [0.05, 0, 0], axis=1), 0).sum() == 1
+    tri = below.triangles
+    for i, j in ((0, 1), (1, 2), (2, 0)):  # still an exact isometry
+        assert np.allclose(np.linalg.norm(below.points[tri[:, i]] - below.points[tri[:, j]], axis=1),
+                           np.linalg.norm(below.flat[tri[:, i]] - below.flat[tri[:, j]], axis=1))
+    offsets = np.cumsum([0] + [len(p.points) for p in pieces])
+    points = np.vstack([p.points for p in pieces])
+    edges = np.vstack([np.column_stack([p.outline, np.roll(p.outline, -1)]) + o
+                       for p, o in zip(pieces, offsets, strict=False)])
+    owner = np.concatenate([np.full(len(p.outline), k) for k, p in enumerate(pieces)])
+    pairs, length = seam_lengths(points, Boundary(edges, edges, owner), 1e-6)
+    shared = {tuple(p): float(x) for p, x in zip(pairs.tolist(), length, strict=True)}
+    assert shared[(0, 1)] == pytest.approx(0.05) and shared[(1, 0)] == pytest.approx(0.05)
+    assert shared[(0, 2)] == pytest.approx(0.95) and shared[(2, 0)] == pytest.approx(0.95)

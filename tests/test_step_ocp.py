@@ -90,16 +90,19 @@ def test_planes_cylinders_and_cones_are_exact_pieces(boss_data) -> None:
                 assert cap.max_deviation == 0.0
 
 
-def test_a_run_passes_flatten_check(boss: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("tolerance", ["0.5%", "0.5"])
+def test_a_run_passes_flatten_check(boss: Path, tmp_path: Path, tolerance: str) -> None:
     """`flatten check` against the STEP file itself, its outlines within a twentieth of the tolerance
     of each other included: the knob's facets keep their rim's points (the plane around them has the
     same ones: before, their coarser rim met it in only some points, 6 pairs failed the shared
     checker's mating edges), and where the cone meets the plane below it each side has the other's
-    points (before: 20.42 on the plane, 20.62 on the cone)."""
+    points (before: 20.42 on the plane, 20.62 on the cone). At the default 0.5 mm a plane is cut
+    0.11 mm from a vertex of its hole's polygon: the hole's cylinder takes that point too (before:
+    8.59 on the plane, 8.37 on the cylinder)."""
     from flatten_cli.check import check_run
 
     out = tmp_path / "out"
-    run = subprocess.run([sys.executable, "-m", "flatten_cli", "run", str(boss), "-o", str(out), "-t", "0.5%",
+    run = subprocess.run([sys.executable, "-m", "flatten_cli", "run", str(boss), "-o", str(out), "-t", tolerance,
                           "--quiet"], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     report = json.loads((out / "boss" / "boss.report.json").read_text())

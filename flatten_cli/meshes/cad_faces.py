@@ -579,6 +579,9 @@ def _cone_dev(params: dict[str, Any], rulings: np.ndarray, length: float) -> _De
     return _Development("Cone", params, rulings, flat_at, float(widest * (1 - np.cos(d / 2)).max()))
 
 
+END_SHARE = 0.01  # of the seam reach: a neighbour's vertex this near an edge's end is that end
+
+
 def sew_seams(pieces: list[CapPiece], reach: float) -> list[CapPiece]:
     """Insert into every piece's boundary edges the other pieces' boundary vertices lying on them
     (within reach, away from the edge's ends), so both sides of a seam run through the same points:
@@ -593,6 +596,9 @@ def sew_seams(pieces: list[CapPiece], reach: float) -> list[CapPiece]:
     owner = np.concatenate([np.full(len(e), k) for k, e in enumerate(ends)])
     q = np.vstack(ends)
     tree = cKDTree(q)
+    # nearer an edge's end than this, a neighbour's vertex is that end (a margin of the whole reach
+    # left out a plane's cut 0.11 mm from a hole's polygon vertex, and the seam's lengths differed)
+    end_gap = END_SHARE * reach
     out = []
     for k, piece in enumerate(pieces):
         loop = piece.outline
@@ -602,7 +608,7 @@ def sew_seams(pieces: list[CapPiece], reach: float) -> list[CapPiece]:
         near = tree.query_ball_point(mid, 0.5 * length + reach)
         inserts: dict[int, list[tuple[float, np.ndarray]]] = {}
         for e, cand in enumerate(near):
-            if not cand or length[e] <= 2 * reach:
+            if not cand or length[e] <= 2 * end_gap:
                 continue
             c = np.asarray(cand)
             c = c[owner[c] != k]
@@ -611,7 +617,7 @@ def sew_seams(pieces: list[CapPiece], reach: float) -> list[CapPiece]:
             ab = b[e] - a[e]
             t = ((q[c] - a[e]) @ ab) / (length[e] ** 2)
             d = np.linalg.norm(q[c] - (a[e] + t[:, None] * ab), axis=1)
-            ok = (d <= reach) & (t * length[e] > reach) & ((1 - t) * length[e] > reach)
+            ok = (d <= reach) & (t * length[e] > end_gap) & ((1 - t) * length[e] > end_gap)
             if ok.any():
                 ts = np.unique(np.round(t[ok], 12))
                 inserts[e] = [(float(x), a[e] + x * ab) for x in ts]

@@ -89,6 +89,7 @@ def _sew(parts: list[Part], data: StepInput, options: Options) -> None:
     """The seams between the faces' pieces made to run through the same points (cad_faces.sew_seams),
     and the facet pieces measured against the whole part (_remeasure)."""
     from .cad_faces import sew_seams
+    from .simplify import SAMPLE_SPACING
 
     caps = [(part, k, build(None, end)) for part in parts for k, (end, _, build) in enumerate(part.caps)]
     if not caps:
@@ -96,18 +97,18 @@ def _sew(parts: list[Part], data: StepInput, options: Options) -> None:
     pts = data.points.reshape(-1, 3)
     diagonal = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
     sewn = sew_seams([c for _, _, c in caps], max(SEAM_REACH_SHARE * options.tolerance, 1e-9 * diagonal))
-    _remeasure(sewn, data)
+    _remeasure(sewn, data, SAMPLE_SPACING * options.tolerance)
     for (part, k, _), cap in zip(caps, sewn, strict=True):
         end, name, _ = part.caps[k]
         part.caps[k] = (end, name, _built(cap))
 
 
-def _remeasure(caps: list[CapPiece], data: StepInput) -> None:
-    """A facet piece's deviation as the checkers measure it: its points (corners, edge midpoints,
-    centres) to the whole part, and its own face's mesh points to the nearest piece of any face
-    (the facets of a face measured against that face alone over-state it where they cut a
+def _remeasure(caps: list[CapPiece], data: StepInput, spacing: float) -> None:
+    """A facet piece's deviation as the checkers measure it: the piece, sampled ``spacing`` fine inside
+    its triangles, to the whole part, and its own face's mesh, sampled as finely, to the nearest piece
+    of any face (the facets of a face measured against that face alone over-state it where they cut a
     corner towards the face's neighbour). Exact pieces keep their own, exact figure."""
-    from ..distance import TriangleSearch
+    from ..distance import TriangleSearch, farthest_on_triangles, surface_samples
 
     facet = [c for c in caps if c.level < 0]
     if not facet:
@@ -118,17 +119,22 @@ def _remeasure(caps: list[CapPiece], data: StepInput) -> None:
     part = TriangleSearch(v[t])
     pieces = TriangleSearch(np.vstack([c.points[c.triangles] for c in caps]))
     faces = {f.tag: f for f in data.faces}
-    cover: dict[int, float] = {}
-    for cap in facet:
-        tag = int(-cap.level)
-        if tag not in cover:
-            face = faces[tag]
-            fv, ft = face.mesh_vertices, face.mesh_triangles
-            cover[tag] = float(pieces.distances(np.vstack([fv, fv[ft].mean(axis=1)])).max())
-        tri = cap.points[cap.triangles]
-        probe = np.vstack([cap.points, tri.mean(axis=1), 0.5 * (tri[:, 0] + tri[:, 1]),
-                           0.5 * (tri[:, 1] + tri[:, 2]), 0.5 * (tri[:, 2] + tri[:, 0])])
-        hug = part.distances(probe)
-        cap.max_deviation = max(float(hug.max()), min(cover[tag], cap.max_deviation))
-        cap.mean_deviation = float(hug.mean())
+    cover = {tag: float(pieces.distances(surface_samples(faces[tag].mesh_vertices, faces[tag].mesh_triangles,
+                                                         spacing)).max())
+             for tag in sorted({int(-c.level) for c in facet})}
+    # every facet piece's triangles measured in one pass (one lattice, one budget for the fine samples)
+    first = np.cumsum([0] + [len(c.points) for c in facet])
+    points = np.vstack([c.points for c in facet])
+    triangles = np.vstack([c.triangles + o for c, o in zip(facet, first, strict=False)])
+    counts = [len(c.triangles) for c in facet]
+    hug = farthest_on_triangles(part, points, triangles, spacing)
+    tri = points[triangles]
+    near = part.distances(np.vstack([points, tri.mean(axis=1)]))
+    starts = np.cumsum([0] + counts[:-1])
+    hug_max = np.maximum.reduceat(hug, starts)
+    for k, cap in enumerate(facet):
+        at_points = near[first[k]:first[k + 1]]
+        at_centres = near[len(points) + starts[k]:len(points) + starts[k] + counts[k]]
+        cap.max_deviation = max(float(hug_max[k]), min(cover[int(-cap.level)], cap.max_deviation))
+        cap.mean_deviation = float(np.concatenate([at_points, at_centres]).mean())
         cap.level = 0.0
