@@ -317,6 +317,12 @@ def layout_nest(
 
     # Seeded searches side by side (spyrrow releases the GIL); each is reproducible on its own, so the
     # result does not depend on how many run at once. Then the best few are shortened further.
+    def shortened(seed: int, start):
+        try:
+            return instance.solve(config(seed), initial_solution=start)
+        except ValueError:  # spyrrow re-checks the start on its own simplified shapes and may refuse a feasible one
+            return start
+
     seeds = [settings.seed + k for k in range(max(1, settings.starts))]
     with ThreadPoolExecutor(max(1, min(settings.parallel, len(seeds)))) as pool:
         try:
@@ -324,8 +330,7 @@ def layout_nest(
             for round_ in range(settings.refine if len(found) > 1 else 0):
                 best = sorted(found, key=lambda s: s.width)[:max(1, settings.refined)]
                 restarts = [(settings.seed + 100 * (round_ + 1) + k, b) for k, b in enumerate(best)]
-                found = best + list(pool.map(lambda sb: instance.solve(config(sb[0]), initial_solution=sb[1]),
-                                             restarts))
+                found = best + list(pool.map(lambda sb: shortened(*sb), restarts))
         except RuntimeError as exc:  # spyrrow's own refusal, e.g. a piece it cannot place at all
             raise LayoutError(f"the nesting found no layout ({exc}): a piece about as wide as the sheet leaves "
                               "the solver no room; a slightly wider --sheet-width or a smaller --gap helps") from None
