@@ -162,3 +162,38 @@ def test_librecad_prints_every_flavour(tmp_path, flavor):
     blank = _librecad_pdf(empty, tmp_path).stat().st_size
     printed = _librecad_pdf(tmp_path / "p" / "sphere.dxf", tmp_path / "p").stat().st_size
     assert printed > 10 * blank  # the pieces were drawn, not an empty page
+
+
+def test_a_start_spyrrow_refuses_keeps_its_layout(monkeypatch):
+    """spyrrow re-checks a shortening search's start on its own shapes and may refuse a layout it
+    found itself (the job of the sphere, torus and shoe last: 'Invalid initial_solution'): the layout
+    is kept, no traceback."""
+    import types
+
+    _, ready = _prepared(2)
+    searches = []
+
+    class Solution:
+        def __init__(self, width, items):
+            self.width = width
+            self.placed_items = [types.SimpleNamespace(id=item.id, rotation=0.0, translation=(150.0 * k, 0.0))
+                                 for k, item in enumerate(items)]
+
+    class Instance:
+        def __init__(self, name, strip_height, items):
+            self.items = items
+
+        def solve(self, config, initial_solution=None):
+            searches.append(initial_solution is not None)
+            if initial_solution is not None:
+                raise ValueError("Invalid initial_solution: it is not feasible for this instance")
+            return Solution(300.0 + config["seed"], self.items)
+
+    fake = types.SimpleNamespace(Item=lambda id, shape, demand, allowed_orientations: types.SimpleNamespace(id=id),
+                                 StripPackingInstance=Instance, StripPackingConfig=lambda **kw: kw)
+    monkeypatch.setitem(sys.modules, "spyrrow", fake)
+    placed, sheet = layout_nest(ready, 2.0, 300.0, None, 2.0,
+                                settings=NestSettings(starts=3, refine=1, refined=2, seed=7))
+    assert searches == [False, False, False, True, True]
+    assert sheet[1] == pytest.approx(307.0 + 2.0)  # the best start's length and the border gap
+    assert len(placed) == 2
