@@ -175,9 +175,10 @@ def run(
              " [default: a ruling, free rotation].")] = None,
     max_piece_length: Annotated[float | None, typer.Option(
         min=1e-9, help="Cut longer pieces along rulings into equal parts (nests with less waste).")] = None,
-    nest_budget: Annotated[int, typer.Option(
-        min=1, help="--layout nest: evaluations per search (4 seeded searches, then 2 from the best); more packs"
-                    " tighter, slower.")] = NestSettings.max_evaluations,
+    nest_budget: Annotated[int | None, typer.Option(
+        min=1, help=f"--layout nest: evaluations per search ({NestSettings.starts} seeded searches); more packs"
+                    " tighter, slower"
+                    f" [default: {NestSettings.evaluations_per_piece:,} per piece].")] = None,
     quiet: Annotated[bool, typer.Option(help="No progress bar, no lines per input, no summary table.")] = False,
     jobs: Annotated[int, typer.Option("-j", "--jobs", min=1, help="Worker processes for several inputs.")] = 1,
     executor: Annotated[Executor, typer.Option(help="Where the inputs run: local processes or a Dask cluster.")]
@@ -477,9 +478,9 @@ def nest(
     copies: Annotated[int, typer.Option(min=1, help="Nest every piece this many times (an order of N).")] = 1,
     grain: Annotated[bool, typer.Option(
         help="Keep each piece's grain line (the runs' GRAIN layer) along the roll, either way round.")] = False,
-    budget: Annotated[int, typer.Option(
-        min=1, help="Evaluations per search (4 seeded searches, then 2 from the best); more packs tighter,"
-                    " slower.")] = NestSettings.max_evaluations,
+    budget: Annotated[int | None, typer.Option(
+        min=1, help=f"Evaluations per search ({NestSettings.starts} seeded searches); more packs tighter, slower"
+                    f" [default: {NestSettings.evaluations_per_piece:,} per piece].")] = None,
     dxf_flavor: Annotated[DxfFlavor, typer.Option(help="r2010, r12 or astm, as for run.")] = DxfFlavor.r2010,
     formats: Annotated[str, typer.Option("--format", help="Marker files to write, comma separated.")] = "dxf,svg",
     quiet: Annotated[bool, typer.Option(help="No summary line.")] = False,

@@ -309,14 +309,19 @@ def layout_nest(
                                   allowed_orientations=[0.0, 180.0] if grain or tight[k] else None))
     instance = spyrrow.StripPackingInstance("pattern", strip_height=strip, items=items)
 
+    exploring = max(1, round(settings.exploration_share * settings.time_limit_s))
+    budget = settings.budget(len(pieces))
+
     def config(seed: int):
+        # the budget splits between the phases as their times do
         return spyrrow.StripPackingConfig(
-            seed=seed, max_evaluations=settings.max_evaluations, total_computation_time=settings.time_limit_s,
-            num_workers=settings.workers,
+            seed=seed, max_evaluations=budget, total_computation_time=None, exploration_time=exploring,
+            compression_time=max(1, settings.time_limit_s - exploring), num_workers=settings.workers,
         )
 
-    # Seeded searches side by side (spyrrow releases the GIL); each is reproducible on its own, so the
-    # result does not depend on how many run at once. Then the best few are shortened further.
+    # Seeded searches, each reproducible on its own (so the result does not depend on how many run at
+    # once), each with a fixed number of threads: two threads on one search packed tighter than two
+    # searches of one thread side by side. Then the best few may be shortened further.
     def shortened(seed: int, start):
         try:
             return instance.solve(config(seed), initial_solution=start)

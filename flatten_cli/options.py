@@ -139,17 +139,24 @@ class PatternSettings:
 
 @dataclass(frozen=True)
 class NestSettings:
-    """The nesting search (spyrrow): a fixed seed and an evaluation budget make it reproducible."""
+    """The nesting search (spyrrow): a fixed seed, a fixed number of threads and an evaluation budget
+    make it reproducible on any machine."""
 
     seed: int = 7
-    max_evaluations: int = 2_000_000  # per search
-    starts: int = 4  # searches from seeds seed, seed + 1, ...
-    refine: int = 1  # rounds of searches that start from the best layouts and only try to shorten them
+    max_evaluations: int | None = None  # per search; None: evaluations_per_piece for each piece
+    evaluations_per_piece: int = 60_000
+    starts: int = 3  # searches from seeds seed, seed + 1, ...
+    refine: int = 0  # rounds of searches that start from the best layouts and only try to shorten them
     refined: int = 2  # ... from this many of the best
-    parallel: int = 2  # searches run side by side; the result does not depend on it
+    parallel: int = 1  # searches run side by side; the result does not depend on it
     time_limit_s: int = 600  # a safety net only: the budget ends each search long before
-    workers: int = 1  # threads of one search's collision engine: the same result on every machine
+    exploration_share: float = 0.5  # of the budget; the rest shortens the best layout found
+    workers: int = 2  # threads of one search (a fixed count: the same result on every machine)
     simplify_mm: float = 0.5  # outlines handed to the solver are simplified this much, outward (and grown by it)
+
+    def budget(self, pieces: int) -> int:
+        """Evaluations per search for this many pieces."""
+        return int(self.max_evaluations or max(1, self.evaluations_per_piece * pieces))
 
 
 @dataclass(frozen=True)

@@ -189,24 +189,29 @@ def process_times(grid: Path, out: Path, repeats: int = 5) -> dict:
 
 
 def nesting_rows(tmp: Path, quick: bool) -> list[dict]:
-    """`flatten nest` at its default budget: the sample sphere's pieces (5 mm allowance, 1000 mm roll), and
-    (not quick) the job of the sphere, torus and shoe-last samples on one marker. Goal (issue 14): the sphere
-    under 20 s, the job at utilisation 0.60 or more."""
+    """`flatten nest` at its default budget: the sample sphere's pieces (5 mm allowance, 1000 mm roll) at
+    -t 1 (issue 14's 13 pieces) and at the default tolerance, and (not quick) the job of the sphere, torus
+    and shoe-last samples on one marker at both. Goal (issue 14): the sphere under 20 s, the job at
+    utilisation 0.60 or more."""
     flatten = str(Path(sys.executable).with_name("flatten"))
     samples = ROOT / "sample_surfaces"
     inputs = {"sphere": samples / "sphere.npz", "torus": samples / "torus.npz", "shoe_last": samples / "shoe_last.csv"}
-    jobs = [("sphere", ["sphere"])] + ([] if quick else [("sphere + torus + shoe last", list(inputs))])
-    runs = tmp / "nest-runs"
-    for name in {n for _, names in jobs for n in names}:
-        subprocess.run([flatten, "run", str(inputs[name]), "-o", str(runs), "--seam-allowance", "5", "--quiet"],
-                       check=True)
+    jobs = [("sphere", ["sphere"], "1"), ("sphere", ["sphere"], "0.5")]
+    if not quick:
+        jobs += [("sphere + torus + shoe last", list(inputs), "1"), ("sphere + torus + shoe last", list(inputs), "0.5")]
+    for tolerance in {t for _, _, t in jobs}:
+        names = sorted({n for _, ns, t in jobs if t == tolerance for n in ns})
+        subprocess.run([flatten, "run", *[str(inputs[n]) for n in names], "-o", str(tmp / f"nest-runs-{tolerance}"),
+                        "-t", tolerance, "--seam-allowance", "5", "--quiet"], check=True)
     rows = []
-    for k, (case, names) in enumerate(jobs):
+    for k, (case, names, tolerance) in enumerate(jobs):
         out = tmp / f"marker-{k}"
+        runs = tmp / f"nest-runs-{tolerance}"
         started = time.perf_counter()
         subprocess.run([flatten, "nest", *[str(runs / n) for n in names], "-o", str(out), "--quiet"], check=True)
         seconds = time.perf_counter() - started
         summary = json.loads((out / "marker.json").read_text())["summary"]
+        case = f"{case} at -t {tolerance}"
         rows.append({"case": case, "pieces": summary["pieces"], "seconds": seconds,
                      "utilisation": summary["utilisation"], "length": summary["sheet"][1]})
         print(f"nest {case}: {summary['pieces']} pieces, {seconds:.1f} s, utilisation {summary['utilisation']:.3f}, "
