@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from ..distance import points_to_triangles
+from ..distance import TriangleSearch, farthest_on_triangles, points_to_triangles
 from ..errors import InputError
 from ..options import Direction, Options
 from ..readers.base import MeshInput
@@ -17,6 +17,7 @@ from .bodies import axis_vector, mesh_runs, seam_vector
 from .caps import CURVED_CAP_FRACTION, cap_axis, cap_region, faces_beyond_loop, standout
 from .directrices import plane_basis
 from .regions import CapPiece, Part, planar_cap
+from .simplify import SAMPLE_SPACING
 
 __all__ = ["mesh_parts"]
 
@@ -36,9 +37,10 @@ def _to_planar_piece(points: np.ndarray, cap: CapPiece) -> np.ndarray:
     return np.hypot(rel @ normal, beside)
 
 
-def _cap_builder(mesh: MeshInput, axis: np.ndarray, faces: np.ndarray, level: float):
+def _cap_builder(mesh: MeshInput, axis: np.ndarray, faces: np.ndarray, level: float, spacing: float):
     """A function (stripes, end) -> the planar cap closing the run's last section, measured
-    against the mesh beyond that section (faces (f, 3): those reaching beyond it, of this cap)."""
+    against the mesh beyond that section (faces (f, 3): those reaching beyond it, of this cap), inside
+    its long fan triangles at points ``spacing`` apart."""
 
     def build(stripes: list[Stripe], end: str) -> CapPiece | None:
         if not stripes:
@@ -55,7 +57,6 @@ def _cap_builder(mesh: MeshInput, axis: np.ndarray, faces: np.ndarray, level: fl
         beyond_v = sign * (h[f] - level) >= 0
         region = f[beyond_v.any(axis=1)]
         if len(region) and len(cap.triangles):
-            tri = cap.points[cap.triangles]
             mesh_tri = v[region]
             inside = f[beyond_v.all(axis=1)]
             corners = np.unique(region)
@@ -67,8 +68,7 @@ def _cap_builder(mesh: MeshInput, axis: np.ndarray, faces: np.ndarray, level: fl
             edge = stripes[0] if end == "lo" else stripes[-1]
             if len(samples) and d1.max() > 0:
                 d1 = np.minimum(d1, points_to_triangles(samples, edge.triangles_3d()))
-            on_cap = np.vstack([cap.points, tri.mean(axis=1)])
-            d2 = points_to_triangles(on_cap, mesh_tri)
+            d2 = farthest_on_triangles(TriangleSearch(mesh_tri), cap.points, cap.triangles, spacing)
             cap.max_deviation = float(max(d1.max(), d2.max()))
             cap.mean_deviation = float(d1.mean())
         return cap
@@ -131,7 +131,8 @@ def mesh_parts(mesh: MeshInput, options: Options) -> tuple[list[Part], dict[str,
             curved = _curved_cap_parts(mesh, part, name, end, faces, level, options) \
                 if height > CURVED_CAP_FRACTION * options.tolerance else None
             if curved is None:
-                part.caps.append((end, name, _cap_builder(mesh, run.surface.axis, faces, level)))
+                part.caps.append((end, name, _cap_builder(mesh, run.surface.axis, faces, level,
+                                                          SAMPLE_SPACING * options.tolerance)))
                 entry["as"] = "planar"
             else:
                 cap_parts += curved[0]
