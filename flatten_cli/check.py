@@ -56,7 +56,7 @@ __all__ = [
     "folded_triangles",
     "outline_loops",
     "overlapping_pairs",
-    "seam_lengths",
+    "seam_lengths", "seam_lengths_within",
     "Reference",
     "surface_reference",
     "sample_triangles",
@@ -452,42 +452,57 @@ def seam_lengths(points: np.ndarray, boundary: Boundary, reach: float) -> tuple[
     returns pairs (p, 2) int (a, b) and length (p,) float: the length of a's boundary edges whose
     midpoints lie on b's boundary. The sides of a seam run through the same points, so a seam
     sewn right has length[a, b] == length[b, a].
+    """
+    return seam_lengths_within(points, boundary, [reach])[0]
+
+
+def seam_lengths_within(points: np.ndarray, boundary: Boundary, reaches: Sequence[float]
+                        ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """seam_lengths for several reaches in one search: (pairs, length) for each reach, in order.
 
     The candidates come from one KD-tree over points placed along every boundary edge at most a
     median edge length apart, so each midpoint is searched only near itself, never all pairs.
     """
     from scipy.spatial import cKDTree
 
+    none = (np.zeros((0, 2), np.int64), np.zeros(0))
     if not len(boundary.v):
-        return np.zeros((0, 2), np.int64), np.zeros(0)
+        return [none for _ in reaches]
     a, b = points[boundary.v[:, 0]], points[boundary.v[:, 1]]
     length = np.linalg.norm(b - a, axis=1)
     middle = 0.5 * (a + b)
-    spacing = max(float(np.median(length)), reach, 1e-300)
+    widest = max(reaches)
+    spacing = max(float(np.median(length)), widest, 1e-300)
     per_edge = np.maximum(1, np.ceil(length / spacing)).astype(np.int64)
     edge_of = np.repeat(np.arange(len(length)), per_edge)
     rank = np.arange(len(edge_of)) - np.repeat(np.cumsum(per_edge) - per_edge, per_edge)
     share = ((rank + 0.5) / per_edge[edge_of])[:, None]
     along = a[edge_of] + share * (b - a)[edge_of]
     # any point of an edge is within half a spacing of one of its points
-    radius = 0.5 * spacing * (1 + 1e-9) + reach
+    radius = 0.5 * spacing * (1 + 1e-9) + widest
     pairs = cKDTree(along).query_ball_point(middle, radius, return_sorted=False)
     counts = np.fromiter((len(p) for p in pairs), dtype=np.int64, count=len(pairs))
     if not counts.sum():
-        return np.zeros((0, 2), np.int64), np.zeros(0)
+        return [none for _ in reaches]
     mine = np.repeat(np.arange(len(middle)), counts)
     other = edge_of[np.concatenate([np.asarray(p, dtype=np.int64) for p in pairs if len(p)])]
     keep = boundary.piece[mine] != boundary.piece[other]
     mine, other = mine[keep], other[keep]
-    on = _segment_distance(middle[mine], a[other], b[other]) <= reach
-    mine, other_piece = mine[on], boundary.piece[other[on]]
-    # each edge counts once towards each other piece it lies on
+    distance = _segment_distance(middle[mine], a[other], b[other])
     n_pieces = int(boundary.piece.max()) + 1
-    edge_piece = np.unique(mine * n_pieces + other_piece)
-    mine, other_piece = edge_piece // n_pieces, edge_piece % n_pieces
-    code, inverse = np.unique(boundary.piece[mine] * n_pieces + other_piece, return_inverse=True)
-    shared = np.bincount(inverse, weights=length[mine])
-    return np.stack([code // n_pieces, code % n_pieces], axis=1), shared
+    out = []
+    for reach in reaches:
+        on = distance <= reach
+        # each edge counts once towards each other piece it lies on
+        edge_piece = np.unique(mine[on] * n_pieces + boundary.piece[other[on]])
+        at, other_piece = edge_piece // n_pieces, edge_piece % n_pieces
+        if not len(at):
+            out.append(none)
+            continue
+        code, inverse = np.unique(boundary.piece[at] * n_pieces + other_piece, return_inverse=True)
+        shared = np.bincount(inverse, weights=length[at])
+        out.append((np.stack([code // n_pieces, code % n_pieces], axis=1), shared))
+    return out
 
 
 # ----------------------------------------------------------------------------- the pattern files
@@ -875,12 +890,12 @@ def check_run(folder: str | Path, surface: str | Path | None = None, tolerance: 
     boundary = boundary_of(stripes)
     found, polygons, flat_area = _outline_findings(stripes, boundary, settings)
     findings += found
-    pairs, length = seam_lengths(stripes.v, boundary, settings.seam_reach * diagonal)
-    findings.append(_seam_finding(stripes.names, pairs, length, settings, UNIT_MM[units]))
     # outlines that come within a twentieth of the tolerance of each other are taken for a seam by
     # a check that samples (two sheets of a thin lip, overlapping patches): they too must agree
-    pairs, length = seam_lengths(stripes.v, boundary, max(NEAR_SEAM_SHARE * tolerance, settings.seam_reach * diagonal))
-    findings.append(_seam_finding(stripes.names, pairs, length, settings, UNIT_MM[units], near=True))
+    exact = settings.seam_reach * diagonal
+    sewn, near = seam_lengths_within(stripes.v, boundary, [exact, max(NEAR_SEAM_SHARE * tolerance, exact)])
+    findings.append(_seam_finding(stripes.names, *sewn, settings, UNIT_MM[units]))
+    findings.append(_seam_finding(stripes.names, *near, settings, UNIT_MM[units], near=True))
     if run.dxf is not None:
         findings += _dxf_findings(run.dxf, polygons, units, settings)
     else:
