@@ -683,8 +683,11 @@ def _elastic_sections(data: Any, division: Any, options: Options) -> PartsResult
             step = levels[1] - levels[0]
             levels = np.concatenate([[levels[0] - step], levels]) if side == 0 else np.append(levels, levels[-1] + step)
             caps[side] = None
+    from ..distance import surface_samples
+    from .simplify import SAMPLE_SPACING
+
     triangles = mesh.vertices[mesh.faces]
-    samples = np.vstack([mesh.vertices, triangles.mean(axis=1)])
+    samples = surface_samples(mesh.vertices, mesh.faces, SAMPLE_SPACING * options.tolerance)
     done = elastic_grid(GridSurface(grid, v=levels), options, (caps[0], caps[1]), (0.0, 0.0), samples,
                         reference=triangles)
     if not all(p.stats.within_tolerance for p in done.pieces):
