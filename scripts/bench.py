@@ -191,27 +191,33 @@ def process_times(grid: Path, out: Path, repeats: int = 5) -> dict:
 def nesting_rows(tmp: Path, quick: bool) -> list[dict]:
     """`flatten nest` at its default budget: the sample sphere's pieces (5 mm allowance, 1000 mm roll) at
     -t 1 (issue 14's 13 pieces) and at the default tolerance, and (not quick) the job of the sphere, torus
-    and shoe-last samples on one marker at both. Goal (issue 14): the sphere under 20 s, the job at
-    utilisation 0.60 or more."""
+    and shoe-last samples on one marker at both, and at -t 1 with its pieces cut at 250 mm
+    (--max-piece-length). Goal (issue 14): the sphere under 20 s, the job at utilisation 0.60 or more."""
     flatten = str(Path(sys.executable).with_name("flatten"))
     samples = ROOT / "sample_surfaces"
     inputs = {"sphere": samples / "sphere.npz", "torus": samples / "torus.npz", "shoe_last": samples / "shoe_last.csv"}
-    jobs = [("sphere", ["sphere"], "1"), ("sphere", ["sphere"], "0.5")]
+    jobs = [("sphere", ["sphere"], ("-t", "1")), ("sphere", ["sphere"], ("-t", "0.5"))]
     if not quick:
-        jobs += [("sphere + torus + shoe last", list(inputs), "1"), ("sphere + torus + shoe last", list(inputs), "0.5")]
-    for tolerance in {t for _, _, t in jobs}:
-        names = sorted({n for _, ns, t in jobs if t == tolerance for n in ns})
-        subprocess.run([flatten, "run", *[str(inputs[n]) for n in names], "-o", str(tmp / f"nest-runs-{tolerance}"),
-                        "-t", tolerance, "--seam-allowance", "5", "--quiet"], check=True)
+        jobs += [("sphere + torus + shoe last", list(inputs), ("-t", "1")),
+                 ("sphere + torus + shoe last", list(inputs), ("-t", "0.5")),
+                 ("sphere + torus + shoe last", list(inputs), ("-t", "1", "--max-piece-length", "250"))]
+    runs_of = {}
+    for _, _, args in jobs:
+        if args in runs_of:
+            continue
+        runs_of[args] = tmp / f"nest-runs-{len(runs_of)}"
+        names = sorted({n for _, ns, a in jobs if a == args for n in ns})
+        subprocess.run([flatten, "run", *[str(inputs[n]) for n in names], "-o", str(runs_of[args]), *args,
+                        "--seam-allowance", "5", "--quiet"], check=True)
     rows = []
-    for k, (case, names, tolerance) in enumerate(jobs):
+    for k, (case, names, args) in enumerate(jobs):
         out = tmp / f"marker-{k}"
-        runs = tmp / f"nest-runs-{tolerance}"
         started = time.perf_counter()
-        subprocess.run([flatten, "nest", *[str(runs / n) for n in names], "-o", str(out), "--quiet"], check=True)
+        subprocess.run([flatten, "nest", *[str(runs_of[args] / n) for n in names], "-o", str(out), "--quiet"],
+                       check=True)
         seconds = time.perf_counter() - started
         summary = json.loads((out / "marker.json").read_text())["summary"]
-        case = f"{case} at -t {tolerance}"
+        case = f"{case} at {' '.join(args)}"
         rows.append({"case": case, "pieces": summary["pieces"], "seconds": seconds,
                      "utilisation": summary["utilisation"], "length": summary["sheet"][1]})
         print(f"nest {case}: {summary['pieces']} pieces, {seconds:.1f} s, utilisation {summary['utilisation']:.3f}, "
