@@ -10,7 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline, PPoly
+
+from .spline import CubicCurve, cubic_spline
 
 __all__ = ["Directrix", "GridSurface", "polyline_required_count"]
 
@@ -58,9 +59,9 @@ class Directrix:
         return t / np.where(n > 0, n, 1.0)
 
 
-def _spline(x: np.ndarray, y: np.ndarray, periodic: bool) -> CubicSpline:
-    """Interpolating cubic spline along axis 0 (with 2 or 3 points: the line or parabola)."""
-    return CubicSpline(x, y, axis=0, bc_type="periodic" if periodic and len(x) > 2 else "not-a-knot")
+def _spline(x: np.ndarray, y: np.ndarray, periodic: bool) -> CubicCurve:
+    """The C2 cubic through the points y (n, ...) at x along axis 0: periodic where closed."""
+    return cubic_spline(x, y, periodic=periodic and len(x) > 2)
 
 
 def _chord_parameters(points: np.ndarray, axis: int) -> np.ndarray:
@@ -200,7 +201,7 @@ class GridSurface:
             n = int(counts[k]) if counts is not None else max(5, int(np.ceil(length / spacing)) + 1)
             params = np.interp(np.linspace(0.0, length, n), s[:, k], t)
             # The level's own piece of the batch spline: its coefficients, no new solve.
-            one = PPoly.construct_fast(spline.c[:, :, k, :], spline.x)
+            one = spline.piece((k,))
             curve = np.asarray(one(params))
             if self.closed_u:
                 curve[-1] = curve[0]
