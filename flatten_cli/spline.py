@@ -77,7 +77,8 @@ def _low_order_slopes(x: np.ndarray, slope: np.ndarray) -> np.ndarray:
     return np.stack([slope[0] - curvature * d[0], slope[0] + curvature * d[0], slope[1] + curvature * d[1]])
 
 
-DENSE_KNOTS = 1024  # up to this many knots the system's inverse is formed once per knot vector and kept
+DENSE_KNOTS = 1024  # up to this many knots the system's inverse is formed once per knot vector and kept ...
+DENSE_WORK = 16_384  # ... and used where knots x columns are at most this; beyond, elimination is cheaper
 _inverses: dict[tuple[bytes, bool], np.ndarray] = {}
 
 
@@ -85,12 +86,14 @@ def _solve(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, rhs: np.ndarr
     """Solve the (cyclic) tridiagonal system, all columns of rhs (m, ...) at once: row i is
     lower[i] x[i-1] + diag[i] x[i] + upper[i] x[i+1] (cyclic: x[-1] is x[m-1], x[m] is x[0]).
 
-    A grid's splines along one direction share their knots, so up to DENSE_KNOTS knots the inverse
-    is formed once and each solve is one matrix product; beyond, the Thomas algorithm (cyclic: with
-    a Sherman-Morrison correction).
+    A grid's splines along one direction share their knots, so for a few columns the inverse is
+    formed once and each solve is one matrix product; for many (a whole grid's rows at once), the
+    Thomas algorithm (cyclic: with a Sherman-Morrison correction).
     """
     m = len(diag)
-    if m <= DENSE_KNOTS:
+    columns = rhs.size // max(m, 1)
+    # a product costs m * m * columns, an elimination m Python steps over the columns
+    if m <= DENSE_KNOTS and m * columns <= DENSE_WORK:
         key = (np.stack([lower, diag, upper]).tobytes(), cyclic)
         inverse = _inverses.get(key)
         if inverse is None:
