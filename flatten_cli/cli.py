@@ -178,7 +178,8 @@ def run(
     nest_budget: Annotated[int | None, typer.Option(
         min=1, help=f"--layout nest: evaluations per search ({NestSettings.starts} seeded searches); more packs"
                     " tighter, slower"
-                    f" [default: {NestSettings.evaluations_per_piece:,} per piece].")] = None,
+                    f" [default: {NestSettings.evaluations_per_piece:,} per piece, at most"
+                    f" {NestSettings.most_evaluations:,}].")] = None,
     quiet: Annotated[bool, typer.Option(help="No progress bar, no lines per input, no summary table.")] = False,
     jobs: Annotated[int, typer.Option("-j", "--jobs", min=1, help="Worker processes for several inputs.")] = 1,
     executor: Annotated[Executor, typer.Option(help="Where the inputs run: local processes or a Dask cluster.")]
@@ -480,7 +481,8 @@ def nest(
         help="Keep each piece's grain line (the runs' GRAIN layer) along the roll, either way round.")] = False,
     budget: Annotated[int | None, typer.Option(
         min=1, help=f"Evaluations per search ({NestSettings.starts} seeded searches); more packs tighter, slower"
-                    f" [default: {NestSettings.evaluations_per_piece:,} per piece].")] = None,
+                    f" [default: {NestSettings.evaluations_per_piece:,} per piece, at most"
+                    f" {NestSettings.most_evaluations:,}].")] = None,
     dxf_flavor: Annotated[DxfFlavor, typer.Option(help="r2010, r12 or astm, as for run.")] = DxfFlavor.r2010,
     formats: Annotated[str, typer.Option("--format", help="Marker files to write, comma separated.")] = "dxf,svg",
     quiet: Annotated[bool, typer.Option(help="No summary line.")] = False,

@@ -145,6 +145,7 @@ class NestSettings:
     seed: int = 7
     max_evaluations: int | None = None  # per search; None: evaluations_per_piece for each piece
     evaluations_per_piece: int = 60_000
+    most_evaluations: int = 5_000_000  # per search without max_evaluations: a big job's searches stay minutes long
     starts: int = 3  # searches from seeds seed, seed + 1, ...
     refine: int = 0  # rounds of searches that start from the best layouts and only try to shorten them
     refined: int = 2  # ... from this many of the best
@@ -156,7 +157,7 @@ class NestSettings:
 
     def budget(self, pieces: int) -> int:
         """Evaluations per search for this many pieces."""
-        return int(self.max_evaluations or max(1, self.evaluations_per_piece * pieces))
+        return int(self.max_evaluations or max(1, min(self.evaluations_per_piece * pieces, self.most_evaluations)))
 
 
 @dataclass(frozen=True)

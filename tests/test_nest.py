@@ -197,3 +197,10 @@ def test_a_start_spyrrow_refuses_keeps_its_layout(monkeypatch):
     assert searches == [False, False, False, True, True]
     assert sheet[1] == pytest.approx(307.0 + 2.0)  # the best start's length and the border gap
     assert len(placed) == 2
+
+
+def test_the_default_budget_grows_with_the_pieces_up_to_a_cap():
+    settings = NestSettings()
+    assert settings.budget(13) == 13 * settings.evaluations_per_piece
+    assert settings.budget(10_000) == settings.most_evaluations
+    assert NestSettings(max_evaluations=1234).budget(10_000) == 1234
