@@ -643,5 +643,15 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
             after = _both_ways(search, points, v2, dropped, tolerance)
             if max(after) <= max(budget, to_surface, from_surface):
                 f2, (to_surface, from_surface) = dropped, after
+    if f2 is not f:  # the splits and flips can leave a tip cut off again: one more round, measured again
+        still = np.zeros(len(v2), dtype=bool)  # (the peaks' splits add corners after the old ones)
+        still[:min(len(fixed), len(v2))] = fixed[:len(v2)]
+        if shared_rim and len(f2):
+            still[_rim_edges(f2).ravel()] = True
+        tipped = snap_to_tips(v2, f2, mesh, TIP_FRACTION * tolerance, still)
+        if tipped is not v2:
+            after = _both_ways(search, points, tipped, f2, tolerance)
+            if max(after) < max(to_surface, from_surface):
+                v2, (to_surface, from_surface) = tipped, after
     used, f2 = np.unique(f2, return_inverse=True)
     return Simplified(v2[used], f2.reshape(-1, 3), max(to_surface, from_surface), to_surface, from_surface)
