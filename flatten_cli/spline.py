@@ -54,7 +54,7 @@ def cubic_spline(x: np.ndarray, y: np.ndarray, periodic: bool = False) -> CubicC
     dx = d.reshape((-1,) + (1,) * (y.ndim - 1))
     slope = np.diff(y, axis=0) / dx
     if n == 2 or (n == 3 and not periodic):
-        s = _low_order_slopes(x, slope)
+        s = _low_order_slopes(x, d, slope)
     elif periodic:
         s = _periodic_slopes(d, dx, slope)
     else:
@@ -68,11 +68,10 @@ def cubic_spline(x: np.ndarray, y: np.ndarray, periodic: bool = False) -> CubicC
     return CubicCurve(c, x, periodic)
 
 
-def _low_order_slopes(x: np.ndarray, slope: np.ndarray) -> np.ndarray:
-    """Knot slopes of the line (two points) or the parabola (three)."""
+def _low_order_slopes(x: np.ndarray, d: np.ndarray, slope: np.ndarray) -> np.ndarray:
+    """Knot slopes of the line (two points) or the parabola (three); d the knots' intervals."""
     if len(x) == 2:
         return np.concatenate([slope, slope])
-    d = np.diff(x)
     curvature = (slope[1] - slope[0]) / (x[2] - x[0])  # the second divided difference
     return np.stack([slope[0] - curvature * d[0], slope[0] + curvature * d[0], slope[1] + curvature * d[1]])
 

@@ -645,10 +645,12 @@ def _elastic_facets(data: Any, options: Options) -> PartsResult:
 def _elastic_sections(data: Any, division: Any, options: Options) -> PartsResult | None:
     """Elastic bands of a mesh that is one run of sections (None where it is not): the run sampled
     as a grid of sections, its planar ends exact caps, every piece measured against the mesh."""
+    from ..distance import surface_samples
     from ..elastic.pieces import elastic_grid
     from .bodies import axis_vector, seam_vector
     from .divide import sections_may_serve
     from .runs import mesh_parts
+    from .simplify import SAMPLE_SPACING
 
     axis = axis_vector(data.vertices, options.axis.value, data.faces)
     if not sections_may_serve(division, axis, seam_vector(options.seam.value)):
@@ -683,9 +685,6 @@ def _elastic_sections(data: Any, division: Any, options: Options) -> PartsResult
             step = levels[1] - levels[0]
             levels = np.concatenate([[levels[0] - step], levels]) if side == 0 else np.append(levels, levels[-1] + step)
             caps[side] = None
-    from ..distance import surface_samples
-    from .simplify import SAMPLE_SPACING
-
     triangles = mesh.vertices[mesh.faces]
     samples = surface_samples(mesh.vertices, mesh.faces, SAMPLE_SPACING * options.tolerance)
     done = elastic_grid(GridSurface(grid, v=levels), options, (caps[0], caps[1]), (0.0, 0.0), samples,

@@ -69,6 +69,20 @@ def _both_ways(search: TriangleSearch, points: np.ndarray, v: np.ndarray, f: np.
     return to_surface, float(TriangleSearch(v[f]).distances(points).max())
 
 
+def _onto_tips(v: np.ndarray, f: np.ndarray, fixed: np.ndarray, deviation: tuple[float, float], mesh: CleanMesh,
+               search: TriangleSearch, points: np.ndarray, tolerance: float
+               ) -> tuple[np.ndarray, tuple[float, float], np.ndarray, bool]:
+    """One round of facet corners put on the input's tips (snap_to_tips, not the ``fixed`` corners), kept
+    only where the deviation (to surface, from surface) falls: (v, deviation, fixed, whether any moved)."""
+    tipped = snap_to_tips(v, f, mesh, TIP_FRACTION * tolerance, fixed)
+    if tipped is v:
+        return v, deviation, fixed, False
+    after = _both_ways(search, points, tipped, f, tolerance)
+    if max(after) >= max(deviation):
+        return v, deviation, fixed, False
+    return tipped, after, fixed | (tipped != v).any(axis=1), True
+
+
 def _corners_and_centres(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     return np.vstack([v, v[f].mean(axis=1)])
 
@@ -616,15 +630,12 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
     fixed = np.zeros(len(v2), dtype=bool)
     if shared_rim and len(f2):  # (a rim corner is a neighbour's too: it stays where it is)
         fixed[_rim_edges(f2).ravel()] = True
+    deviation = (to_surface, from_surface)
     for _ in range(_TIP_ROUNDS if f2 is not f else 0):  # facet corners put on the input's tips: measured again
-        tipped = snap_to_tips(v2, f2, mesh, TIP_FRACTION * tolerance, fixed)
-        if tipped is v2:
+        v2, deviation, fixed, moved = _onto_tips(v2, f2, fixed, deviation, mesh, search, points, tolerance)
+        if not moved:
             break
-        after = _both_ways(search, points, tipped, f2, tolerance)
-        if max(after) >= max(to_surface, from_surface):  # else the facets stay as they were measured
-            break
-        fixed |= (tipped != v2).any(axis=1)
-        v2, (to_surface, from_surface) = tipped, after
+    to_surface, from_surface = deviation
     if f2 is not f:  # lonely peaks of the deviation split at their farthest points: measured again
         peaked_v, peaked_f = split_peaks(v2, f2, mesh, search, tolerance, shared_rim)
         if peaked_f is not f2:
@@ -644,14 +655,9 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
             if max(after) <= max(budget, to_surface, from_surface):
                 f2, (to_surface, from_surface) = dropped, after
     if f2 is not f:  # the splits and flips can leave a tip cut off again: one more round, measured again
-        still = np.zeros(len(v2), dtype=bool)  # (the peaks' splits add corners after the old ones)
-        still[:min(len(fixed), len(v2))] = fixed[:len(v2)]
-        if shared_rim and len(f2):
-            still[_rim_edges(f2).ravel()] = True
-        tipped = snap_to_tips(v2, f2, mesh, TIP_FRACTION * tolerance, still)
-        if tipped is not v2:
-            after = _both_ways(search, points, tipped, f2, tolerance)
-            if max(after) < max(to_surface, from_surface):
-                v2, (to_surface, from_surface) = tipped, after
+        # (the peaks' splits add corners after the old ones, never on a shared rim)
+        fixed = np.concatenate([fixed, np.zeros(len(v2) - len(fixed), dtype=bool)])
+        v2, (to_surface, from_surface), _, _ = _onto_tips(v2, f2, fixed, (to_surface, from_surface), mesh,
+                                                          search, points, tolerance)
     used, f2 = np.unique(f2, return_inverse=True)
     return Simplified(v2[used], f2.reshape(-1, 3), max(to_surface, from_surface), to_surface, from_surface)
