@@ -86,6 +86,20 @@ def test_obj_quads_negative_indices_groups_comments(tmp_path: Path) -> None:
     assert sorted(map(tuple, np.sort(mesh.faces[6:8], axis=1).tolist())) == [(2, 3, 6), (3, 6, 7)]
 
 
+@pytest.mark.parametrize("encoding", ["utf-16", "utf-16-be", "utf-8-sig", "latin-1"])
+def test_obj_and_off_in_the_encodings_exporters_write(tmp_path: Path, encoding: str) -> None:
+    # Windows editors save UTF-16 with a byte-order mark; old exporters name materials in Latin-1
+    for name, text in (("cube.obj", CUBE_OBJ.replace("# a unit", "usemtl Terraindæk\n# a unit")),
+                       ("cube.off", CUBE_OFF.replace("# a unit", "# Würfel, a unit"))):
+        data = text.encode(encoding)
+        if encoding == "utf-16-be":
+            data = b"\xfe\xff" + data
+        path = tmp_path / name
+        path.write_bytes(data)
+        mesh = read_input(path)
+        assert isinstance(mesh, MeshInput) and mesh.faces.shape == (12, 3), (name, encoding)
+
+
 CUBE_OFF = """# a unit cube, quads, with colours and comments as CGAL and Geomview write them
 COFF
 8 6 12  # vertices faces edges
@@ -384,7 +398,8 @@ def ply_bytes(fmt: str, vertices: np.ndarray, polygons: list[list[int]], extra: 
     """A PLY file written by hand: vertices with a colour, polygons, and (with extra) an element
     before and after them that a reader must skip, one of them with list properties."""
     order = {"binary_little_endian": "<", "binary_big_endian": ">"}.get(fmt, "")
-    head = [f"ply\nformat {fmt} 1.0\ncomment made by the tests"]
+    # a Latin-1 comment, and a comment line without its keyword as Blender 2.47 wrote them
+    head = [f"ply\nformat {fmt} 1.0\ncomment made by the tests in Würzburg\nCreated by Blender3D 247 - source file:"]
     if extra:
         head.append("element material 2\nproperty list uchar float32 rgb\nproperty int16 id")
     head.append(f"element vertex {len(vertices)}\nproperty double x\nproperty float32 y\nproperty uchar red\n"
@@ -392,7 +407,7 @@ def ply_bytes(fmt: str, vertices: np.ndarray, polygons: list[list[int]], extra: 
     head.append(f"element face {len(polygons)}\nproperty ushort flags\nproperty list uint8 int32 vertex_indices")
     if extra:
         head.append("element edge 1\nproperty int vertex1\nproperty list char uint path\nproperty int vertex2")
-    header = ("\n".join(head) + "\nend_header\n").encode()
+    header = ("\n".join(head) + "\nend_header\n").encode("latin-1")
     material = [([0.5, 0.25, 1.0], 7), ([], 8)]
     if not order:
         rows = [" ".join([str(len(c))] + [repr(x) for x in c] + [str(i)]) for c, i in material] if extra else []

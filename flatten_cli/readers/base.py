@@ -99,6 +99,19 @@ def read_bytes(path: str | os.PathLike[str]) -> bytes:
         raise InputError(p, f"cannot be read ({one_line(exc)})") from None
 
 
+def unicode_as_utf8(path: str | os.PathLike[str], data: bytes, expected: str) -> bytes:
+    """A text file's bytes as UTF-8 without a byte-order mark: UTF-16 files (with the mark Windows
+    editors write) are decoded, a UTF-8 mark is dropped, anything else is returned as it is."""
+    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        try:
+            return data.decode("utf-16").encode("utf-8")
+        except UnicodeDecodeError:
+            raise InputError(path, f"starts as UTF-16 text but does not decode as it; expected {expected}") from None
+    if data[:3] == b"\xef\xbb\xbf":
+        return data[3:]
+    return data
+
+
 def parse_units(path: str | os.PathLike[str], value: object) -> str | None:
     """The unit name stored in a file ("mm", "cm", "m", "in"), None when absent or blank.
 

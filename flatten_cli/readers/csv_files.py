@@ -12,7 +12,7 @@ import re
 import numpy as np
 
 from ..errors import InputError
-from .base import GridInput, SectionsInput, read_bytes, validate_grid
+from .base import GridInput, SectionsInput, read_bytes, unicode_as_utf8, validate_grid
 
 __all__ = ["read_csv", "GRID_HEADER", "SECTION_HEADER", "CURVE_HEADER"]
 
@@ -31,7 +31,7 @@ def read_csv(path: str | os.PathLike[str]) -> GridInput | SectionsInput:
     Every (i, j) of the rectangle 0 <= i < nv, 0 <= j < nu must be present exactly once.
     Errors name the line (1-based, the header included) and the column.
     """
-    lines = _lines(path, read_bytes(path))
+    lines = _lines(path, unicode_as_utf8(path, read_bytes(path), "CSV"))
     # The header is the first non-empty line (only a few leading blank lines are ever looped over).
     h = next((k for k, line in enumerate(lines) if line), None)
     if h is None:

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .base import MeshInput, one_line, read_bytes, validate_mesh
+from .base import MeshInput, one_line, read_bytes, unicode_as_utf8, validate_mesh
 from .ply import read_ply
 
 __all__ = ["read_obj", "read_off", "read_stl", "read_ply", "read_vtp", "tokens"]
@@ -103,14 +103,10 @@ def read_obj(path: str | os.PathLike[str]) -> MeshInput:
     and negative (relative) indices; groups, objects, materials, texture and normal lines and
     `#` comments are read past. Polygons are fanned into triangles."""
     p = Path(path)
-    data = read_bytes(p)
+    # names and comments may be in any 8-bit encoding (old exporters write Latin-1); numbers are ASCII
+    data = unicode_as_utf8(p, read_bytes(p), "a Wavefront OBJ")
     if b"\0" in data[:4096]:
-        raise InputError(p, "not a text file (it holds 0 bytes); expected a Wavefront OBJ")
-    try:
-        data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise InputError(p, f"line {_line_number_of(data, exc.start)}: not UTF-8 text (byte "
-                            f"0x{data[exc.start]:02x}); expected a Wavefront OBJ") from None
+        raise InputError(p, "not a text file (it holds NUL bytes); expected a Wavefront OBJ")
     tok = _Tokens(data)
     n = len(tok.start)
     if n == 0:
@@ -212,12 +208,9 @@ def read_off(path: str | os.PathLike[str]) -> MeshInput:
     then nf face lines `k i1 .. ik [colour]` with 0-based indices; `#` comments are read past."""
     p = Path(path)
     data = read_bytes(p)
+    data = unicode_as_utf8(p, data, "an OFF file")
     if b"\0" in data[:4096]:
         raise InputError(p, "binary OFF is not supported; save it as ASCII OFF, PLY or STL")
-    try:
-        data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise InputError(p, f"line {_line_number_of(data, exc.start)}: not UTF-8 text; expected an OFF file") from None
     tok = _Tokens(data)
     if len(tok.start) == 0:
         raise InputError(p, "holds only blank lines; expected an OFF header, counts, vertices and faces")
@@ -232,7 +225,7 @@ def read_off(path: str | os.PathLike[str]) -> MeshInput:
         raise InputError(p, f"line {tok.line[live[0]] + 1}: starts with {head[:20].decode('utf-8', 'replace')!r}, "
                             "not an OFF header")
     if b"4" in head or b"n" in head:
-        raise InputError(p, f"{head.decode()}: points in other than 3 dimensions are not supported")
+        raise InputError(p, f"{head.decode('utf-8', 'replace')}: points in other than 3 dimensions are not supported")
     # the data after the header keyword, one row per line: counts, vertices, faces
     rest = live[1:]
     line_ids, row_start = np.unique(tok.line[rest], return_index=True)

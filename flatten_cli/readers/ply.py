@@ -121,10 +121,8 @@ def _header(path: Path, data: bytes) -> tuple[str, list[_Element], int]:
     stop = data.find(b"\n", at + 1)
     if stop < 0 or data[at + len(b"\nend_header") : stop].strip():
         raise InputError(path, "PLY 'end_header' must be a line of its own followed by a newline")
-    try:
-        lines = data[:at].decode("ascii").splitlines()
-    except UnicodeDecodeError:
-        raise InputError(path, "PLY header is not ASCII text") from None
+    # keywords are ASCII; comments may be in any 8-bit encoding
+    lines = data[:at].decode("latin-1").splitlines()
     fmt: str | None = None
     elements: list[_Element] = []
     for number, line in enumerate(lines[1:], start=2):
@@ -156,8 +154,7 @@ def _header(path: Path, data: bytes) -> tuple[str, list[_Element], int]:
                 raise InputError(path, f"PLY header line {number} {shown!r}: expected 'property TYPE NAME' or "
                                        "'property list COUNT_TYPE ITEM_TYPE NAME' with PLY types (char, uchar, "
                                        "short, ushort, int, uint, float, double, int8 ... float64)")
-        else:
-            raise InputError(path, f"PLY header line {number} {shown!r} is not understood")
+        # other lines are read past as comments: old Blender exports write one without the keyword
     if fmt is None:
         raise InputError(path, "PLY header without a 'format' line")
     for e in elements:
