@@ -247,15 +247,27 @@ def test_two_pieces_overlapping_fail(broken: Path) -> None:
     assert lines(result, "PASS")[0].startswith("PASS isometric")
 
 
-def test_outlines_of_two_sheets_a_hair_apart_fail_as_a_seam_of_two_lengths(tmp_path: Path) -> None:
+SHEETS_CORNERS = [(0, 0, 0), (10, 0, 0), (10, 10, 0), (0, 10, 0), (5, -3, 0.01), (17, -3, 0.01), (17, 7, 0.01),
+                  (5, 7, 0.01)]
+
+
+def two_sheets(folder: Path) -> Path:
     """Two squares 0.01 apart (a thin lip's two sheets): the bottom side of one runs through the middle
-    of the other's left side, whose middle is 2 from the first's outline. A check by samples takes
-    what lies within a twentieth of the tolerance for a seam: 10 on one side, 0 on the other."""
-    path = tmp_path / "sheets.obj"
-    corners = [(0, 0, 0), (10, 0, 0), (10, 10, 0), (0, 10, 0), (5, -3, 0.01), (17, -3, 0.01), (17, 7, 0.01),
-               (5, 7, 0.01)]
-    path.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in corners) + "f 1 2 3\nf 1 3 4\nf 5 6 7\nf 5 7 8\n")
-    run = flatten(path, tmp_path / "out", 1.0, "--division", "facets")
+    of the other's left side, whose middle is 2 from the first's outline."""
+    path = folder / "sheets.obj"
+    path.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in SHEETS_CORNERS) + "f 1 2 3\nf 1 3 4\nf 5 6 7\nf 5 7 8\n")
+    return path
+
+
+def test_outlines_of_two_sheets_a_hair_apart_fail_as_a_seam_of_two_lengths(tmp_path: Path,
+                                                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    """Two sheets as the run would leave them without cutting the outline edges that pass each other
+    short: a check by samples takes what lies within a twentieth of the tolerance for a seam, 10 on
+    one side, 0 on the other."""
+    from flatten_cli.meshes import flatten as mesh_flatten
+
+    monkeypatch.setattr(mesh_flatten, "_even_seams", lambda points, pieces, tolerance: (points, pieces))
+    run = flatten(two_sheets(tmp_path), tmp_path / "out", 1.0, "--division", "facets")
     result = check(run)
     assert_fails_on(result, "outlines within a twentieth of the tolerance")
     assert not any("seams of equal length" in line for line in lines(result, "FAIL"))  # (they share no point)

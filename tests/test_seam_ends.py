@@ -61,3 +61,60 @@ def test_pieces_far_apart_are_left_alone() -> None:
     pieces = [square("A", [0, 1, 2, 3], points), square("B", [4, 5, 6, 7], points)]
     table, refined = refine_near_junctions(points, pieces, 0.5)
     assert table is points and all(r is p for r, p in zip(refined, pieces, strict=True))
+
+
+def _edge_lengths_kept(points: np.ndarray, piece: FlatPiece) -> None:
+    """Every edge of the piece as long flat as in 3D."""
+    t = np.asarray(piece.triangles)
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        flat = np.linalg.norm(piece.flat[t[:, i]] - piece.flat[t[:, j]], axis=1)
+        space = np.linalg.norm(points[piece.vertex_ids[t[:, i]]] - points[piece.vertex_ids[t[:, j]]], axis=1)
+        np.testing.assert_allclose(flat, space, atol=1e-12)
+
+
+def laid(name: str, ids: list[int], points: np.ndarray, frame: np.ndarray) -> FlatPiece:
+    """A planar quad over four points, laid flat in the frame's two axes (2, 3) (from its first corner)."""
+    flat = (points[ids] - points[ids[0]]) @ frame.T
+    return FlatPiece(name, np.array(ids), flat, np.array([[0, 1, 2], [0, 2, 3]]), np.arange(4),
+                     np.zeros((0, 2), dtype=np.int64), STATS)
+
+
+@pytest.mark.parametrize("crossing", ["a thin wall's two sheets", "two shells running into each other"])
+def test_boundaries_passing_each_other_measure_alike_on_both_sides(crossing: str) -> None:
+    """A's lower side runs through the middle of B's side (0.01 above it, or through it at a right
+    angle), which it does not border: a seam check by proximity took A's whole side (10) for a seam
+    with B, and nothing of B. Cut short there, both sides measure (nearly) the same; the seam of A
+    with its true neighbour C stays sewn vertex for vertex, at its full length."""
+    from flatten_cli.meshes.flatten import _even_seams, _seam_table
+
+    xy = np.array([[1.0, 0, 0], [0, 1, 0]])
+    if crossing == "a thin wall's two sheets":
+        b = [(5, -3, 0.01), (17, -3, 0.01), (17, 7, 0.01), (5, 7, 0.01)]
+        b_frame = xy
+    else:
+        b = [(5, 0, -3), (5, 8, -3), (5, 8, 3), (5, 0, 3)]
+        b_frame = np.array([[0, 1.0, 0], [0, 0, 1]])
+    points = np.array([(0, 0, 0), (10, 0, 0), (10, 10, 0), (0, 10, 0), *b, (-10, 0, 0), (-10, 10, 0)], float)
+    pieces = [laid("A", [0, 1, 2, 3], points, xy), laid("B", [4, 5, 6, 7], points, b_frame),
+              laid("C", [8, 0, 3, 9], points, xy)]
+    tolerance = 1.0
+    before = _seam_table(points, pieces, tolerance)
+    assert before[(0, 1)] == pytest.approx(10.0) and before.get((1, 0), 0.0) < 6.5
+    table, evened = _even_seams(points, pieces, tolerance)
+    after = _seam_table(table, evened, tolerance)
+    assert abs(after.get((0, 1), 0.0) - after.get((1, 0), 0.0)) < 0.05
+    assert after.get((0, 1), 0.0) < 0.5  # what truly runs within reach: a few short edges
+    np.testing.assert_array_equal(table[: len(points)], points)
+    for piece in evened:
+        _edge_lengths_kept(table, piece)
+    # the new points lie on the old edges
+    for old, new in zip(pieces, evened, strict=True):
+        corners = points[old.vertex_ids]
+        for p in table[new.vertex_ids]:
+            gaps = [np.linalg.norm(np.cross(p - corners[k], corners[(k + 1) % 4] - corners[k]))
+                    / np.linalg.norm(corners[(k + 1) % 4] - corners[k]) for k in range(4)]
+            assert min(gaps) < 1e-9
+    assert after[(0, 2)] == pytest.approx(10.0) and after[(2, 0)] == pytest.approx(10.0)
+    a_side = {int(i) for i in evened[0].vertex_ids if abs(table[i, 0]) < 1e-12}
+    c_side = {int(i) for i in evened[2].vertex_ids if abs(table[i, 0]) < 1e-12}
+    assert a_side == c_side

@@ -183,6 +183,7 @@ def _field_candidate(cleaned: Any, division: Any, options: Options) -> tuple[Par
     reach = _reach(result, division.reference, options.tolerance)
     if reach > options.tolerance:
         return None, f"field: a point of the mesh {reach:.4g} from every piece"
+    result.points_3d, result.pieces = _even_seams(result.points_3d, result.pieces, options.tolerance)
     unequal = _seam_mismatch(result.points_3d, result.pieces, options.tolerance)
     if unequal is not None:
         a, b, x, y = unequal
@@ -473,12 +474,54 @@ def _welded(result: PartsResult) -> PartsResult:
     return result
 
 
+EVEN_SEAM_ROUNDS = 3  # of cutting the pairs of pieces whose seams measure unevenly
+EVEN_SEAM_REACH = 0.15  # of the tolerance (three seam reaches): how far from the other piece edges are cut short
+
+
 def _seam_mismatch(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
                    ) -> tuple[str, str, float, float] | None:
     """The worst pair of pieces whose shared 3D boundary differs in length on the two sides by more
     than 0.1 + 0.05 % (measured as the shared checker does: boundary edges whose midpoints lie
     within a twentieth of the tolerance of the other piece's boundary), or None.
     points_3d: the table the pieces' vertex_ids index."""
+    table = _seam_table(points_3d, pieces, tolerance)
+    worst, gap = None, 0.0
+    for (a, b), x in table.items():
+        y = table.get((b, a), 0.0)
+        over = abs(x - y) - 0.1 - 5e-4 * max(x, y)
+        if over > gap:
+            worst, gap = (pieces[a].id, pieces[b].id, x, y), over
+    return worst
+
+
+def _even_seams(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
+                ) -> tuple[np.ndarray, list[FlatPiece]]:
+    """The points and pieces, with outline edges cut short where two pieces' boundaries come within
+    a seam's reach (a twentieth of the tolerance) of each other without being one seam: a crossing
+    of two shells that run into each other (a figure's limbs modelled apart), a thin wall's two
+    sides, a narrow corner. A long edge whose midpoint passes by the other piece counted its whole
+    length there, the other piece nothing; cut into edges a fiftieth of the tolerance long within
+    three reaches of the other, both sides count the length where they truly run within reach.
+    Only such pairs are cut (seams.py); a seam that runs along the cut edges may then measure
+    unevenly too, so it is cut in the next round."""
+    from .seams import refine_near_junctions
+
+    done: set[tuple[int, int]] = set()
+    for _ in range(EVEN_SEAM_ROUNDS):
+        table = _seam_table(points_3d, pieces, tolerance)
+        uneven = {(min(a, b), max(a, b)) for (a, b), x in table.items()
+                  if abs(x - table.get((b, a), 0.0)) > 0.5 * (0.1 + 5e-4 * max(x, table.get((b, a), 0.0)))} - done
+        if not uneven:
+            break
+        done |= uneven
+        points_3d, pieces = refine_near_junctions(points_3d, pieces, tolerance, np.array(sorted(uneven)),
+                                                  reach_share=EVEN_SEAM_REACH)
+    return points_3d, pieces
+
+
+def _seam_table(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float) -> dict[tuple[int, int], float]:
+    """{(a, b): length of piece a's boundary edges whose midpoints lie within a twentieth of the
+    tolerance of piece b's boundary}, as the shared checker measures seams."""
     from ..check import Stripes, boundary_of, seam_lengths
 
     sizes = [len(p.flat) for p in pieces]
@@ -489,16 +532,7 @@ def _seam_mismatch(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: fl
                       np.repeat(np.arange(len(sizes)), [len(p.triangles) for p in pieces]))
     diagonal = float(np.linalg.norm(np.ptp(points_3d, axis=0)))
     pairs, length = seam_lengths(points_3d, boundary_of(stripes), max(tolerance / 20, 1e-5 * diagonal))
-    if not len(pairs):
-        return None
-    table = {(int(a), int(b)): float(x) for (a, b), x in zip(pairs, length, strict=True)}
-    worst, gap = None, 0.0
-    for (a, b), x in table.items():
-        y = table.get((b, a), 0.0)
-        over = abs(x - y) - 0.1 - 5e-4 * max(x, y)
-        if over > gap:
-            worst, gap = (pieces[a].id, pieces[b].id, x, y), over
-    return worst
+    return {(int(a), int(b)): float(x) for (a, b), x in zip(pairs, length, strict=True)}
 
 
 @dataclass
@@ -543,6 +577,7 @@ def _facet_result(data: Any, division: Any, options: Options, why: str, merged: 
 
         names = piece_names(regions, grown)
     points, pieces, block = facet_pieces(division, options, grown=grown, names=names)
+    points, pieces = _even_seams(points, pieces, options.tolerance)
     methods = (["facets, grown between the style lines"] if regions is not None else ["facets"]) + (
         ["exact pieces merged within the strain"] if merged else [])
     block["method"] = ", ".join(methods)
