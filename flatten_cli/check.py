@@ -465,7 +465,7 @@ def seam_lengths_within(points: np.ndarray, boundary: Boundary, reaches: Sequenc
     """
     from scipy.spatial import cKDTree
 
-    none = (np.zeros((0, 2), np.int64), np.zeros(0))
+    none: tuple[np.ndarray, np.ndarray] = (np.zeros((0, 2), np.int64), np.zeros(0))
     if not len(boundary.v):
         return [none for _ in reaches]
     a, b = points[boundary.v[:, 0]], points[boundary.v[:, 1]]
@@ -490,7 +490,7 @@ def seam_lengths_within(points: np.ndarray, boundary: Boundary, reaches: Sequenc
     mine, other = mine[keep], other[keep]
     distance = _segment_distance(middle[mine], a[other], b[other])
     n_pieces = int(boundary.piece.max()) + 1
-    out = []
+    out: list[tuple[np.ndarray, np.ndarray]] = []
     for reach in reaches:
         on = distance <= reach
         # each edge counts once towards each other piece it lies on
