@@ -486,12 +486,22 @@ def _seam_mismatch(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: fl
     points_3d: the table the pieces' vertex_ids index."""
     table = _seam_table(points_3d, pieces, tolerance)
     worst, gap = None, 0.0
+    for (a, b), over in _seam_excess(table).items():
+        if over > gap:
+            worst, gap = (pieces[a].id, pieces[b].id, table.get((a, b), 0.0), table.get((b, a), 0.0)), over
+    return worst
+
+
+def _seam_excess(table: dict[tuple[int, int], float], share: float = 1.0) -> dict[tuple[int, int], float]:
+    """{(a, b) with a < b: by how much the two sides' lengths differ beyond share x (0.1 + 0.05 %)},
+    for the pairs where they do."""
+    out = {}
     for (a, b), x in table.items():
         y = table.get((b, a), 0.0)
-        over = abs(x - y) - 0.1 - 5e-4 * max(x, y)
-        if over > gap:
-            worst, gap = (pieces[a].id, pieces[b].id, x, y), over
-    return worst
+        over = abs(x - y) - share * (0.1 + 5e-4 * max(x, y))
+        if over > 0:
+            out[(min(a, b), max(a, b))] = over
+    return out
 
 
 def _even_seams(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
@@ -502,20 +512,29 @@ def _even_seams(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
     sides, a narrow corner. A long edge whose midpoint passes by the other piece counted its whole
     length there, the other piece nothing; cut into edges a fiftieth of the tolerance long within
     three reaches of the other, both sides count the length where they truly run within reach.
-    Only such pairs are cut (seams.py); a seam that runs along the cut edges may then measure
-    unevenly too, so it is cut in the next round."""
+    Only pairs measuring over half the allowed difference are cut (seams.py); a seam that runs
+    along the cut edges may then measure unevenly too, so it is cut in the next round. A round is
+    kept only while it leaves fewer pairs over the allowed difference (or the same, less over):
+    along two sheets a hair apart over a long run, short edges can measure worse than long ones."""
     from .seams import refine_near_junctions
 
+    def score(table: dict[tuple[int, int], float]) -> tuple[int, float]:
+        failing = _seam_excess(table)
+        return len(failing), max(failing.values(), default=0.0)
+
+    table = _seam_table(points_3d, pieces, tolerance)
     done: set[tuple[int, int]] = set()
     for _ in range(EVEN_SEAM_ROUNDS):
-        table = _seam_table(points_3d, pieces, tolerance)
-        uneven = {(min(a, b), max(a, b)) for (a, b), x in table.items()
-                  if abs(x - table.get((b, a), 0.0)) > 0.5 * (0.1 + 5e-4 * max(x, table.get((b, a), 0.0)))} - done
-        if not uneven:
+        uneven = set(_seam_excess(table, 0.5)) - done
+        if not score(table)[0] or not uneven:
             break
         done |= uneven
-        points_3d, pieces = refine_near_junctions(points_3d, pieces, tolerance, np.array(sorted(uneven)),
-                                                  reach_share=EVEN_SEAM_REACH)
+        cut_points, cut_pieces = refine_near_junctions(points_3d, pieces, tolerance, np.array(sorted(uneven)),
+                                                       reach_share=EVEN_SEAM_REACH)
+        cut_table = _seam_table(cut_points, cut_pieces, tolerance)
+        if score(cut_table) >= score(table):
+            break
+        points_3d, pieces, table = cut_points, cut_pieces, cut_table
     return points_3d, pieces
 
 
