@@ -7,7 +7,7 @@ real input looks like when it goes wrong: limbs and fingers (thin branches blend
 
 Every generator returns ``(vertices, faces)``: vertices (n, 3) float64 in millimetres, faces (m, 3) int64,
 a clean triangle mesh: welded vertices, no degenerate or duplicate faces, edge-manifold, one connected
-component, faces consistently oriented with the normals pointing out of the solid (for the open face scan:
+component (but the figure, whose parts are closed shells of their own that run into each other), faces consistently oriented with the normals pointing out of the solid (for the open face scan:
 towards +z, the viewer). Everything is deterministic (fixed seeds, no threads in gmsh).
 
 Each generator takes ``resolution``: the number of grid cells (or mesh elements) across the longest side of
@@ -42,6 +42,7 @@ __all__ = [
     "genus2",
     "teapot",
     "branching_scan",
+    "figure",
     "CORPUS",
     "SMALL",
     "BRANCHING_SCAN_1M",
@@ -671,6 +672,46 @@ def teapot(resolution: int = 230, handle: bool = True) -> Mesh:
     return _largest_component(np.asarray(surf.points, dtype=np.float64), _faces_of(surf))
 
 
+def figure(resolution: int = 200) -> Mesh:
+    """A toy figure, about 110 x 46 x 190 mm, modelled as game and CAD exports have them: 14 closed parts
+    (torso, head, hat, nose, two eyes, arms, hands, legs and feet) meshed apart and left running into each
+    other, without a union, so the mesh is 14 closed shells that cross one another.
+
+    Hard: where two shells cross, a piece's outline on one passes through the pieces of the other (a seam
+    check by proximity sees a seam there that is none), small parts (eyes, nose) sink half into a larger
+    one, limbs sink into the torso, and each part is closed on its own inside the others.
+    resolution : grid cells across the 190 mm height, every part meshed at that spacing (at least 10 cells
+        across a part): 70 gives about 18k triangles, the default 200 about 120k.
+    Returns vertices (n, 3) float64, faces (m, 3) int64; normals point out of each part.
+    """
+    spacing = 190.0 / resolution
+    parts: list[tuple[Sdf, tuple]] = [
+        (_ellipsoid((0, 0, 95), (30, 20, 40)), ((-30, -20, 55), (30, 20, 135))),
+        (_ellipsoid((0, 0, 152), (20, 18, 22)), ((-20, -18, 130), (20, 18, 174))),
+        (_cylinder_z((0, 0), 166.0, 190.0, 15.0, rounding=2.0), ((-15, -15, 166), (15, 15, 190))),
+        (_ellipsoid((0, -19, 149), (4, 7, 4)), ((-4, -26, 145), (4, -12, 153))),
+    ]
+    for side in (1.0, -1.0):
+        parts += [
+            (_ellipsoid((7 * side, -15, 158), (4.5, 4.5, 4.5)), ((7 * side - 4.5, -19.5, 153.5), (7 * side + 4.5, -10.5, 162.5))),
+            (_round_cone((26 * side, 0, 118), (48 * side, -6, 72), 8.0, 6.0),
+             ((min(18 * side, 54 * side), -12, 66), (max(18 * side, 54 * side), 8, 126))),
+            (_ellipsoid((50 * side, -7, 64), (6, 5, 8)), ((50 * side - 6, -12, 56), (50 * side + 6, -2, 72))),
+            (_round_cone((13 * side, 0, 65), (15 * side, 0, 14), 11.0, 8.0),
+             ((min(2 * side, 26 * side), -11, 6), (max(2 * side, 26 * side), 11, 76))),
+            (_ellipsoid((15 * side, -8, 6), (9, 15, 6)), ((15 * side - 9, -23, 0), (15 * side + 9, 7, 12))),
+        ]
+    vertices, faces, count = [], [], 0
+    for sdf, box in parts:
+        longest = float(np.max(np.subtract(box[1], box[0])))
+        m = _Implicit(max(10, int(np.ceil(longest / spacing))))
+        v, f = m.union(sdf, box=box).mesh()
+        vertices.append(v)
+        faces.append(f + count)
+        count += len(v)
+    return np.vstack(vertices), np.vstack(faces)
+
+
 def _clip(surf, origin, normal, spacing: float):
     """surf without its part on the positive side of the plane through origin (3,) with normal (3,).
 
@@ -745,6 +786,7 @@ CORPUS: dict[str, Callable[..., Mesh]] = {
     "genus2": genus2,
     "teapot": teapot,
     "branching_scan": branching_scan,
+    "figure": figure,
 }
 
 # keyword arguments of the fast versions (about 5k-20k triangles, well under 3 s each) for tests
@@ -756,6 +798,7 @@ SMALL: dict[str, dict] = {
     "genus2": {"resolution": 72},
     "teapot": {"resolution": 65},
     "branching_scan": {"resolution": 90},
+    "figure": {"resolution": 70},
 }
 
 

@@ -1,7 +1,7 @@
 """The hard procedural meshes of tests/corpus.py (limbs, a handle, creases and holes, scan noise,
-genus 2, an open vessel with a spout) flattened at 0.5 % and 1 % of their bounding-box diagonal:
-every run passes `flatten check` (and the shared checker where present), nothing uncovered.
-Small versions here; `make bench` runs the full-size ones."""
+genus 2, an open vessel with a spout, a figure of closed parts that run into each other) flattened at
+0.5 % and 1 % of their bounding-box diagonal: every run passes `flatten check` (and the shared checker
+where present), nothing uncovered. Small versions here; `make bench` runs the full-size ones."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from .checking import assert_check_passes
 
 runner = CliRunner()
 
-TINY = {"animal": 60, "mug": 30, "bracket": 30, "face": 70, "genus2": 50, "teapot": 45}
+TINY = {"animal": 60, "mug": 30, "bracket": 30, "face": 70, "genus2": 50, "teapot": 45, "figure": 45}
 
 
 def _save(name: str, folder: Path) -> tuple[Path, float]:

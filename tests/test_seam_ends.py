@@ -107,6 +107,8 @@ def test_boundaries_passing_each_other_measure_alike_on_both_sides(crossing: str
     np.testing.assert_array_equal(table[: len(points)], points)
     for piece in evened:
         _edge_lengths_kept(table, piece)
+        outline = table[piece.vertex_ids[piece.outline]]
+        assert np.linalg.norm(np.roll(outline, -1, axis=0) - outline, axis=1).min() > 1e-6 * tolerance
     # the new points lie on the old edges
     for old, new in zip(pieces, evened, strict=True):
         corners = points[old.vertex_ids]

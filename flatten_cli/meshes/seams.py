@@ -237,8 +237,15 @@ def refine_near_junctions(points_3d: np.ndarray, pieces: list[FlatPiece], tolera
         for t0, t1 in spans:
             n = max(int(np.ceil((t1 - t0) * length[k] / step)), 1)
             parts.append(t0 + (t1 - t0) * np.arange(n + 1) / n)
-        t = np.unique(np.concatenate(parts))
-        t = t[(t > 1e-9) & (t < 1 - 1e-9)]
+        # points closer than a millionth of the tolerance to the one before (or to an end) are one point:
+        # an interval's end on another's, or on the edge's end, would leave an edge of no length
+        t = np.unique(np.concatenate([[0.0], *parts, [1.0]]))
+        apart = np.diff(t) * length[k] > 1e-6 * tolerance
+        t = t[1:][apart]
+        t = t[:-1] if len(t) and t[-1] == 1.0 else t
+        t = t[(t > 0.0) & (t < 1.0)]
+        if len(t) and (1.0 - t[-1]) * length[k] <= 1e-6 * tolerance:
+            t = t[:-1]
         if len(t) == 0:
             continue
         params[k], point_ids[k] = t, total + np.arange(len(t))
