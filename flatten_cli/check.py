@@ -425,7 +425,7 @@ def overlapping_pairs(polygons: np.ndarray, min_area: float) -> tuple[np.ndarray
     return i[big], j[big], area[big]
 
 
-def _rings(points: np.ndarray, loop_of: np.ndarray) -> np.ndarray:
+def outline_rings(points: np.ndarray, loop_of: np.ndarray) -> np.ndarray:
     """Shapely LinearRings of loops given point by point: points (k, 2), loop_of (k,) sorted, 0 to l - 1."""
     import shapely
 
@@ -930,7 +930,7 @@ def _outline_findings(stripes: Stripes, boundary: Boundary,
 
     n = len(stripes.names)
     order, loop_of, piece_of_loop, one_loop = outline_loops(stripes, boundary)
-    rings = _rings(stripes.vt[order], loop_of)
+    rings = outline_rings(stripes.vt[order], loop_of)
     simple = one_loop.copy()
     simple[piece_of_loop[~np.asarray(shapely.is_simple(rings), bool)]] = False
     bad = [stripes.names[k] for k in np.flatnonzero(~simple)]

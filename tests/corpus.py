@@ -7,8 +7,9 @@ real input looks like when it goes wrong: limbs and fingers (thin branches blend
 
 Every generator returns ``(vertices, faces)``: vertices (n, 3) float64 in millimetres, faces (m, 3) int64,
 a clean triangle mesh: welded vertices, no degenerate or duplicate faces, edge-manifold, one connected
-component (but the figure, whose parts are closed shells of their own that run into each other), faces consistently oriented with the normals pointing out of the solid (for the open face scan:
-towards +z, the viewer). Everything is deterministic (fixed seeds, no threads in gmsh).
+component (but the figure, whose parts are closed shells of their own that run into each other), faces
+consistently oriented with the normals pointing out of the solid (for the open face scan: towards +z, the
+viewer). Everything is deterministic (fixed seeds, no threads in gmsh).
 
 Each generator takes ``resolution``: the number of grid cells (or mesh elements) across the longest side of
 the model, so the triangle count grows as resolution squared. ``SMALL`` holds the keyword arguments of a
@@ -693,7 +694,8 @@ def figure(resolution: int = 200) -> Mesh:
     ]
     for side in (1.0, -1.0):
         parts += [
-            (_ellipsoid((7 * side, -15, 158), (4.5, 4.5, 4.5)), ((7 * side - 4.5, -19.5, 153.5), (7 * side + 4.5, -10.5, 162.5))),
+            (_ellipsoid((7 * side, -15, 158), (4.5, 4.5, 4.5)),
+             ((7 * side - 4.5, -19.5, 153.5), (7 * side + 4.5, -10.5, 162.5))),
             (_round_cone((26 * side, 0, 118), (48 * side, -6, 72), 8.0, 6.0),
              ((min(18 * side, 54 * side), -12, 66), (max(18 * side, 54 * side), 8, 126))),
             (_ellipsoid((50 * side, -7, 64), (6, 5, 8)), ((50 * side - 6, -12, 56), (50 * side + 6, -2, 72))),

@@ -167,6 +167,19 @@ def bracket(columns: int = 1, rows: int = 2, pitch: float = 26.0, thickness: flo
     return fuse.Shape()
 
 
+def filleted_box(radius: float, size: tuple[float, float, float] = (40.0, 30.0, 20.0)):
+    """A box with every edge filleted: 26 faces (6 planes, 12 cylinders, 8 corner blends). A fillet far
+    narrower than the tolerance is what real exports of small parts carry."""
+    from OCP.BRepFilletAPI import BRepFilletAPI_MakeFillet
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox
+
+    box = BRepPrimAPI_MakeBox(*size).Shape()
+    fillet = BRepFilletAPI_MakeFillet(box)
+    for edge in _edges(box):
+        fillet.Add(radius, edge)
+    return fillet.Shape()
+
+
 def boss_plate():
     """A TopoDS_Shape of about 20 faces: a 60 x 40 x 8 mm plate with rounded corners (cylinders),
     a boss (cylinder) with a filleted base (torus) and a chamfered top (cone), a hole through the

@@ -23,7 +23,9 @@ from flatten_cli.options import Options  # noqa: E402
 from flatten_cli.readers import read_input  # noqa: E402
 from flatten_cli.readers.step_files import boundary_loops  # noqa: E402
 
-from .step_models import boss_plate, write_step  # noqa: E402
+from .step_models import boss_plate, filleted_box, write_step  # noqa: E402
+
+runner = CliRunner()
 
 BOSS_FACES = {"Plane": 8, "Cylinder": 8, "Torus": 1, "Cone": 1, "BSpline surface": 1}
 
@@ -114,11 +116,30 @@ def test_a_run_passes_flatten_check(boss: Path, tmp_path: Path, tolerance: str) 
     assert len([f for f in findings if f.check == "deviation" and not f.failed]) == 2
 
 
+def test_faces_narrower_than_the_tolerance_fall_back_to_the_facets_of_the_triangulation(tmp_path: Path) -> None:
+    """A box whose edges are filleted 0.05 mm, at 1 % of its diagonal (0.54 mm): flattened face by face,
+    the fillets and corner blends make pieces of no area (the shared checker failed their DXF outlines
+    and seams); the part's own triangulation divided by facets passes every check, in a few pieces
+    that bend over the fillets within the tolerance."""
+    from .checking import assert_check_passes
+
+    step = write_step(filleted_box(0.05), tmp_path / "box.step")
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["run", str(step), "-o", str(out), "-t", "1%", "--quiet"])
+    assert result.exit_code == 0, result.output
+    report = json.loads((out / "box" / "box.report.json").read_text())
+    division = report["surface"]["division"]
+    assert division["method"] == "facets of the part's triangulation"
+    assert division["why"].startswith("the faces one by one: ")
+    assert report["surface"]["kind"] == "step" and report["surface"]["faces"] == 26
+    assert report["summary"]["within_tolerance"] and report["summary"]["stripe_count"] <= 12
+    assert_check_passes(out / "box", step, report["tolerance"])
+
+
 def test_corrupt_step_exits_3_in_one_line(boss: Path, tmp_path: Path) -> None:
     good = boss.read_bytes()
     cases = {"garbled.step": good[:3000] + b"\n#99999 = GARBAGE(((;\nENDSEC;\nEND-ISO-10303-21;\n",
              "nodata.step": b"ISO-10303-21;\nHEADER;\nENDSEC;\nDATA;\nnot step\nENDSEC;\nEND-ISO-10303-21;\n"}
-    runner = CliRunner()
     for name, data in cases.items():
         path = tmp_path / name
         path.write_bytes(data)

@@ -94,6 +94,8 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
 
     if options.max_strain > 0:
         return _elastic_parts(data, options)
+    if data.kind == "step" and options.division in (Division.auto, Division.facets):
+        return _step_faces_or_facets(data, options)
     if data.kind != "mesh" or options.division == Division.sections:
         return _stripe_parts(data, options)
     if options.division == Division.field:
@@ -132,6 +134,76 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
             return min(found, key=lambda r: len(r.pieces))
         why = "; ".join(reasons) or why
     return _facet_parts(data, options, division, why)
+
+
+def _step_faces_or_facets(data: Any, options: Options) -> PartsResult:
+    """A STEP part's faces flattened one by one (planes, cylinders and cones one exact piece each),
+    where those pieces hold what the pattern is held to: simple outlines, seams of one length on
+    both sides, nothing of the part farther than the tolerance from them. Real exports carry faces
+    narrower than any tolerance (a fillet of 0.01 mm, a face of no width left by the modeller):
+    their pieces fold or count one seam twice. Then, and with --division facets, the part's own
+    triangulation is divided as a mesh is, by facets between its creases."""
+    from ..options import Division
+
+    if options.division == Division.facets:
+        why = "--division facets"
+    else:
+        result = _stripe_parts(data, options)
+        problem = _step_problem(result, data, options.tolerance)
+        if problem is None:
+            return result
+        why = f"the faces one by one: {problem}"
+    mesh = step_triangulation(data)
+    result = _facet_parts(mesh, options, why=why)
+    inner = result.patch
+
+    def patch(report: dict[str, Any]) -> None:
+        inner(report)
+        report["surface"].update(kind="step", faces=len(data.faces), triangles=len(mesh.faces))
+        report["surface"]["division"]["method"] = "facets of the part's triangulation"
+
+    result.patch = patch
+    return result
+
+
+def step_triangulation(data: Any) -> Any:
+    """The STEP part's faces' triangulations (BRepMesh shares the nodes along each edge) as one mesh."""
+    from ..readers.base import validate_mesh
+
+    offsets = np.cumsum([0] + [len(f.mesh_vertices) for f in data.faces])
+    vertices = np.vstack([f.mesh_vertices for f in data.faces])
+    faces = np.vstack([f.mesh_triangles + o for f, o in zip(data.faces, offsets[:-1], strict=True)])
+    return validate_mesh(data.path, vertices, faces, data.units)
+
+
+def _step_problem(result: PartsResult, data: Any, tolerance: float) -> str | None:
+    """What the faces' pieces fail of the pattern's checks, as `flatten check` reads them (a piece
+    of no area, an outline that is not one simple loop, a seam of two lengths, a point of the part
+    farther than the tolerance from every piece), or None."""
+    import shapely
+
+    from ..check import boundary_of, outline_loops, outline_rings
+
+    reach = tolerance / 20  # a seam's: a piece narrower than that is not one anyone can cut
+    empty = [p.id for p in result.pieces if not p.stats.area_flat > reach * reach]
+    if empty:
+        return f"{len(empty)} piece(s) of no area ({', '.join(empty[:3])})"
+    stripes = _as_written(result.points_3d, result.pieces)
+    order, loop_of, piece_of_loop, one_loop = outline_loops(stripes, boundary_of(stripes))
+    simple = one_loop.copy()
+    simple[piece_of_loop[~np.asarray(shapely.is_simple(outline_rings(stripes.vt[order], loop_of)), bool)]] = False
+    if not simple.all():
+        bad = [result.pieces[k].id for k in np.flatnonzero(~simple)]
+        return f"{len(bad)} outline(s) not one simple loop ({', '.join(bad[:3])})"
+    unequal = _seam_mismatch(result.points_3d, result.pieces, tolerance)
+    if unequal is not None:
+        a, b, x, y = unequal
+        return f"the seam of {a} and {b} is {x:.4g} long on one side, {y:.4g} on the other"
+    mesh = step_triangulation(data)
+    reach = _reach(result, mesh, tolerance)
+    if reach > tolerance:
+        return f"a point of the part {reach:.4g} from every piece"
+    return None
 
 
 def _sections_candidate(cleaned: Any, division: Any, options: Options) -> tuple[PartsResult | None, str]:
@@ -538,17 +610,24 @@ def _even_seams(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
     return points_3d, pieces
 
 
-def _seam_table(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float) -> dict[tuple[int, int], float]:
-    """{(a, b): length of piece a's boundary edges whose midpoints lie within a twentieth of the
-    tolerance of piece b's boundary}, as the shared checker measures seams."""
-    from ..check import Stripes, boundary_of, seam_lengths
+def _as_written(points_3d: np.ndarray, pieces: list[FlatPiece]) -> Any:
+    """The pieces as `flatten check` reads them from a run's files (check.Stripes)."""
+    from ..check import Stripes
 
     sizes = [len(p.flat) for p in pieces]
     offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]])
-    stripes = Stripes(points_3d, np.vstack([p.flat for p in pieces]), tuple(p.id for p in pieces),
-                      np.vstack([p.vertex_ids[p.triangles] for p in pieces]),
-                      np.vstack([p.triangles + o for p, o in zip(pieces, offsets, strict=True)]),
-                      np.repeat(np.arange(len(sizes)), [len(p.triangles) for p in pieces]))
+    return Stripes(points_3d, np.vstack([p.flat for p in pieces]), tuple(p.id for p in pieces),
+                   np.vstack([p.vertex_ids[p.triangles] for p in pieces]),
+                   np.vstack([p.triangles + o for p, o in zip(pieces, offsets, strict=True)]),
+                   np.repeat(np.arange(len(sizes)), [len(p.triangles) for p in pieces]))
+
+
+def _seam_table(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float) -> dict[tuple[int, int], float]:
+    """{(a, b): length of piece a's boundary edges whose midpoints lie within a twentieth of the
+    tolerance of piece b's boundary}, as the shared checker measures seams."""
+    from ..check import boundary_of, seam_lengths
+
+    stripes = _as_written(points_3d, pieces)
     diagonal = float(np.linalg.norm(np.ptp(points_3d, axis=0)))
     pairs, length = seam_lengths(points_3d, boundary_of(stripes), max(tolerance / 20, 1e-5 * diagonal))
     return {(int(a), int(b)): float(x) for (a, b), x in zip(pairs, length, strict=True)}
