@@ -131,9 +131,22 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
             elif reason:
                 reasons.append(reason)
         if found:
-            return min(found, key=lambda r: len(r.pieces))
+            return _described_as(min(found, key=lambda r: len(r.pieces)), data)
         why = "; ".join(reasons) or why
     return _facet_parts(data, options, division, why)
+
+
+def _described_as(result: PartsResult, data: Any) -> PartsResult:
+    """The result, its report's surface block describing the input as read (the field divides a
+    coarser copy of a big mesh, the sections a cleaned one)."""
+    inner = result.patch
+
+    def patch(report: dict[str, Any]) -> None:
+        inner(report)
+        report["surface"].update(data_summary(data))
+
+    result.patch = patch
+    return result
 
 
 def _step_faces_or_facets(data: Any, options: Options) -> PartsResult:
