@@ -120,3 +120,25 @@ def test_boundaries_passing_each_other_measure_alike_on_both_sides(crossing: str
     a_side = {int(i) for i in evened[0].vertex_ids if abs(table[i, 0]) < 1e-12}
     c_side = {int(i) for i in evened[2].vertex_ids if abs(table[i, 0]) < 1e-12}
     assert a_side == c_side
+
+
+def test_slivers_along_a_neighbour_are_dropped_and_lone_ones_kept() -> None:
+    """A strip 10 long and 0.0005 wide on a square's side (degenerate triangles along a thin edge): a
+    seam check by proximity counts that side twice for it; the strip covers nothing the square does
+    not, so it goes, and the pieces are renamed in order. The same strip far from every other piece
+    is the only cover of its place: it stays."""
+    import dataclasses
+
+    from flatten_cli.meshes.flatten import _without_slivers
+
+    xy = np.array([[1.0, 0, 0], [0, 1, 0]])
+    for far, kept in ((0.0, ["P01"]), (5.0, ["P01", "P02"])):
+        points = np.array([(0, 0, 0), (10, 0, 0), (10, 10, 0), (0, 10, 0),
+                           (0, -0.0005 - far, 0), (10, -0.0005 - far, 0), (10, -far, 0), (0, -far, 0)], float)
+        strip = laid("P01", [4, 5, 6, 7], points, xy)
+        square = laid("P02", [0, 1, 2, 3], points, xy)
+        square = dataclasses.replace(square, stats=dataclasses.replace(STATS, area_flat=100.0))
+        strip = dataclasses.replace(strip, stats=dataclasses.replace(STATS, area_flat=0.005))
+        pieces, dropped = _without_slivers(points, [strip, square], tolerance=1.0)
+        assert [p.id for p in pieces] == kept and dropped == 2 - len(kept)
+        assert pieces[-1].vertex_ids.tolist() == [0, 1, 2, 3]  # the square, last, named in order

@@ -559,6 +559,36 @@ def _welded(result: PartsResult) -> PartsResult:
     return result
 
 
+def _without_slivers(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
+                     ) -> tuple[list[FlatPiece], int]:
+    """The pieces (renamed P1, P2, ... in order) but those narrower than a seam's reach on the whole
+    (flat area under the reach times half the outline) whose every corner lies within a reach of
+    the other pieces, and how many were dropped: slivers of near-degenerate triangles along a thin
+    edge (a "bad" STL's wing: 16.8 mm long, 0.0006 mm wide, its two sides on one neighbour's seam,
+    so a seam check counted that seam twice). What they covered lies within their width of the rest."""
+    from ..distance import TriangleSearch
+
+    reach = tolerance / 20
+    thin = []
+    for k, p in enumerate(pieces):
+        ring = points_3d[p.vertex_ids[p.outline]]
+        half_outline = 0.5 * float(np.linalg.norm(np.roll(ring, -1, axis=0) - ring, axis=1).sum())
+        if p.stats.area_flat < reach * half_outline:
+            thin.append(k)
+    if not thin or len(thin) == len(pieces):
+        return pieces, 0
+    rest = np.vstack([points_3d[p.vertex_ids][p.triangles] for k, p in enumerate(pieces) if k not in set(thin)])
+    search = TriangleSearch(rest)
+    drop = {k for k in thin if search.distances(points_3d[pieces[k].vertex_ids]).max() <= reach}
+    if not drop:
+        return pieces, 0
+    kept = [p for k, p in enumerate(pieces) if k not in drop]
+    width = max(2, len(str(len(kept))))
+    for k, p in enumerate(kept):
+        p.id = f"P{k + 1:0{width}d}"
+    return kept, len(drop)
+
+
 EVEN_SEAM_ROUNDS = 3  # of cutting the pairs of pieces whose seams measure unevenly
 EVEN_SEAM_REACH = 0.15  # of the tolerance (three seam reaches): how far from the other piece edges are cut short
 
@@ -688,6 +718,10 @@ def _facet_result(data: Any, division: Any, options: Options, why: str, merged: 
 
         names = piece_names(regions, grown)
     points, pieces, block = facet_pieces(division, options, grown=grown, names=names)
+    if regions is None:
+        pieces, slivers = _without_slivers(points, pieces, options.tolerance)
+        if slivers:
+            block.update(pieces=[p.id for p in pieces], slivers_dropped=slivers)
     points, pieces = _even_seams(points, pieces, options.tolerance)
     methods = (["facets, grown between the style lines"] if regions is not None else ["facets"]) + (
         ["exact pieces merged within the strain"] if merged else [])
