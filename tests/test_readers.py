@@ -145,6 +145,16 @@ def test_csv_any_order_blank_lines_crlf_bom(tmp_path: Path) -> None:
     np.testing.assert_array_equal(read_input(path).points, points)
 
 
+@pytest.mark.parametrize("encoding", ["utf-16", "utf-16-be"])
+def test_csv_saved_as_unicode_text_by_a_spreadsheet(tmp_path: Path, encoding: str) -> None:
+    # "Unicode text" in a Windows spreadsheet is UTF-16 with a byte-order mark
+    points = small_grid(3, 4)
+    data = csv_text(points).replace("\n", "\r\n").encode(encoding)
+    path = tmp_path / "g.csv"
+    path.write_bytes((b"\xfe\xff" if encoding == "utf-16-be" else b"") + data)
+    np.testing.assert_array_equal(read_input(path).points, points)
+
+
 def test_csv_large_grid(tmp_path: Path) -> None:
     # 40 000 rows: parsed by numpy, not a Python loop per row.
     points = small_grid(200, 200)
