@@ -133,7 +133,8 @@ def public_meshes() -> list[Path]:
     # any folder of meshes besides, e.g. CGAL's data set (README: "Meshes none of us made")
     extra = os.environ.get("FLATTEN_BENCH_MESHES")
     if extra:
-        found += sorted(p for p in Path(extra).iterdir() if p.suffix.lower() in (".off", ".ply", ".stl", ".obj"))
+        suffixes = (".off", ".ply", ".stl", ".obj", ".step", ".stp")
+        found += sorted(p for p in Path(extra).iterdir() if p.suffix.lower() in suffixes)
     return found
 
 
