@@ -158,15 +158,15 @@ def _step_faces_or_facets(data: Any, options: Options) -> PartsResult:
     triangulation is divided as a mesh is, by facets between its creases."""
     from ..options import Division
 
+    mesh = step_triangulation(data)
     if options.division == Division.facets:
         why = "--division facets"
     else:
         result = _stripe_parts(data, options)
-        problem = _step_problem(result, data, options.tolerance)
+        problem = _step_problem(result, mesh, options.tolerance)
         if problem is None:
             return result
         why = f"the faces one by one: {problem}"
-    mesh = step_triangulation(data)
     result = _facet_parts(mesh, options, why=why)
     inner = result.patch
 
@@ -189,10 +189,10 @@ def step_triangulation(data: Any) -> Any:
     return validate_mesh(data.path, vertices, faces, data.units)
 
 
-def _step_problem(result: PartsResult, data: Any, tolerance: float) -> str | None:
+def _step_problem(result: PartsResult, mesh: Any, tolerance: float) -> str | None:
     """What the faces' pieces fail of the pattern's checks, as `flatten check` reads them (a piece
-    of no area, an outline that is not one simple loop, a seam of two lengths, a point of the part
-    farther than the tolerance from every piece), or None."""
+    of no area, an outline that is not one simple loop, a seam of two lengths, a point of the part's
+    triangulation mesh farther than the tolerance from every piece), or None."""
     import shapely
 
     from ..check import boundary_of, outline_loops, outline_rings
@@ -212,7 +212,6 @@ def _step_problem(result: PartsResult, data: Any, tolerance: float) -> str | Non
     if unequal is not None:
         a, b, x, y = unequal
         return f"the seam of {a} and {b} is {x:.4g} long on one side, {y:.4g} on the other"
-    mesh = step_triangulation(data)
     reach = _reach(result, mesh, tolerance)
     if reach > tolerance:
         return f"a point of the part {reach:.4g} from every piece"
