@@ -2,7 +2,7 @@
 (one distorted piece) on the same grids. Prints a table and writes bench.json.
 
 usage: python scripts/bench.py [--quick]
-Each case runs in its own process, so its peak memory is its own (ru_maxrss of that child).
+Each case runs in its own process and reports its own peak memory (VmHWM: see own_peak_mb).
 """
 
 from __future__ import annotations
@@ -246,11 +246,7 @@ def step_rows(tmp: Path) -> list[dict]:
     rows = []
     for command, args in (("info", [str(path)]), ("run", [str(path), "-o", str(tmp / "step-out"), "-t", "0.05%",
                                                           "--quiet"])):
-        started = time.perf_counter()
-        proc = subprocess.Popen([flatten, command, *args], stdout=subprocess.DEVNULL)
-        _, status, usage = os.wait4(proc.pid, 0)
-        rows.append({"case": f"STEP {faces} faces: flatten {command}", "seconds": time.perf_counter() - started,
-                     "peak_mb": usage.ru_maxrss / 1024.0, "exit": os.waitstatus_to_exitcode(status)})
+        rows.append({"case": f"STEP {faces} faces: flatten {command}", **run_measured([flatten, command, *args])})
     report = json.loads((tmp / "step-out" / path.stem / f"{path.stem}.report.json").read_text())
     check = subprocess.run([flatten, "check", str(tmp / "step-out" / path.stem), "--surface", str(path), "-t",
                             str(report["tolerance"])], capture_output=True, text=True)
@@ -264,18 +260,39 @@ def step_rows(tmp: Path) -> list[dict]:
     return rows
 
 
+def own_peak_mb() -> float:
+    """This process's own peak resident memory (VmHWM). Not wait4's ru_maxrss: Linux carries the
+    size of the process that forked a child over its exec, so every child of this benchmark, grown
+    by the meshes it generated, would report at least the benchmark's own size."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return float(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
 def run_child(*args: str) -> dict:
     started = time.perf_counter()
     proc = subprocess.Popen([sys.executable, __file__, "--child", *args], stdout=subprocess.PIPE, text=True)
-    _, status, usage = os.wait4(proc.pid, 0)
+    _, status, _ = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - started
     out = proc.stdout.read() if proc.stdout else ""
     if status != 0:
         raise SystemExit(f"benchmark child {args} failed")
     result = json.loads(out.strip().splitlines()[-1])
     result["process_seconds"] = wall
-    result["peak_mb"] = usage.ru_maxrss / 1024.0
     return result
+
+
+def run_measured(command: list[str]) -> dict:
+    """A command's seconds, peak memory and exit, run by a small child of its own: a process forked
+    from a small one reports its own peak in wait4 (see own_peak_mb)."""
+    proc = subprocess.run([sys.executable, __file__, "--measure", *command], capture_output=True, text=True)
+    return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
@@ -284,7 +301,15 @@ def main() -> None:
         strain = next((float(a.split("=")[1]) for a in sys.argv[5:] if a.startswith("strain=")), 0.0)
         result = child_lscm(path) if kind == "lscm" else child_flatten(path, sys.argv[4], "check" in sys.argv[5:],
                                                                        strain)
+        result["peak_mb"] = own_peak_mb()
         print(json.dumps(result))
+        return
+    if sys.argv[1:2] == ["--measure"]:
+        started = time.perf_counter()
+        proc = subprocess.Popen(sys.argv[2:], stdout=subprocess.DEVNULL)
+        _, status, usage = os.wait4(proc.pid, 0)
+        print(json.dumps({"seconds": time.perf_counter() - started, "peak_mb": usage.ru_maxrss / 1024.0,
+                          "exit": os.waitstatus_to_exitcode(status)}))
         return
     quick = "--quick" in sys.argv
     rows = []
