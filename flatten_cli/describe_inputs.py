@@ -166,7 +166,7 @@ def describe_other(path: Any, data: Any, options: Options | None = None) -> list
                   f"estimated stripes at tolerance {tol:g}: about {bands + caps}"
                   + (f" ({bands} stripes, plus {caps} end caps)" if caps else "")]
     else:
-        from .meshes.cad_faces import EXACT_KINDS
+        from .meshes.cad_faces import EXACT_KINDS, face_area
         from .surface import GridSurface
 
         allK = [np.zeros(1)]
@@ -183,7 +183,8 @@ def describe_other(path: Any, data: Any, options: Options | None = None) -> list
             est += stripe_estimate(face.grid, tol, k_v)
         curv, _ = _curvature_lines(np.concatenate(allK), size)
         trimmed = sum(1 for f in data.faces if not f.inside.all())
-        narrow = sum(1 for f in data.faces if _mean_width(f.mesh_vertices, f.mesh_triangles) < tol)
+        # a face's area over its longest extent: how wide it is on the whole
+        narrow = sum(1 for f in data.faces if face_area(f) < tol * float(np.ptp(f.mesh_vertices, axis=0).max()))
         kind_counts = ", ".join(f"{n} {k}" for k, n in sorted(Counter(kinds).items(), key=lambda kv: -kv[1]))
         lines += [f"kind: step, {len(data.faces)} faces ({kind_counts}), {trimmed} trimmed",
                   f"units: {units} (OpenCASCADE converts the file's unit)", _box(pts),
@@ -193,10 +194,3 @@ def describe_other(path: Any, data: Any, options: Options | None = None) -> list
                   f"faces narrower than the tolerance: {narrow} (a run checks the faces' pieces first and divides "
                   "the part's triangulation by facets where they fail)"]
     return lines
-
-
-def _mean_width(vertices: np.ndarray, triangles: np.ndarray) -> float:
-    """A face's area over its longest extent: how wide it is on the whole."""
-    v, t = vertices, triangles
-    area = 0.5 * float(np.linalg.norm(np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]]), axis=1).sum())
-    return area / max(float(np.ptp(v, axis=0).max()), 1e-300)

@@ -266,7 +266,8 @@ def test_outlines_of_two_sheets_a_hair_apart_fail_as_a_seam_of_two_lengths(tmp_p
     one side, 0 on the other."""
     from flatten_cli.meshes import flatten as mesh_flatten
 
-    monkeypatch.setattr(mesh_flatten, "_even_seams", lambda points, pieces, tolerance: (points, pieces))
+    monkeypatch.setattr(mesh_flatten, "_even_seams", lambda points, pieces, tolerance: (
+        points, pieces, mesh_flatten._seam_table(points, pieces, tolerance)))
     run = flatten(two_sheets(tmp_path), tmp_path / "out", 1.0, "--division", "facets")
     result = check(run)
     assert_fails_on(result, "outlines within a twentieth of the tolerance")

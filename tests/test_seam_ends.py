@@ -100,7 +100,7 @@ def test_boundaries_passing_each_other_measure_alike_on_both_sides(crossing: str
     tolerance = 1.0
     before = _seam_table(points, pieces, tolerance)
     assert before[(0, 1)] == pytest.approx(10.0) and before.get((1, 0), 0.0) < 6.5
-    table, evened = _even_seams(points, pieces, tolerance)
+    table, evened, _ = _even_seams(points, pieces, tolerance)
     after = _seam_table(table, evened, tolerance)
     assert abs(after.get((0, 1), 0.0) - after.get((1, 0), 0.0)) < 0.05
     assert after.get((0, 1), 0.0) < 0.5  # what truly runs within reach: a few short edges

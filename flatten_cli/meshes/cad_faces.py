@@ -358,7 +358,8 @@ def _outward(face: Any, points: np.ndarray) -> np.ndarray:
     return n[k]
 
 
-def _mesh_area(face: Any) -> float:
+def face_area(face: Any) -> float:
+    """The area of a STEP face's own triangulation."""
     v, f = face.mesh_vertices, face.mesh_triangles
     return float(0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]), axis=1).sum())
 
@@ -404,7 +405,7 @@ def _area_kept(pieces: list[CapPiece] | None, face: Any, area3: float | None = N
 
     if not pieces:
         return False
-    area3 = _mesh_area(face) if area3 is None else area3
+    area3 = face_area(face) if area3 is None else area3
     flat_area = sum(float(shapely.area(shapely.Polygon(p.flat[p.outline]))) for p in pieces)
     return abs(flat_area - area3) <= 0.02 * area3 + 1e-9
 

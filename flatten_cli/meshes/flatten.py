@@ -136,14 +136,17 @@ def flatten_parts(data: Any, options: Options) -> PartsResult:
     return _facet_parts(data, options, division, why)
 
 
-def _described_as(result: PartsResult, data: Any) -> PartsResult:
+def _described_as(result: PartsResult, data: Any, method: str | None = None, **surface: Any) -> PartsResult:
     """The result, its report's surface block describing the input as read (the field divides a
-    coarser copy of a big mesh, the sections a cleaned one)."""
+    coarser copy of a big mesh, the sections a cleaned one, the facets a STEP part's triangulation),
+    with more of that block and the division's method where given."""
     inner = result.patch
 
     def patch(report: dict[str, Any]) -> None:
         inner(report)
-        report["surface"].update(data_summary(data))
+        report["surface"].update(data_summary(data), **surface)
+        if method is not None:
+            report["surface"]["division"]["method"] = method
 
     result.patch = patch
     return result
@@ -167,16 +170,8 @@ def _step_faces_or_facets(data: Any, options: Options) -> PartsResult:
         if problem is None:
             return result
         why = f"the faces one by one: {problem}"
-    result = _facet_parts(mesh, options, why=why)
-    inner = result.patch
-
-    def patch(report: dict[str, Any]) -> None:
-        inner(report)
-        report["surface"].update(kind="step", faces=len(data.faces), triangles=len(mesh.faces))
-        report["surface"]["division"]["method"] = "facets of the part's triangulation"
-
-    result.patch = patch
-    return result
+    return _described_as(_facet_parts(mesh, options, why=why), data, method="facets of the part's triangulation",
+                         triangles=len(mesh.faces))
 
 
 def step_triangulation(data: Any) -> Any:
@@ -197,8 +192,8 @@ def _step_problem(result: PartsResult, mesh: Any, tolerance: float) -> str | Non
 
     from ..check import boundary_of, outline_loops, outline_rings
 
-    reach = tolerance / 20  # a seam's: a piece narrower than that is not one anyone can cut
-    empty = [p.id for p in result.pieces if not p.stats.area_flat > reach * reach]
+    seam_reach = CHECKED_SEAM_SHARE * tolerance  # a piece narrower than that is not one anyone can cut
+    empty = [p.id for p in result.pieces if not p.stats.area_flat > seam_reach * seam_reach]
     if empty:
         return f"{len(empty)} piece(s) of no area ({', '.join(empty[:3])})"
     stripes = _as_written(result.points_3d, result.pieces)
@@ -208,7 +203,7 @@ def _step_problem(result: PartsResult, mesh: Any, tolerance: float) -> str | Non
     if not simple.all():
         bad = [result.pieces[k].id for k in np.flatnonzero(~simple)]
         return f"{len(bad)} outline(s) not one simple loop ({', '.join(bad[:3])})"
-    unequal = _seam_mismatch(result.points_3d, result.pieces, tolerance)
+    unequal = _worst_seam(_seam_table(result.points_3d, result.pieces, tolerance, stripes), result.pieces)
     if unequal is not None:
         a, b, x, y = unequal
         return f"the seam of {a} and {b} is {x:.4g} long on one side, {y:.4g} on the other"
@@ -267,8 +262,8 @@ def _field_candidate(cleaned: Any, division: Any, options: Options) -> tuple[Par
     reach = _reach(result, division.reference, options.tolerance)
     if reach > options.tolerance:
         return None, f"field: a point of the mesh {reach:.4g} from every piece"
-    result.points_3d, result.pieces = _even_seams(result.points_3d, result.pieces, options.tolerance)
-    unequal = _seam_mismatch(result.points_3d, result.pieces, options.tolerance)
+    result.points_3d, result.pieces, seams = _even_seams(result.points_3d, result.pieces, options.tolerance)
+    unequal = _worst_seam(seams, result.pieces)
     if unequal is not None:
         a, b, x, y = unequal
         return None, f"field: the seam of {a} and {b} is {x:.4g} long on one side, {y:.4g} on the other"
@@ -567,7 +562,7 @@ def _without_slivers(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: 
     so a seam check counted that seam twice). What they covered lies within their width of the rest."""
     from ..distance import TriangleSearch
 
-    reach = tolerance / 20
+    reach = CHECKED_SEAM_SHARE * tolerance
     thin = []
     for k, p in enumerate(pieces):
         ring = points_3d[p.vertex_ids[p.outline]]
@@ -588,8 +583,9 @@ def _without_slivers(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: 
     return kept, len(drop)
 
 
+CHECKED_SEAM_SHARE = 1 / 20  # of the tolerance: a seam check counts the outline edges whose midpoints lie this close
 EVEN_SEAM_ROUNDS = 3  # of cutting the pairs of pieces whose seams measure unevenly
-EVEN_SEAM_REACH = 0.15  # of the tolerance (three seam reaches): how far from the other piece edges are cut short
+EVEN_SEAM_REACH = 3 * CHECKED_SEAM_SHARE  # of the tolerance: how far from the other piece edges are cut short
 
 
 def _seam_mismatch(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
@@ -598,7 +594,11 @@ def _seam_mismatch(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: fl
     than 0.1 + 0.05 % (measured as the shared checker does: boundary edges whose midpoints lie
     within a twentieth of the tolerance of the other piece's boundary), or None.
     points_3d: the table the pieces' vertex_ids index."""
-    table = _seam_table(points_3d, pieces, tolerance)
+    return _worst_seam(_seam_table(points_3d, pieces, tolerance), pieces)
+
+
+def _worst_seam(table: dict[tuple[int, int], float], pieces: list[FlatPiece]) -> tuple[str, str, float, float] | None:
+    """_seam_mismatch of a _seam_table."""
     worst, gap = None, 0.0
     for (a, b), over in _seam_excess(table).items():
         if over > gap:
@@ -619,9 +619,10 @@ def _seam_excess(table: dict[tuple[int, int], float], share: float = 1.0) -> dic
 
 
 def _even_seams(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
-                ) -> tuple[np.ndarray, list[FlatPiece]]:
-    """The points and pieces, with outline edges cut short where two pieces' boundaries come within
-    a seam's reach (a twentieth of the tolerance) of each other without being one seam: a crossing
+                ) -> tuple[np.ndarray, list[FlatPiece], dict[tuple[int, int], float]]:
+    """The points, the pieces and their _seam_table, with outline edges cut short where two pieces'
+    boundaries come within a seam's reach (a twentieth of the tolerance) of each other without being
+    one seam: a crossing
     of two shells that run into each other (a figure's limbs modelled apart), a thin wall's two
     sides, a narrow corner. A long edge whose midpoint passes by the other piece counted its whole
     length there, the other piece nothing; cut into edges a fiftieth of the tolerance long within
@@ -649,7 +650,7 @@ def _even_seams(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
         if score(cut_table) >= score(table):
             break
         points_3d, pieces, table = cut_points, cut_pieces, cut_table
-    return points_3d, pieces
+    return points_3d, pieces, table
 
 
 def _as_written(points_3d: np.ndarray, pieces: list[FlatPiece]) -> Any:
@@ -664,14 +665,17 @@ def _as_written(points_3d: np.ndarray, pieces: list[FlatPiece]) -> Any:
                    np.repeat(np.arange(len(sizes)), [len(p.triangles) for p in pieces]))
 
 
-def _seam_table(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float) -> dict[tuple[int, int], float]:
+def _seam_table(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float, stripes: Any = None
+                ) -> dict[tuple[int, int], float]:
     """{(a, b): length of piece a's boundary edges whose midpoints lie within a twentieth of the
-    tolerance of piece b's boundary}, as the shared checker measures seams."""
+    tolerance of piece b's boundary}, as the shared checker measures seams; stripes: the pieces
+    _as_written, where the caller has them."""
     from ..check import boundary_of, seam_lengths
 
-    stripes = _as_written(points_3d, pieces)
+    stripes = _as_written(points_3d, pieces) if stripes is None else stripes
     diagonal = float(np.linalg.norm(np.ptp(points_3d, axis=0)))
-    pairs, length = seam_lengths(points_3d, boundary_of(stripes), max(tolerance / 20, 1e-5 * diagonal))
+    reach = max(CHECKED_SEAM_SHARE * tolerance, 1e-5 * diagonal)
+    pairs, length = seam_lengths(points_3d, boundary_of(stripes), reach)
     return {(int(a), int(b)): float(x) for (a, b), x in zip(pairs, length, strict=True)}
 
 
@@ -721,7 +725,7 @@ def _facet_result(data: Any, division: Any, options: Options, why: str, merged: 
         pieces, slivers = _without_slivers(points, pieces, options.tolerance)
         if slivers:
             block.update(pieces=[p.id for p in pieces], slivers_dropped=slivers)
-    points, pieces = _even_seams(points, pieces, options.tolerance)
+    points, pieces, _ = _even_seams(points, pieces, options.tolerance)
     methods = (["facets, grown between the style lines"] if regions is not None else ["facets"]) + (
         ["exact pieces merged within the strain"] if merged else [])
     block["method"] = ", ".join(methods)

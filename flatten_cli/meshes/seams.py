@@ -202,8 +202,7 @@ def refine_near_junctions(points_3d: np.ndarray, pieces: list[FlatPiece], tolera
     """The pattern's 3D points (with the new ones appended) and its pieces, their outline edges
     cut short where they run within reach_share * tolerance of a piece they do not border (with
     only (q, 2), of their pair's piece in those pairs of piece indices): into edges at most
-    step_share * tolerance long (with step_share inf, only where they enter and leave the reach
-    and where they come nearest).
+    step_share * tolerance long.
 
     points_3d : (n, 3) float, the table the pieces' vertex_ids index
     """
