@@ -259,6 +259,47 @@ def test_a_thin_tube_is_not_merged_into_a_line() -> None:
     assert same is mesh and moved == 0.0
 
 
+def _box_mesh(low: tuple[float, float, float], size: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
+    corners = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=float)
+    faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    return np.asarray(low) + corners * np.asarray(size), faces
+
+
+def _box_and_wire() -> tuple[np.ndarray, np.ndarray]:
+    """A 2 x 2 x 1 block and, 1 away from it, a wire 0.001 x 0.001 across and 1.5 long (a STEP
+    model's lead, drawn as a solid that thin)."""
+    v1, f1 = _box_mesh((0.0, 0.0, 0.0), (2.0, 2.0, 1.0))
+    v2, f2 = _box_mesh((3.0, 0.5, 0.5), (1.5, 0.001, 0.001))
+    return np.vstack([v1, v2]), np.vstack([f1, f2 + len(v1)])
+
+
+def test_a_part_thinner_than_the_short_edges_is_kept_as_it_is() -> None:
+    from flatten_cli.meshes.clean import collapse_short_edges
+
+    v, f = _box_and_wire()
+    mesh = clean_mesh(v, f)
+    out, moved = collapse_short_edges(mesh, 0.01, chain_reach=0.04)  # the wire's ends would be points
+    search = TriangleSearch(out.vertices[out.faces])
+    assert search.distances(lattice_points(mesh.vertices, mesh.faces)).max() < 1e-9
+    assert len(out.faces) == 24 and moved == 0.0
+
+
+def test_a_wire_beside_a_block_is_covered(tmp_path: Path) -> None:
+    import pyvista as pv
+
+    v, f = _box_and_wire()
+    path = tmp_path / "wire.ply"
+    pv.PolyData(v, np.hstack([np.full((len(f), 1), 3), f]).ravel()).save(path)
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["run", str(path), "-t", "0.02", "--division", "facets", "-o", str(out),
+                                      "--quiet"])
+    assert result.exit_code == 0, result.output
+    report = json.loads((out / "wire" / "wire.report.json").read_text())
+    assert report["summary"]["max_deviation"] < 0.02 and not report["summary"].get("not_covered")
+    assert_check_passes(out / "wire", path, 0.02)
+
+
 def test_a_lonely_peak_of_the_deviation_is_split_where_it_is() -> None:
     from flatten_cli.meshes.simplify import split_peaks
 

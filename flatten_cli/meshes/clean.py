@@ -98,6 +98,9 @@ def orient_consistently(faces: np.ndarray) -> np.ndarray:
     return out
 
 
+VANISHED_SHARE = 4.0  # of the short-edge length: how far from every vertex left a vertex lost its part
+
+
 def collapse_short_edges(mesh: CleanMesh, length: float, passes: int = 3,
                          chain_reach: float = 0.0) -> tuple[CleanMesh, float]:
     """The mesh with every cluster of vertices joined by edges shorter than ``length`` merged at
@@ -122,7 +125,14 @@ def collapse_short_edges(mesh: CleanMesh, length: float, passes: int = 3,
     if out is not mesh:
         from scipy.spatial import cKDTree
 
-        moved = float(cKDTree(out.vertices).query(mesh.vertices)[0].max())
+        shift = cKDTree(out.vertices).query(mesh.vertices)[0]
+        # a merge moves a vertex at most ``length``; one farther than a few of those from every vertex left
+        # lost its surface with its part, thinner than ``length`` all over (a STEP model's lead drawn as a
+        # wire 0.001 mm across and 0.1 mm long; a tip of a few short edges only moves about ``length``)
+        gone = shift > VANISHED_SHARE * length
+        if gone.any():
+            return _with_parts_kept(mesh, gone, length, passes, chain_reach)
+        moved = float(shift.max())
     if chain_reach > length:
         chained, merged = _collapse_once(out, length, chain_reach)
         if merged is not None:
@@ -130,6 +140,26 @@ def collapse_short_edges(mesh: CleanMesh, length: float, passes: int = 3,
             if gap <= chain_reach:
                 out, moved = chained, max(moved, gap)
     return out, moved
+
+
+def _with_parts_kept(mesh: CleanMesh, gone: np.ndarray, length: float, passes: int, chain_reach: float
+                     ) -> tuple[CleanMesh, float]:
+    """collapse_short_edges of the mesh's other parts, with the parts holding the ``gone`` vertices (n,)
+    bool kept as they are: merged, they would leave no surface there to flatten or to cover."""
+    from .slicing import mesh_components
+
+    _, vertex_part, face_part = mesh_components(len(mesh.vertices), mesh.faces)
+    kept = np.isin(face_part, np.unique(vertex_part[gone & (vertex_part >= 0)]))
+    rest, moved = collapse_short_edges(_sub_mesh(mesh, ~kept), length, passes, chain_reach)
+    parts = _sub_mesh(mesh, kept)
+    return CleanMesh(np.vstack([rest.vertices, parts.vertices]),
+                     np.vstack([rest.faces, parts.faces + len(rest.vertices)]), mesh.diagonal), moved
+
+
+def _sub_mesh(mesh: CleanMesh, faces: np.ndarray) -> CleanMesh:
+    """The mesh's faces where ``faces`` (t,) bool, with only the vertices they use."""
+    used, f = np.unique(mesh.faces[faces], return_inverse=True)
+    return CleanMesh(mesh.vertices[used], f.reshape(-1, 3), mesh.diagonal)
 
 
 def _moved_surface(before: CleanMesh, after: CleanMesh, merged: np.ndarray) -> float:
