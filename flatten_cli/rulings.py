@@ -8,6 +8,7 @@ a fair comparison, and the shortest path is the best non-crossing set of rulings
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -149,13 +150,20 @@ def parameter_correspondence(c1: Directrix, c2: Directrix) -> Correspondence:
     return _finish(c1, c2, parameter_path(c1.params, c2.params), fallback=True)
 
 
-def _banded_path(c1: Directrix, c2: Directrix, length_weight: float, half: int) -> np.ndarray | None:
-    """Shortest path with rulings (i, j) restricted to |j - i (n-1)/(m-1)| <= half; None when the
-    restriction decided the result (the path touches the band's edge)."""
+def _banded_path(c1: Directrix, c2: Directrix, length_weight: float, half: int,
+                 rows: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray | None:
+    """Shortest path with rulings (i, j) restricted to |j - i (n-1)/(m-1)| <= half, or with rows
+    (lo, hi) to lo[i] <= j <= hi[i]; None when the restriction decided the result (the path
+    touches the band's edge)."""
     m, n = len(c1.points), len(c2.points)
-    centre = np.rint(np.arange(m) * (n - 1) / max(m - 1, 1)).astype(np.int64)
-    jj = centre[:, None] + np.arange(-half, half + 1)[None, :]  # (m, w): the band, row by row
-    inside = (jj >= 0) & (jj < n)
+    if rows is None:
+        centre = np.rint(np.arange(m) * (n - 1) / max(m - 1, 1)).astype(np.int64)
+        lo, hi = centre - half, centre + half
+    else:
+        lo, hi = rows
+    width = int((hi - lo).max()) + 1
+    jj = lo[:, None] + np.arange(width)[None, :]  # (m, w): the band, row by row
+    inside = (jj >= 0) & (jj < n) & (jj <= hi[:, None])
     jc = jj.clip(0, n - 1)
     t1, t2 = c1.tangents(), c2.tangents()
     p1, q1 = c1.points[:, None, :], t1[:, None, :]
@@ -165,18 +173,73 @@ def _banded_path(c1: Directrix, c2: Directrix, length_weight: float, half: int) 
     # Outside the band a finite penalty above any ruling's cost: every path has m + n - 1 nodes,
     # so it never pays to leave the band, and the prefix sums stay exact (no inf - inf).
     cost = np.full((m, n), 10.0 + 2.0 * length_weight * float(length[inside].max()) / scale)
-    rows = np.broadcast_to(np.arange(m)[:, None], jj.shape)
-    cost[rows[inside], jj[inside]] = (sine + length_weight * length / scale)[inside]
+    row_of = np.broadcast_to(np.arange(m)[:, None], jj.shape)
+    cost[row_of[inside], jj[inside]] = (sine + length_weight * length / scale)[inside]
     path = _shortest_path(cost)
-    if half < n:
-        off = path[:, 1] - centre[path[:, 0]]
-        at_edge = (np.abs(off) >= half) & (path[:, 1] > 0) & (path[:, 1] < n - 1)
-        if at_edge.any():
-            return None
-    return path
+    i, j = path[:, 0], path[:, 1]
+    at_edge = ((j <= lo[i]) | (j >= hi[i])) & (j > 0) & (j < n - 1)
+    return None if at_edge.any() else path
 
 
 MAX_SEARCH_CELLS = 40_000_000  # (m, n) cells of the ruling search: three float arrays, under 1 GiB
+COARSE_CELLS = 250_000  # (m, n) cells above which the rulings are first sought between thinned curves
+COARSE_POINTS = 160  # of each thinned curve
+
+
+def _plain_path(c1: Directrix, c2: Directrix, length_weight: float) -> np.ndarray:
+    """Rulings rarely stray far from the arc-length-proportional match: a band around it first, and
+    the whole grid only if the best path runs along the band's edge."""
+    n = len(c2.points)
+    half = max(8, int(0.12 * n))
+    banded = _banded_path(c1, c2, length_weight, half) if 2 * half + 1 < n else None
+    found = banded if banded is not None else _banded_path(c1, c2, length_weight, n)
+    assert found is not None
+    return found
+
+
+def _thinned(curve: Directrix, count: int) -> tuple[Directrix, np.ndarray]:
+    """The curve through about ``count`` of its points (its ends kept), and which ones."""
+    keep = np.unique(np.rint(np.linspace(0, len(curve.points) - 1, count)).astype(np.int64))
+    return dataclasses.replace(curve, points=curve.points[keep], params=curve.params[keep]), keep
+
+
+def _guided_path(c1: Directrix, c2: Directrix, length_weight: float) -> np.ndarray:
+    """The rulings of long curves: the path between thinned copies, then a band about it on the
+    curves themselves (every cell within ``half`` rows and columns of it), widened while the best
+    path runs along its edge. Two closed curves whose starts lie apart match along a shifted
+    diagonal, which leaves the plain search's band (an 811 x 811 search took a second each time)."""
+    m, n = len(c1.points), len(c2.points)
+    thin1, keep1 = _thinned(c1, COARSE_POINTS)
+    thin2, keep2 = _thinned(c2, COARSE_POINTS)
+    coarse = _plain_path(thin1, thin2, length_weight)
+    i, j = keep1[coarse[:, 0]], keep2[coarse[:, 1]]
+    # the coarse path's cells joined up (a run along one curve is a fan onto a point of the other)
+    fine_i = np.concatenate([np.arange(a, b + 1) for a, b in zip(i[:-1], i[1:], strict=True)])
+    fine_j = np.concatenate([np.interp(np.arange(a, b + 1), [a, b] if b > a else [a, a + 1], [c, d])
+                             for a, b, c, d in zip(i[:-1], i[1:], j[:-1], j[1:], strict=True)])
+    low = np.full(m, n, dtype=np.int64)
+    high = np.full(m, -1, dtype=np.int64)
+    np.minimum.at(low, fine_i, np.floor(fine_j).astype(np.int64))
+    np.maximum.at(high, fine_i, np.ceil(fine_j).astype(np.int64))
+    half = max(8, 2 * int(np.ceil(max(m, n) / COARSE_POINTS)))
+    while 2 * half + 1 < n:
+        # each row's reach: the path's cells within half rows of it, widened by half columns
+        lo = -_sliding_max(-low, half) - half
+        hi = _sliding_max(high, half) + half
+        found = _banded_path(c1, c2, length_weight, half, (lo, hi))
+        if found is not None:
+            return found
+        half *= 2
+    found = _banded_path(c1, c2, length_weight, n)
+    assert found is not None
+    return found
+
+
+def _sliding_max(values: np.ndarray, half: int) -> np.ndarray:
+    """(m,) the largest of values[i - half : i + half + 1] for each i."""
+    from scipy.ndimage import maximum_filter1d
+
+    return maximum_filter1d(values, size=2 * half + 1, mode="nearest")
 
 
 def optimal_correspondence(c1: Directrix, c2: Directrix, length_weight: float,
@@ -195,13 +258,7 @@ def optimal_correspondence(c1: Directrix, c2: Directrix, length_weight: float,
     if m == 1 or n == 1:
         path = np.column_stack([np.arange(max(m, n)) * (m > 1), np.arange(max(m, n)) * (n > 1)])
         return _finish(c1, c2, path, fallback=False)
-    # Rulings rarely stray far from the arc-length-proportional match: search a band around it
-    # first, and the whole grid only if the best path runs along the band's edge.
-    half = max(8, int(0.12 * n))
-    banded = _banded_path(c1, c2, length_weight, half) if 2 * half + 1 < n else None
-    found = banded if banded is not None else _banded_path(c1, c2, length_weight, n)
-    assert found is not None
-    path = found
+    path = _guided_path(c1, c2, length_weight) if m * n > COARSE_CELLS else _plain_path(c1, c2, length_weight)
     best = _finish(c1, c2, path, fallback=False)
     if float(best.sine[best.ruling].mean()) > max_sine:
         return parameter_correspondence(c1, c2)

@@ -69,3 +69,30 @@ def test_unrolling_keeps_every_edge_and_never_folds(m, n, seed, gap):
     e1, e2 = f[:, 1] - f[:, 0], f[:, 2] - f[:, 0]
     area = 0.5 * (e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
     assert np.all(area >= -1e-9 * np.abs(area).max())  # every triangle keeps its orientation
+
+
+def _loop(radius: float, height: float, count: int, start: float) -> Directrix:
+    t = np.linspace(0.0, 2 * np.pi, count) + start
+    points = np.column_stack([radius * np.cos(t), radius * np.sin(t) * (1 + 0.1 * np.sin(3 * t)), np.full(count, height)])
+    return Directrix(height, points, np.linspace(0.0, 1.0, count), True)
+
+
+def test_long_loops_starting_apart_are_matched_as_the_whole_search_matches_them(monkeypatch) -> None:
+    # two loops of 900 and 811 points whose starts lie 70 degrees apart: the best rulings run along a
+    # shifted diagonal, outside the plain search's band, which then searched all 900 x 811 cells
+    import flatten_cli.rulings as rulings
+
+    c1, c2 = _loop(50.0, 0.0, 900, 0.0), _loop(45.0, 10.0, 811, 1.2)
+    assert len(c1.points) * len(c2.points) > rulings.COARSE_CELLS
+    whole = rulings._banded_path(c1, c2, 0.01, len(c2.points))
+    searches = []
+    banded = rulings._banded_path
+    monkeypatch.setattr(rulings, "_banded_path", lambda *a, **k: searches.append(a[3]) or banded(*a, **k))
+    guided = rulings._guided_path(c1, c2, 0.01)
+
+    def residual(path: np.ndarray) -> float:
+        i, j = path[:, 0], path[:, 1]
+        return float(rulings.developability_sine(c1.points[i], c1.tangents()[i], c2.points[j], c2.tangents()[j]).sum())
+
+    assert residual(guided) <= residual(whole) * (1 + 1e-9)
+    assert max(searches) < len(c2.points) // 4  # no search of the whole grid
