@@ -56,7 +56,7 @@ __all__ = [
     "folded_triangles",
     "outline_loops",
     "overlapping_pairs",
-    "seam_lengths", "seam_lengths_within",
+    "seam_lengths", "seam_lengths_among_nearest", "seam_lengths_within",
     "Reference",
     "surface_reference",
     "sample_triangles",
@@ -503,6 +503,42 @@ def seam_lengths_within(points: np.ndarray, boundary: Boundary, reaches: Sequenc
         shared = np.bincount(inverse, weights=length[at])
         out.append((np.stack([code // n_pieces, code % n_pieces], axis=1), shared))
     return out
+
+
+def seam_lengths_among_nearest(points: np.ndarray, boundary: Boundary, reach: float, nearest: int = 6
+                               ) -> tuple[np.ndarray, np.ndarray]:
+    """seam_lengths as a quicker proximity check measures them: an edge counts towards another piece
+    only where it lies within reach of one of the ``nearest`` edges of that piece whose middles lie
+    nearest its own middle (the shared acceptance checker looks at six). A long edge beside many
+    short ones of its own piece is missed there, so a seam can measure unevenly that is even."""
+    from scipy.spatial import cKDTree
+
+    none: tuple[np.ndarray, np.ndarray] = (np.zeros((0, 2), np.int64), np.zeros(0))
+    pairs, _ = seam_lengths(points, boundary, reach)
+    if not len(pairs):
+        return none
+    a, b = points[boundary.v[:, 0]], points[boundary.v[:, 1]]
+    length = np.linalg.norm(b - a, axis=1)
+    middle = 0.5 * (a + b)
+    n_pieces = int(boundary.piece.max()) + 1
+    counted_edges, counted_piece = [], []
+    for other in np.unique(pairs[:, 1]).tolist():
+        own = np.flatnonzero(boundary.piece == other)
+        near_pieces = pairs[pairs[:, 1] == other, 0]
+        mine = np.flatnonzero(np.isin(boundary.piece, near_pieces))
+        k = min(nearest, len(own))
+        _, found = cKDTree(middle[own]).query(middle[mine], k=k)
+        found = own[np.asarray(found).reshape(len(mine), k)]
+        distance = np.min([_segment_distance(middle[mine], a[found[:, j]], b[found[:, j]]) for j in range(k)],
+                          axis=0)
+        on = mine[distance <= reach]
+        counted_edges.append(on)
+        counted_piece.append(np.full(len(on), other))
+    at, other_piece = np.concatenate(counted_edges), np.concatenate(counted_piece)
+    if not len(at):
+        return none
+    code, inverse = np.unique(boundary.piece[at] * n_pieces + other_piece, return_inverse=True)
+    return np.stack([code // n_pieces, code % n_pieces], axis=1), np.bincount(inverse, weights=length[at])
 
 
 # ----------------------------------------------------------------------------- the pattern files

@@ -393,3 +393,30 @@ def test_seam_lengths_of_thousands_of_pieces_are_fast() -> None:
     pairs, length = seam_lengths(points, boundary, reach=1e-9)
     assert time.perf_counter() - start < 2.0
     assert len(pairs) == 2 * 3999 and np.allclose(length, 1.0)
+
+
+def test_a_seam_check_that_looks_at_six_edges_misses_a_long_one_beside_short_ones() -> None:
+    from flatten_cli.check import seam_lengths_among_nearest
+
+    # piece 0: a square 10 wide below y = 0, its left side cut into 0.05 steps; piece 1: a strip above
+    # y = 0 whose lower side is cut into 0.1 steps. Both lie along the same 10 of y = 0.
+    left = [(0.0, -y) for y in np.arange(0.0, 10.0, 0.05)]
+    ring0 = left + [(0.0, -10.0), (10.0, -10.0), (10.0, 0.0)]
+    lower = [(x, 0.0) for x in np.arange(0.0, 10.0 + 1e-9, 0.1)]
+    ring1 = [lower[-1]] + lower[-2::-1] + [(0.0, 1.0), (10.0, 1.0)]
+    points, edges, piece = [], [], []
+    for k, ring in enumerate((ring0, ring1)):
+        start = len(points)
+        points += [(x, y, 0.0) for x, y in ring]
+        edges += [(start + i, start + (i + 1) % len(ring)) for i in range(len(ring))]
+        piece += [k] * len(ring)
+    points, edges = np.array(points), np.array(edges)
+    boundary = Boundary(edges, edges, np.array(piece))
+    pairs, exact = seam_lengths(points, boundary, 0.01)
+    got = dict(zip(map(tuple, pairs.tolist()), exact.tolist(), strict=True))
+    assert got[(0, 1)] == pytest.approx(10.0) and got[(1, 0)] == pytest.approx(10.0)
+    pairs, seen = seam_lengths_among_nearest(points, boundary, 0.01)
+    got = dict(zip(map(tuple, pairs.tolist()), seen.tolist(), strict=True))
+    assert got[(0, 1)] == pytest.approx(10.0)
+    # piece 1's edges near x = 0 find six short edges of piece 0's side nearer than its long top edge's middle
+    assert 0.2 < 10.0 - got[(1, 0)] < 9.0

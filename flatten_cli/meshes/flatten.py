@@ -668,14 +668,15 @@ def _as_written(points_3d: np.ndarray, pieces: list[FlatPiece]) -> Any:
 def _seam_table(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float, stripes: Any = None
                 ) -> dict[tuple[int, int], float]:
     """{(a, b): length of piece a's boundary edges whose midpoints lie within a twentieth of the
-    tolerance of piece b's boundary}, as the shared checker measures seams; stripes: the pieces
-    _as_written, where the caller has them."""
-    from ..check import boundary_of, seam_lengths
+    tolerance of piece b's boundary}, as the shared checker measures seams (among the six edges of b
+    whose middles lie nearest, check.seam_lengths_among_nearest); stripes: the pieces _as_written,
+    where the caller has them."""
+    from ..check import boundary_of, seam_lengths_among_nearest
 
     stripes = _as_written(points_3d, pieces) if stripes is None else stripes
     diagonal = float(np.linalg.norm(np.ptp(points_3d, axis=0)))
     reach = max(CHECKED_SEAM_SHARE * tolerance, 1e-5 * diagonal)
-    pairs, length = seam_lengths(points_3d, boundary_of(stripes), reach)
+    pairs, length = seam_lengths_among_nearest(points_3d, boundary_of(stripes), reach)
     return {(int(a), int(b)): float(x) for (a, b), x in zip(pairs, length, strict=True)}
 
 
