@@ -73,7 +73,8 @@ def test_unrolling_keeps_every_edge_and_never_folds(m, n, seed, gap):
 
 def _loop(radius: float, height: float, count: int, start: float) -> Directrix:
     t = np.linspace(0.0, 2 * np.pi, count) + start
-    points = np.column_stack([radius * np.cos(t), radius * np.sin(t) * (1 + 0.1 * np.sin(3 * t)), np.full(count, height)])
+    wavy = radius * np.sin(t) * (1 + 0.1 * np.sin(3 * t))
+    points = np.column_stack([radius * np.cos(t), wavy, np.full(count, height)])
     return Directrix(height, points, np.linspace(0.0, 1.0, count), True)
 
 
