@@ -300,6 +300,16 @@ def test_a_wire_beside_a_block_is_covered(tmp_path: Path) -> None:
     assert_check_passes(out / "wire", path, 0.02)
 
 
+def test_a_finger_on_a_rim_is_no_crack() -> None:
+    # a plate 4 x 4 with a finger 1.6 long on its rim: one triangle on an edge of 0.34, whose two ends lie
+    # 3.2 apart along the rim (out to the tip and back) and 0.34 apart in space, within the crack's gap
+    v = np.array([[0, 0, 0], [2.0, 0, 0], [2.34, 0, 0], [4, 0, 0], [4, 4, 0], [0, 4, 0], [2.17, -1.6, 0]], float)
+    f = np.array([[0, 1, 5], [1, 2, 5], [2, 4, 5], [2, 3, 4], [1, 6, 2]])
+    mesh = clean_mesh(v, f, crack=0.46)
+    assert TriangleSearch(mesh.vertices[mesh.faces]).distances(v).max() < 1e-9
+    assert len(mesh.faces) == 5
+
+
 def test_a_lonely_peak_of_the_deviation_is_split_where_it_is() -> None:
     from flatten_cli.meshes.simplify import split_peaks
 
