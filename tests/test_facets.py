@@ -310,6 +310,21 @@ def test_a_finger_on_a_rim_is_no_crack() -> None:
     assert len(mesh.faces) == 5
 
 
+def test_a_part_collapsed_to_nothing_keeps_its_triangles(monkeypatch) -> None:
+    import fast_simplification
+    import pyvista as pv
+
+    from flatten_cli.meshes.simplify import _collapse
+
+    # Minetest's pipe (1.7 mm, 7 parts) at the default 0.5 mm: the decimation left no triangle, and
+    # flatten info ended in a traceback
+    monkeypatch.setattr(fast_simplification, "simplify", lambda v, f, **_: (np.zeros((0, 3)), np.zeros((0, 3), int)))
+    rod = pv.Cylinder(radius=0.2, height=1.0, resolution=6).triangulate().clean()
+    v, f = np.asarray(rod.points, dtype=float), rod.faces.reshape(-1, 4)[:, 1:]
+    v2, f2 = _collapse(v, f, 4, np.zeros(len(f), dtype=bool))
+    assert len(f2) == len(f) and np.array_equal(v2, v)
+
+
 def test_a_lonely_peak_of_the_deviation_is_split_where_it_is() -> None:
     from flatten_cli.meshes.simplify import split_peaks
 

@@ -138,6 +138,8 @@ def _collapse(v: np.ndarray, f: np.ndarray, keep: int, island: np.ndarray,
 
         v2, f2 = fast_simplification.simplify(v, bulk, target_reduction=float(reduction), agg=7)
         v2, f2 = np.asarray(v2, dtype=float), np.asarray(f2, dtype=np.int64)
+    if len(f2) == 0:  # (a part a few facets large at a tolerance as large as itself: collapsed to nothing)
+        return v, f
     if island.any():
         f2 = np.vstack([f2, f[island] + len(v2)])
         v2 = np.vstack([v2, v])
