@@ -56,7 +56,7 @@ __all__ = [
     "folded_triangles",
     "outline_loops",
     "overlapping_pairs",
-    "seam_lengths", "seam_lengths_among_nearest", "seam_lengths_within",
+    "outer_loops_only", "seam_lengths", "seam_lengths_among_nearest", "seam_lengths_within",
     "Reference",
     "surface_reference",
     "sample_triangles",
@@ -409,6 +409,25 @@ def outline_loops(stripes: Stripes, boundary: Boundary) -> tuple[np.ndarray, np.
     loops_per_piece = np.bincount(piece_of_loop, minlength=n_pieces)
     simple_piece = (loops_per_piece == 1) & ~bad_piece
     return order, loop_of, piece_of_loop, simple_piece
+
+
+def outer_loops_only(stripes: Stripes, boundary: Boundary) -> Boundary:
+    """The boundary with only each piece's loop of the most vertices (its outline, where the piece has
+    holes: the shared checker reads no other loop); a piece whose boundary pinches keeps all of it."""
+    order, loop_of, piece_of_loop, _ = outline_loops(stripes, boundary)
+    if not len(order):
+        return boundary
+    size = np.bincount(loop_of)
+    by_piece = np.lexsort((-size, piece_of_loop))  # each piece's largest loop first
+    first = np.ones(len(by_piece), dtype=bool)
+    first[1:] = piece_of_loop[by_piece][1:] != piece_of_loop[by_piece][:-1]
+    outer = np.zeros(len(size), dtype=bool)
+    outer[by_piece[first]] = True
+    loop_at = np.full(len(stripes.vt), -1, dtype=np.int64)
+    loop_at[order] = loop_of
+    at = loop_at[boundary.vt[:, 0]]
+    keep = (at < 0) | outer[np.maximum(at, 0)]
+    return Boundary(boundary.vt[keep], boundary.v[keep], boundary.piece[keep])
 
 
 def overlapping_pairs(polygons: np.ndarray, min_area: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -586,6 +586,7 @@ def _without_slivers(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: 
 CHECKED_SEAM_SHARE = 1 / 20  # of the tolerance: a seam check counts the outline edges whose midpoints lie this close
 EVEN_SEAM_ROUNDS = 3  # of cutting the pairs of pieces whose seams measure unevenly
 EVEN_SEAM_REACH = 3 * CHECKED_SEAM_SHARE  # of the tolerance: how far from the other piece edges are cut short
+EVEN_SEAM_FINER_PAIRS = 8  # pairs still uneven after the rounds are cut once more, finer, while no more than this
 
 
 def _seam_mismatch(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
@@ -630,8 +631,10 @@ def _even_seams(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
     Only pairs measuring over half the allowed difference are cut (seams.py); a seam that runs
     along the cut edges may then measure unevenly too, so it is cut in the next round. A round is
     kept only while it leaves fewer pairs over the allowed difference (or the same, less over):
-    along two sheets a hair apart over a long run, short edges can measure worse than long ones."""
-    from .seams import refine_near_junctions
+    along two sheets a hair apart over a long run, short edges can measure worse than long ones.
+    A few pairs still over it are cut once more, four times finer (a Minetest staircase's two
+    pieces 0.011 over, even after it)."""
+    from .seams import REFINED_SHARE, refine_near_junctions
 
     def score(table: dict[tuple[int, int], float]) -> tuple[int, float]:
         failing = _seam_excess(table)
@@ -639,17 +642,23 @@ def _even_seams(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
 
     table = _seam_table(points_3d, pieces, tolerance)
     done: set[tuple[int, int]] = set()
-    for _ in range(EVEN_SEAM_ROUNDS):
-        uneven = set(_seam_excess(table, 0.5)) - done
-        if not score(table)[0] or not uneven:
+    finer = stalled = False
+    for _ in range(EVEN_SEAM_ROUNDS + 1):
+        if not score(table)[0]:
             break
+        uneven, step = set(_seam_excess(table, 0.5)) - done, REFINED_SHARE
+        if stalled or not uneven:  # once, for a few: the pairs still over the allowed difference, four times finer
+            uneven, step = set(_seam_excess(table)), REFINED_SHARE / 4
+            if finer or len(uneven) > EVEN_SEAM_FINER_PAIRS:
+                break
+            finer = True
         done |= uneven
         cut_points, cut_pieces = refine_near_junctions(points_3d, pieces, tolerance, np.array(sorted(uneven)),
-                                                       reach_share=EVEN_SEAM_REACH)
+                                                       reach_share=EVEN_SEAM_REACH, step_share=step)
         cut_table = _seam_table(cut_points, cut_pieces, tolerance)
-        if score(cut_table) >= score(table):
-            break
-        points_3d, pieces, table = cut_points, cut_pieces, cut_table
+        stalled = score(cut_table) >= score(table)
+        if not stalled:
+            points_3d, pieces, table = cut_points, cut_pieces, cut_table
     return points_3d, pieces, table
 
 
@@ -668,15 +677,15 @@ def _as_written(points_3d: np.ndarray, pieces: list[FlatPiece]) -> Any:
 def _seam_table(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float, stripes: Any = None
                 ) -> dict[tuple[int, int], float]:
     """{(a, b): length of piece a's boundary edges whose midpoints lie within a twentieth of the
-    tolerance of piece b's boundary}, as the shared checker measures seams (among the six edges of b
-    whose middles lie nearest, check.seam_lengths_among_nearest); stripes: the pieces _as_written,
-    where the caller has them."""
-    from ..check import boundary_of, seam_lengths_among_nearest
+    tolerance of piece b's boundary}, as the shared checker measures seams (each piece's outer loop
+    only, among the six edges of b whose middles lie nearest: check.outer_loops_only,
+    seam_lengths_among_nearest); stripes: the pieces _as_written, where the caller has them."""
+    from ..check import boundary_of, outer_loops_only, seam_lengths_among_nearest
 
     stripes = _as_written(points_3d, pieces) if stripes is None else stripes
     diagonal = float(np.linalg.norm(np.ptp(points_3d, axis=0)))
     reach = max(CHECKED_SEAM_SHARE * tolerance, 1e-5 * diagonal)
-    pairs, length = seam_lengths_among_nearest(points_3d, boundary_of(stripes), reach)
+    pairs, length = seam_lengths_among_nearest(points_3d, outer_loops_only(stripes, boundary_of(stripes)), reach)
     return {(int(a), int(b)): float(x) for (a, b), x in zip(pairs, length, strict=True)}
 
 
