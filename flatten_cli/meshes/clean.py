@@ -235,8 +235,8 @@ def _unique_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _stitch_cracks(v: np.ndarray, f: np.ndarray, gap: float) -> tuple[np.ndarray, np.ndarray]:
     """Boundary vertices within `gap` of each other merged in pairs at their mean position, where they
     lie on two sides of a crack (on different boundary loops, or at least 4 x gap apart along one: a
-    finely sampled rim has its neighbours within the gap too, and stays as it is; never the two ends
-    of one edge) and each is the other's nearest such vertex."""
+    finely sampled rim has its neighbours within the gap too, and stays as it is; never where a vertex
+    would be left with no face) and each is the other's nearest such vertex."""
     from scipy.spatial import cKDTree
 
     single, loop_of, arc, loop_length, _, _ = _rim_loops(v, f)
@@ -250,12 +250,6 @@ def _stitch_cracks(v: np.ndarray, f: np.ndarray, gap: float) -> tuple[np.ndarray
     along = np.abs(arc[i] - arc[j])
     along = np.minimum(along, loop_length[loop_of[i]] - along)
     crack = (loop_of[i] != loop_of[j]) | (along > 4 * gap)
-    # the two ends of an edge are no two sides of a crack: merged, the triangles on that edge go, and with
-    # them what lies beyond (a figure's finger of two triangles on a 0.34 mm edge, its tip 1.6 mm away)
-    edges, _, _ = edge_table(f)
-    lo, hi = np.minimum(i, j), np.maximum(i, j)
-    joined = np.isin(lo * len(v) + hi, edges[:, 0] * len(v) + edges[:, 1])
-    crack &= ~joined
     i, j = i[crack], j[crack]
     if len(i) == 0:
         return v, f
@@ -273,11 +267,24 @@ def _stitch_cracks(v: np.ndarray, f: np.ndarray, gap: float) -> tuple[np.ndarray
     i, j = i[pair], j[pair]
     if len(i) == 0:
         return v, f
+    # a merge that leaves a vertex with no face at all is no crack's: the two ends of an edge, and beyond
+    # them what only their triangles held (a figure's finger of two triangles on a 0.34 mm edge, its tip
+    # 1.6 mm away); those pairs stay apart
+    label = np.arange(len(v))
+    label[j] = i
+    merged = label[f]
+    dead = (merged[:, 0] == merged[:, 1]) | (merged[:, 1] == merged[:, 2]) | (merged[:, 0] == merged[:, 2])
+    orphan = (np.bincount(f.ravel(), minlength=len(v)) > 0) & (np.bincount(f[~dead].ravel(), minlength=len(v)) == 0)
+    if orphan.any():
+        apart = np.zeros(len(v), dtype=bool)
+        apart[f[dead & orphan[f].any(axis=1)].ravel()] = True
+        keep = ~(apart[i] | apart[j])
+        i, j = i[keep], j[keep]
+        label = np.arange(len(v))
+        label[j] = i
     # (i < j: j goes into i; the vertices j are left unused, and clean_mesh drops them)
     out = v.copy()
     out[i] = 0.5 * (v[i] + v[j])
-    label = np.arange(len(v))
-    label[j] = i
     return out, label[f]
 
 
