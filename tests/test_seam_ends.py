@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flatten_cli.meshes.seams import GRADE, REFINED_SHARE, refine_near_junctions
+from flatten_cli.meshes.seams import REFINED_SHARE, refine_near_junctions
 from flatten_cli.model import FlatPiece, PieceStats
 
 STATS = PieceStats((0.0, 1.0), 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, True, 0)
@@ -27,16 +27,11 @@ def test_edges_near_a_junction_are_cut_short_and_nothing_moves() -> None:
     table, refined = refine_near_junctions(points, pieces, tolerance)
     np.testing.assert_array_equal(table[: len(points)], points)
     a, b, c = refined
-    # the part of x = 1 within a tolerance of C is cut into edges of at most REFINED_SHARE * tolerance,
-    # and the rest of that edge into edges growing GRADE times each
+    # the part of x = 1 within a tolerance of C is cut into edges of at most REFINED_SHARE * tolerance
     on_a = table[a.vertex_ids[a.outline]]
     between = on_a[(on_a[:, 0] == 1.0) & (on_a[:, 1] > 0) & (on_a[:, 1] < 1)]
-    near = between[between[:, 1] >= 1 - tolerance - 1e-9]
-    assert len(near) == pytest.approx(1 / REFINED_SHARE, abs=1)
-    assert near[:, 1].min() == pytest.approx(1 - tolerance, abs=1e-6)
-    steps = -np.diff(np.concatenate([[1 - tolerance], np.sort(between[between[:, 1] < 1 - tolerance - 1e-9, 1])[::-1]]))
-    np.testing.assert_allclose(steps, REFINED_SHARE * tolerance * GRADE ** np.arange(1, len(steps) + 1), rtol=1e-9)
-    assert 1 - tolerance - steps.sum() > 0
+    assert len(between) == pytest.approx(1 / REFINED_SHARE, abs=1)
+    assert between[:, 1].min() == pytest.approx(1 - tolerance, abs=1e-6)
     # A and B have the same points on their shared edge, by the same ids
     fresh = np.arange(len(points), len(table))
     on_shared = fresh[(table[fresh, 0] == 1.0) & (table[fresh, 1] < 1)]
@@ -54,19 +49,11 @@ def test_edges_near_a_junction_are_cut_short_and_nothing_moves() -> None:
         perimeter = np.linalg.norm(np.roll(loop, -1, axis=0) - loop, axis=1).sum()
         assert perimeter == pytest.approx(4.0 if piece.id != "C" else 6.0)
         assert len(piece.outline) >= len(before.outline)
-    # C's outline is cut finely only beside the points where it meets A and B (at (1, 1) inside, at
-    # (0, 1) and (2, 1) on the outside), within a tolerance of them, and in growing steps beyond
+    # C's outline is cut only beside the points where it meets A and B (at (1, 1) inside, at (0, 1)
+    # and (2, 1) on the outside), within a tolerance of them: where it lies on theirs, it is left as is
     extra = table[c.vertex_ids[4:]]
     meets = np.array([[0.0, 1.0, 0.0], [1.0, 1.0, 0.0], [2.0, 1.0, 0.0]])
-    apart = np.linalg.norm(extra[:, None] - meets[None], axis=2).min(axis=1)
-    fine = apart <= tolerance + 1e-9
-    assert fine.any() and (apart > tolerance + 1e-9).sum() < fine.sum()
-    known = np.vstack([extra, meets])
-    gaps = np.linalg.norm(extra[fine][:, None] - known[None], axis=2)
-    gaps[gaps == 0] = np.inf
-    assert gaps.min(axis=1).max() <= REFINED_SHARE * tolerance + 1e-9
-    on_outline = (extra[:, 1] == 1.0) | np.isin(extra[:, 0], [0.0, 2.0])
-    assert on_outline.all()
+    assert len(extra) and (np.linalg.norm(extra[:, None] - meets[None], axis=2).min(axis=1) <= tolerance + 1e-9).all()
 
 
 def test_pieces_far_apart_are_left_alone() -> None:

@@ -26,7 +26,6 @@ __all__ = ["NEAR_SHARE", "REFINED_SHARE", "refine_near_junctions", "split_outlin
 NEAR_SHARE = 1.0  # of the tolerance: an edge this close to a piece it does not border is refined there
 REFINED_SHARE = 0.02  # of the tolerance: the longest edge there
 FOLD_SHARE = 0.01  # of the reach: a piece's outline coming back this close to itself folds there
-GRADE = 1.5  # of the edges after a refined stretch: each this much longer than the one before
 _SEARCH_STEPS = 60  # of the ternary and bisection searches along an edge (each shrinks by a third or half)
 
 
@@ -197,24 +196,6 @@ def split_outline_edges(piece: FlatPiece, splits: list[tuple[int, np.ndarray, np
                                triangles=np.asarray(tri_list, dtype=np.int64)[kept], outline=outline)
 
 
-def _graded(a: float, b: float, first: float, from_a: bool, from_b: bool) -> np.ndarray:
-    """Parameters inside (a, b) stepping away from a refined end (from_a, from_b) with steps growing
-    GRADE times from ``first``, until they meet or reach the other end. A short edge beside a long
-    one would hide it from a seam check that looks only at the edges whose middles lie nearest (the
-    shared checker's six): every point of a graded edge has edges about its own distance long nearby."""
-    out = []
-    for start, sign, grows in ((a, 1.0, from_a), (b, -1.0, from_b)):
-        if not grows:
-            continue
-        reach = (b - a) / (2.0 if from_a and from_b else 1.0)
-        x, h = 0.0, first * GRADE
-        while x + h < reach - 0.5 * h:
-            x += h
-            out.append(start + sign * x)
-            h *= GRADE
-    return np.array(out)
-
-
 def refine_near_junctions(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float,
                           only: np.ndarray | None = None, reach_share: float = NEAR_SHARE,
                           step_share: float = REFINED_SHARE) -> tuple[np.ndarray, list[FlatPiece]]:
@@ -255,11 +236,6 @@ def refine_near_junctions(points_3d: np.ndarray, pieces: list[FlatPiece], tolera
         for t0, t1 in spans:
             n = max(int(np.ceil((t1 - t0) * length[k] / step)), 1)
             parts.append(t0 + (t1 - t0) * np.arange(n + 1) / n)
-        h = step / max(float(length[k]), 1e-300)
-        ends = [0.0] + [t for span in spans for t in span] + [1.0]
-        for a, b, grow_a, grow_b in zip(ends[0::2], ends[1::2], [False] + [True] * len(spans),
-                                        [True] * len(spans) + [False], strict=True):
-            parts.append(_graded(a, b, h, grow_a, grow_b))
         # points closer than a millionth of the tolerance to the one before (or to an end) are one point:
         # an interval's end on another's, or on the edge's end, would leave an edge of no length
         t = np.unique(np.concatenate([[0.0], *parts, [1.0]]))
