@@ -477,14 +477,22 @@ def seam_lengths(points: np.ndarray, boundary: Boundary, reach: float) -> tuple[
 
 def seam_lengths_within(points: np.ndarray, boundary: Boundary, reaches: Sequence[float]
                         ) -> list[tuple[np.ndarray, np.ndarray]]:
-    """seam_lengths for several reaches in one search: (pairs, length) for each reach, in order.
+    """seam_lengths for several reaches in one search: (pairs, length) for each reach, in order."""
+    length = np.linalg.norm(points[boundary.v[:, 1]] - points[boundary.v[:, 0]], axis=1)
+    return [_summed(boundary, length, at, other) for at, other in _edges_on_pieces(points, boundary, reaches)]
+
+
+def _edges_on_pieces(points: np.ndarray, boundary: Boundary, reaches: Sequence[float]
+                     ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """For each reach, (edge, other piece) (k,) each: every boundary edge whose midpoint lies within
+    reach of another piece's boundary, once towards each such piece.
 
     The candidates come from one KD-tree over points placed along every boundary edge at most a
     median edge length apart, so each midpoint is searched only near itself, never all pairs.
     """
     from scipy.spatial import cKDTree
 
-    none: tuple[np.ndarray, np.ndarray] = (np.zeros((0, 2), np.int64), np.zeros(0))
+    none = (np.zeros(0, np.int64), np.zeros(0, np.int64))
     if not len(boundary.v):
         return [none for _ in reaches]
     a, b = points[boundary.v[:, 0]], points[boundary.v[:, 1]]
@@ -509,19 +517,22 @@ def seam_lengths_within(points: np.ndarray, boundary: Boundary, reaches: Sequenc
     mine, other = mine[keep], other[keep]
     distance = _segment_distance(middle[mine], a[other], b[other])
     n_pieces = int(boundary.piece.max()) + 1
-    out: list[tuple[np.ndarray, np.ndarray]] = []
+    out = []
     for reach in reaches:
         on = distance <= reach
-        # each edge counts once towards each other piece it lies on
         edge_piece = np.unique(mine[on] * n_pieces + boundary.piece[other[on]])
-        at, other_piece = edge_piece // n_pieces, edge_piece % n_pieces
-        if not len(at):
-            out.append(none)
-            continue
-        code, inverse = np.unique(boundary.piece[at] * n_pieces + other_piece, return_inverse=True)
-        shared = np.bincount(inverse, weights=length[at])
-        out.append((np.stack([code // n_pieces, code % n_pieces], axis=1), shared))
+        out.append((edge_piece // n_pieces, edge_piece % n_pieces))
     return out
+
+
+def _summed(boundary: Boundary, length: np.ndarray, at: np.ndarray, other: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """(pairs (p, 2), length (p,)): the lengths of the edges ``at`` summed by (their piece, ``other``)."""
+    if not len(at):
+        return np.zeros((0, 2), np.int64), np.zeros(0)
+    n_pieces = int(boundary.piece.max()) + 1
+    code, inverse = np.unique(boundary.piece[at] * n_pieces + other, return_inverse=True)
+    return np.stack([code // n_pieces, code % n_pieces], axis=1), np.bincount(inverse, weights=length[at])
 
 
 def seam_lengths_among_nearest(points: np.ndarray, boundary: Boundary, reach: float, nearest: int = 6
@@ -532,32 +543,27 @@ def seam_lengths_among_nearest(points: np.ndarray, boundary: Boundary, reach: fl
     short ones of its own piece is missed there, so a seam can measure unevenly that is even."""
     from scipy.spatial import cKDTree
 
-    none: tuple[np.ndarray, np.ndarray] = (np.zeros((0, 2), np.int64), np.zeros(0))
-    pairs, _ = seam_lengths(points, boundary, reach)
-    if not len(pairs):
-        return none
     a, b = points[boundary.v[:, 0]], points[boundary.v[:, 1]]
     length = np.linalg.norm(b - a, axis=1)
-    middle = 0.5 * (a + b)
-    n_pieces = int(boundary.piece.max()) + 1
-    counted_edges, counted_piece = [], []
-    for other in np.unique(pairs[:, 1]).tolist():
-        own = np.flatnonzero(boundary.piece == other)
-        near_pieces = pairs[pairs[:, 1] == other, 0]
-        mine = np.flatnonzero(np.isin(boundary.piece, near_pieces))
-        k = min(nearest, len(own))
-        _, found = cKDTree(middle[own]).query(middle[mine], k=k)
-        found = own[np.asarray(found).reshape(len(mine), k)]
-        distance = np.min([_segment_distance(middle[mine], a[found[:, j]], b[found[:, j]]) for j in range(k)],
-                          axis=0)
-        on = mine[distance <= reach]
-        counted_edges.append(on)
-        counted_piece.append(np.full(len(on), other))
-    at, other_piece = np.concatenate(counted_edges), np.concatenate(counted_piece)
+    at, other = _edges_on_pieces(points, boundary, [reach])[0]  # (only those can lie that near)
     if not len(at):
-        return none
-    code, inverse = np.unique(boundary.piece[at] * n_pieces + other_piece, return_inverse=True)
-    return np.stack([code // n_pieces, code % n_pieces], axis=1), np.bincount(inverse, weights=length[at])
+        return _summed(boundary, length, at, other)
+    middle = 0.5 * (a + b)
+    by_piece = np.argsort(boundary.piece, kind="stable")
+    start = np.searchsorted(boundary.piece[by_piece], np.arange(int(boundary.piece.max()) + 2))
+    order = np.argsort(other, kind="stable")
+    at, other = at[order], other[order]
+    pieces, first = np.unique(other, return_index=True)
+    counted = np.zeros(len(at), dtype=bool)
+    for piece, span in zip(pieces.tolist(), np.split(np.arange(len(at)), first[1:]), strict=True):
+        own = by_piece[start[piece]:start[piece + 1]]
+        k = min(nearest, len(own))
+        _, found = cKDTree(middle[own]).query(middle[at[span]], k=k)
+        found = own[np.asarray(found).reshape(len(span), k)]
+        distance = np.min([_segment_distance(middle[at[span]], a[found[:, j]], b[found[:, j]]) for j in range(k)],
+                          axis=0)
+        counted[span] = distance <= reach
+    return _summed(boundary, length, at[counted], other[counted])
 
 
 # ----------------------------------------------------------------------------- the pattern files

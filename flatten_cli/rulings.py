@@ -150,17 +150,21 @@ def parameter_correspondence(c1: Directrix, c2: Directrix) -> Correspondence:
     return _finish(c1, c2, parameter_path(c1.params, c2.params), fallback=True)
 
 
-def _banded_path(c1: Directrix, c2: Directrix, length_weight: float, half: int,
-                 rows: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray | None:
-    """Shortest path with rulings (i, j) restricted to |j - i (n-1)/(m-1)| <= half, or with rows
-    (lo, hi) to lo[i] <= j <= hi[i]; None when the restriction decided the result (the path
-    touches the band's edge)."""
+def _diagonal_band(m: int, n: int, half: int) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) (m,) of the band |j - i (n-1)/(m-1)| <= half about the arc-length-proportional match;
+    the whole grid where it is that wide."""
+    if 2 * half + 1 >= n:
+        return np.zeros(m, dtype=np.int64), np.full(m, n - 1, dtype=np.int64)
+    centre = np.rint(np.arange(m) * (n - 1) / max(m - 1, 1)).astype(np.int64)
+    return centre - half, centre + half
+
+
+def _banded_path(c1: Directrix, c2: Directrix, length_weight: float, lo: np.ndarray, hi: np.ndarray
+                 ) -> np.ndarray | None:
+    """Shortest path with rulings (i, j) restricted to lo[i] <= j <= hi[i]; None when the restriction
+    decided the result (the path touches the band's edge)."""
     m, n = len(c1.points), len(c2.points)
-    if rows is None:
-        centre = np.rint(np.arange(m) * (n - 1) / max(m - 1, 1)).astype(np.int64)
-        lo, hi = centre - half, centre + half
-    else:
-        lo, hi = rows
+    lo, hi = np.maximum(lo, 0), np.minimum(hi, n - 1)
     width = int((hi - lo).max()) + 1
     jj = lo[:, None] + np.arange(width)[None, :]  # (m, w): the band, row by row
     inside = (jj >= 0) & (jj < n) & (jj <= hi[:, None])
@@ -189,10 +193,10 @@ COARSE_POINTS = 160  # of each thinned curve
 def _plain_path(c1: Directrix, c2: Directrix, length_weight: float) -> np.ndarray:
     """Rulings rarely stray far from the arc-length-proportional match: a band around it first, and
     the whole grid only if the best path runs along the band's edge."""
-    n = len(c2.points)
+    m, n = len(c1.points), len(c2.points)
     half = max(8, int(0.12 * n))
-    banded = _banded_path(c1, c2, length_weight, half) if 2 * half + 1 < n else None
-    found = banded if banded is not None else _banded_path(c1, c2, length_weight, n)
+    banded = _banded_path(c1, c2, length_weight, *_diagonal_band(m, n, half)) if 2 * half + 1 < n else None
+    found = banded if banded is not None else _banded_path(c1, c2, length_weight, *_diagonal_band(m, n, n))
     assert found is not None
     return found
 
@@ -226,11 +230,11 @@ def _guided_path(c1: Directrix, c2: Directrix, length_weight: float) -> np.ndarr
         # each row's reach: the path's cells within half rows of it, widened by half columns
         lo = -_sliding_max(-low, half) - half
         hi = _sliding_max(high, half) + half
-        found = _banded_path(c1, c2, length_weight, half, (lo, hi))
+        found = _banded_path(c1, c2, length_weight, lo, hi)
         if found is not None:
             return found
         half *= 2
-    found = _banded_path(c1, c2, length_weight, n)
+    found = _banded_path(c1, c2, length_weight, *_diagonal_band(m, n, n))
     assert found is not None
     return found
 

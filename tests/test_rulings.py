@@ -85,10 +85,12 @@ def test_long_loops_starting_apart_are_matched_as_the_whole_search_matches_them(
 
     c1, c2 = _loop(50.0, 0.0, 900, 0.0), _loop(45.0, 10.0, 811, 1.2)
     assert len(c1.points) * len(c2.points) > rulings.COARSE_CELLS
-    whole = rulings._banded_path(c1, c2, 0.01, len(c2.points))
+    m, n = len(c1.points), len(c2.points)
+    whole = rulings._banded_path(c1, c2, 0.01, *rulings._diagonal_band(m, n, n))
     searches = []
     banded = rulings._banded_path
-    monkeypatch.setattr(rulings, "_banded_path", lambda *a, **k: searches.append(a[3]) or banded(*a, **k))
+    half_width = lambda lo, hi: int((hi - lo).max()) // 2  # noqa: E731
+    monkeypatch.setattr(rulings, "_banded_path", lambda *a: searches.append(half_width(a[3], a[4])) or banded(*a))
     guided = rulings._guided_path(c1, c2, 0.01)
 
     def residual(path: np.ndarray) -> float:
