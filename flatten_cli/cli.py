@@ -15,7 +15,20 @@ import typer
 
 from . import __version__
 from .batch import EXIT_BAD_INPUT, EXIT_OK, EXIT_OUT_OF_TOLERANCE, INPUT_SUFFIXES, Executor
-from .options import Axis, Direction, Division, DxfFlavor, Layout, Method, Metric, NestSettings, Seam, Split, Units
+from .options import (
+    Axis,
+    Direction,
+    Division,
+    DxfFlavor,
+    Layout,
+    Method,
+    Metric,
+    NestSettings,
+    Prefer,
+    Seam,
+    Split,
+    Units,
+)
 
 if TYPE_CHECKING:
     from .batch import BatchItem, BatchResult
@@ -120,6 +133,9 @@ MethodOption = Annotated[Method, typer.Option(help="Stripe method (dc = divide a
 SplitOption = Annotated[Split, typer.Option(help="How a stripe too wide is split: adaptive, the widest stripe within"
                                                  " tolerance; midpoint, the paper's Eq. 5.")]
 DirectionOption = Annotated[Direction, typer.Option(help="Iso-curve family used as directrices (dc and elber).")]
+PreferOption = Annotated[Prefer, typer.Option(
+    help="What --direction auto weighs: pieces (fewer stripes) or material (less roll: the family whose pieces'"
+         " convex hulls, grown by the allowance and half the gap, cover less; often more pieces).")]
 AxisOption = Annotated[Axis, typer.Option(help="Meshes: slicing axis of the cross-sections (auto: longest"
                                                " principal axis).")]
 DivisionOption = Annotated[Division, typer.Option(
@@ -151,6 +167,7 @@ def run(
     method: MethodOption = Method.dc,
     split: SplitOption = Split.adaptive,
     direction: DirectionOption = Direction.auto,
+    prefer: PreferOption = Prefer.pieces,
     axis: AxisOption = Axis.auto,
     seam: SeamOption = Seam.plus_y,
     division: DivisionOption = Division.auto,
@@ -211,7 +228,8 @@ def run(
         raise typer.BadParameter(f"unknown format {unknown[0]!r}; choose from dxf, svg", param_hint="--format")
     absolute, relative = _tolerance(tolerance)
     options = Options(tolerance=absolute, metric=metric, method=method, split=split, direction=direction,
-                      units=units, formats=wanted, strict=strict, seam_allowance=seam_allowance, gap=gap,
+                      prefer=prefer, units=units, formats=wanted, strict=strict, seam_allowance=seam_allowance,
+                      gap=gap,
                       sheet_width=sheet_width, sheet_length=sheet_length, preview=preview)
     options = dataclasses.replace(options, notch_spacing=notch_spacing, layout=layout, dxf_flavor=dxf_flavor,
                                   grain=_grain(grain), max_piece_length=max_piece_length, axis=axis, seam=seam,

@@ -6,7 +6,8 @@ from dataclasses import dataclass, field
 from enum import Enum
 
 __all__ = [
-    "Metric", "Method", "Split", "Direction", "Axis", "Seam", "Division", "Units", "Options", "StripeSettings",
+    "Metric", "Method", "Split", "Direction", "Prefer", "Axis", "Seam", "Division", "Units", "Options",
+    "StripeSettings",
     "UNIT_INSUNITS", "UNIT_MM",
     "Layout", "DxfFlavor", "PatternSettings", "NestSettings", "MethodSettings", "CheckSettings", "parse_grain",
 ]
@@ -33,6 +34,13 @@ class Direction(str, Enum):
     u = "u"
     v = "v"
     auto = "auto"
+
+
+class Prefer(str, Enum):
+    """What --direction auto weighs between the two families of directrices."""
+
+    pieces = "pieces"  # fewer stripes (fewer seams to sew)
+    material = "material"  # less roll: the pieces' convex hulls, grown by the allowance and half the gap
 
 
 class Axis(str, Enum):
@@ -207,6 +215,7 @@ class Options:
     method: Method = Method.dc
     split: Split = Split.adaptive
     direction: Direction = Direction.auto
+    prefer: Prefer = Prefer.pieces  # what --direction auto weighs: stripes or the roll their pieces need
     axis: Axis = Axis.auto  # meshes: the slicing axis of the cross-sections
     # closed sections are cut where the ray from their centre towards this side leaves them: +y is
     # the back of a model that faces -y (a CAD front view), where seams are hidden

@@ -76,7 +76,8 @@ def _report(path: Path, options: Options, units: Units, kind: str, surface: Grid
                                     weights=[p.stats.area_3d + 1e-300 for p in pieces]))
     return {
         "input": str(path), "units": units.value, "method": options.method.value,
-        "split": options.split.value, "direction": direction, "tolerance": options.tolerance,
+        "split": options.split.value, "direction": direction, "prefer": options.prefer.value,
+        "tolerance": options.tolerance,
         "metric": options.metric.value,
         "surface": {
             "kind": kind, "area": grid_area(surface.points), "bbox": [pts.min(0).tolist(), pts.max(0).tolist()],

@@ -6,36 +6,61 @@ from __future__ import annotations
 import numpy as np
 
 from .model import FlatPiece
-from .options import Direction, Metric, Options
+from .options import Direction, Metric, Options, Prefer
 from .pieces import StripPiece, stripe_pieces
 from .stripes import Stripe, approximate
 from .surface import Directrix, GridSurface
 
-__all__ = ["assemble_pieces", "flatten_surface"]
+__all__ = ["assemble_pieces", "flatten_surface", "roll_estimate"]
 
 
 def flatten_surface(surface: GridSurface, options: Options, margin: float = 0.0, cap: int | None = None
                     ) -> tuple[list[Stripe], str] | None:
     """Stripes over the surface in the chosen direction; with auto, the direction that needs
-    fewer stripes (then less total deviation). Returns (stripes, "u" | "v"), or None where every
-    direction needs more than `cap` stripes.
+    fewer stripes (then less total deviation), or with --prefer material the one whose pieces
+    need less roll (roll_estimate). Returns (stripes, "u" | "v"), or None where every direction
+    needs more than `cap` stripes.
     margin: deviation kept in reserve for the grid's own interpolation error."""
     candidates = {"v": lambda: surface, "u": surface.transposed}
     order = ["v", "u"] if options.direction == Direction.auto else [options.direction.value]
+    by_material = options.prefer == Prefer.material and len(order) == 2
     best: tuple[list[Stripe], str] | None = None
+    best_roll = np.inf
     for name in order:
-        cap = len(best[0]) if best else cap
+        if not by_material:
+            cap = len(best[0]) if best else cap
         stripes = approximate(candidates[name](), options.tolerance, options.metric, options.split,
                               options.stripes, cap=cap, margin=margin)
         if stripes is None:
             continue
-        if best is None or len(stripes) < len(best[0]) or (
+        if by_material:
+            roll = roll_estimate(stripes, options)
+            if roll < best_roll:
+                best, best_roll = (stripes, name), roll
+        elif best is None or len(stripes) < len(best[0]) or (
             len(stripes) == len(best[0])
             and sum(s.max_deviation for s in stripes) < sum(s.max_deviation for s in best[0])
         ):
             best = (stripes, name)
     assert best is not None or cap is not None
     return best
+
+
+def roll_estimate(stripes: list[Stripe], options: Options) -> float:
+    """The sheet area the stripes' pieces would take: each piece's flat convex hull grown by the
+    seam allowance and half the gap (area A + P r + pi r^2). Nesting rarely fills a piece's
+    inside: the parallels of a sphere unroll to arcs of annuli whose hollows stay empty."""
+    from scipy.spatial import ConvexHull
+
+    grown = options.seam_allowance + 0.5 * options.gap
+    total = 0.0
+    for stripe in stripes:
+        for piece in stripe_pieces(stripe, options.tolerance, options.metric == Metric.max):
+            hull = ConvexHull(piece.flat)
+            ring = piece.flat[hull.vertices]
+            perimeter = float(np.linalg.norm(np.roll(ring, -1, axis=0) - ring, axis=1).sum())
+            total += float(hull.volume) + perimeter * grown + np.pi * grown * grown
+    return total
 
 
 def _piece_ids(pieces_per_stripe: list[list[StripPiece]]) -> list[str]:

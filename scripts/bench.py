@@ -192,8 +192,9 @@ def process_times(grid: Path, out: Path, repeats: int = 5) -> dict:
 def nesting_rows(tmp: Path, quick: bool) -> list[dict]:
     """`flatten nest` at its default budget: the sample sphere's pieces (5 mm allowance, 1000 mm roll) at
     -t 1 (issue 14's 13 pieces) and at the default tolerance, and (not quick) the job of the sphere, torus
-    and shoe-last samples on one marker at both, and at -t 1 with its pieces cut at 200 mm
-    (--max-piece-length). Goal (issue 14): the sphere under 20 s, the job at utilisation 0.60 or more."""
+    and shoe-last samples on one marker at both, at -t 1 with its pieces cut at 200 mm
+    (--max-piece-length) and at -t 1 striped for material (--prefer material: whole pieces).
+    Goal (issue 14): the sphere under 20 s, the job at utilisation 0.60 or more."""
     flatten = str(Path(sys.executable).with_name("flatten"))
     samples = ROOT / "sample_surfaces"
     inputs = {"sphere": samples / "sphere.npz", "torus": samples / "torus.npz", "shoe_last": samples / "shoe_last.csv"}
@@ -201,7 +202,8 @@ def nesting_rows(tmp: Path, quick: bool) -> list[dict]:
     if not quick:
         jobs += [("sphere + torus + shoe last", list(inputs), ("-t", "1")),
                  ("sphere + torus + shoe last", list(inputs), ("-t", "0.5")),
-                 ("sphere + torus + shoe last", list(inputs), ("-t", "1", "--max-piece-length", "200"))]
+                 ("sphere + torus + shoe last", list(inputs), ("-t", "1", "--max-piece-length", "200")),
+                 ("sphere + torus + shoe last", list(inputs), ("-t", "1", "--prefer", "material"))]
     runs_of = {}
     for _, _, args in jobs:
         if args in runs_of:
