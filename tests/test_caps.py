@@ -264,3 +264,26 @@ def test_a_neighbours_vertex_near_an_edges_end_is_sewn_into_it() -> None:
     shared = {tuple(p): float(x) for p, x in zip(pairs.tolist(), length, strict=True)}
     assert shared[(0, 1)] == pytest.approx(0.05) and shared[(1, 0)] == pytest.approx(0.05)
     assert shared[(0, 2)] == pytest.approx(0.95) and shared[(2, 0)] == pytest.approx(0.95)
+
+
+def test_a_triangle_on_two_sewn_edges_is_fanned_twice_without_overlap() -> None:
+    """A narrow face's piece (two triangles) whose neighbours put points into two edges of one triangle
+    (DSUB-25's 0.07 mm wide cylinder faces): the second fan splits the fan triangle holding that edge, not
+    the triangle already replaced, so no two triangles overlap and every edge has at most two."""
+    from flatten_cli.meshes.cad_faces import sew_seams
+    from flatten_cli.methods.common import boundary_loop
+
+    narrow = _rectangle(0, 6, 0, 0.07)  # triangles (0, 1, 2), (0, 2, 3): (0, 1, 2) holds the bottom and right
+    below = [_rectangle(0, 3, -1, 0), _rectangle(3, 6, -1, 0)]  # a corner in the narrow piece's bottom edge
+    beside = _rectangle(6, 7, 0.02, 0.05)  # two corners in its right edge
+    pieces = sew_seams([narrow, *below, beside], 0.01)
+    sewn = pieces[0]
+    tri = sewn.triangles
+    assert len(sewn.outline) > 4
+    edges = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
+    assert np.unique(edges, axis=0, return_counts=True)[1].max() <= 2
+    f = sewn.flat[tri]
+    area = 0.5 * np.abs((f[:, 1, 0] - f[:, 0, 0]) * (f[:, 2, 1] - f[:, 0, 1])
+                        - (f[:, 1, 1] - f[:, 0, 1]) * (f[:, 2, 0] - f[:, 0, 0]))
+    assert area.sum() == pytest.approx(6 * 0.07, rel=1e-9)
+    assert len(boundary_loop(tri, len(sewn.flat))) == len(sewn.outline)

@@ -630,17 +630,19 @@ def sew_seams(pieces: list[CapPiece], reach: float) -> list[CapPiece]:
 
 
 def _split_edges(piece: CapPiece, inserts: dict[int, list[tuple[float, np.ndarray]]]) -> CapPiece:
+    """The piece with the points inserted into its outline edges, the triangle on each a fan from
+    its third corner. A triangle on two split edges (a narrow face's corner) is fanned twice: the
+    second time the fan's triangle that now holds that edge."""
     loop = piece.outline
     points, flat = list(piece.points), list(piece.flat)
-    tri = piece.triangles
+    tri = piece.triangles.tolist()
     # the triangle holding each boundary edge (a -> b, in the outline's direction or against it)
     edge_tri: dict[tuple[int, int], int] = {}
-    for i, (x, y, z) in enumerate(tri.tolist()):
+    for i, (x, y, z) in enumerate(tri):
         for s, t in ((x, y), (y, z), (z, x)):
             edge_tri[(s, t)] = i
     new_loop: list[int] = []
     drop: set[int] = set()
-    extra: list[list[int]] = []
     n = len(loop)
     for e in range(n):
         va, vb = int(loop[e]), int(loop[(e + 1) % n])
@@ -660,13 +662,14 @@ def _split_edges(piece: CapPiece, inserts: dict[int, list[tuple[float, np.ndarra
             found = edge_tri.get((vb, va))
         if found is None:  # pragma: no cover - an outline edge always belongs to a triangle
             continue
-        i = found
-        corner = [v for v in tri[i].tolist() if v not in (va, vb)][0]
+        corner = [v for v in tri[found] if v not in (va, vb)][0]
         chain = [va, *ids, vb]
-        drop.add(i)
+        drop.add(found)
         for s, t in zip(chain[:-1], chain[1:], strict=True):
-            extra.append([s, t, corner] if forward else [t, s, corner])
-    keep = np.array([i for i in range(len(tri)) if i not in drop], dtype=np.int64)
-    triangles = np.vstack([tri[keep], np.array(extra, dtype=np.int64).reshape(-1, 3)])
+            fan = [s, t, corner] if forward else [t, s, corner]
+            for x, y in ((fan[0], fan[1]), (fan[1], fan[2]), (fan[2], fan[0])):
+                edge_tri[(x, y)] = len(tri)
+            tri.append(fan)
+    triangles = np.array([t for i, t in enumerate(tri) if i not in drop], dtype=np.int64).reshape(-1, 3)
     return CapPiece(np.array(points), np.array(flat), triangles, np.array(new_loop, dtype=np.int64),
                     piece.max_deviation, piece.mean_deviation, piece.level)
