@@ -724,3 +724,34 @@ def test_faces_flipped_at_random_are_turned_back():
     assert all(tuple(np.roll(t, -int(np.argmin(t)))) == tuple(np.roll(o, -int(np.argmin(o))))
                for t, o in zip(turned.tolist(), faces.tolist(), strict=True))
     assert (orient_consistently(faces) == faces).all()
+
+
+def test_a_needle_at_the_end_of_a_piece_goes_to_its_neighbour(monkeypatch) -> None:
+    """A piece ending in a facet with a 3-degree tip along another piece's edge: left there, the tip runs
+    thinner than a seam's reach along that edge for many reaches (a seam check counts it on both of its
+    sides). The neighbour takes it, laid flat beside its edge; without the needle rule it stays."""
+    from flatten_cli.meshes import unfold
+
+    v = np.array([[0, 0, 0], [10, 0, 0], [10, 9.5, 0], [10, 10, 0], [0, 10, 0], [20, 10, 0], [0, 20, 0],
+                  [20, 20, 0]], float)
+    a, b, p, q, d, r, d_far, r_far = range(8)
+    faces = np.array([[a, b, p], [a, p, q], [a, q, d], [p, r, q],  # the first piece, its last facet the needle
+                      [d, q, d_far], [q, r, r_far], [q, r_far, d_far]])  # beyond y = 10: the second
+    _, _, neighbours = edge_table(faces)
+    blocked = np.zeros_like(neighbours, dtype=bool)
+    guide = v[faces][:, :, 0] + np.where(np.arange(len(faces)) >= 4, 100.0, 0.0)[:, None]  # two bands
+    needle = 3
+
+    def owners() -> tuple[dict[int, int], list]:
+        pieces = unfold.grow_pieces(v, faces, neighbours, blocked, guide, band=15.0, apart=0.055)
+        return {int(g): k for k, piece in enumerate(pieces) for g in piece.faces}, pieces
+
+    owner, pieces = owners()
+    assert owner[needle] == owner[5] and owner[0] != owner[5]
+    second = pieces[owner[5]]
+    flat, solid = second.flat[second.triangles], v[second.vertices][second.triangles]
+    assert np.allclose(np.linalg.norm(np.roll(flat, -1, axis=1) - flat, axis=2),
+                       np.linalg.norm(np.roll(solid, -1, axis=1) - solid, axis=2))
+    monkeypatch.setattr(unfold, "NEEDLE_DEGREES", 0.0)
+    owner, _ = owners()
+    assert owner[needle] == owner[0]

@@ -20,6 +20,7 @@ import numpy as np
 __all__ = ["GrownPiece", "grow_pieces", "crease_edges", "guide_field"]
 
 _SLIVER_ROUNDS = 64  # rounds of facets given away from the ends of spikes and slivers (one facet a round each)
+NEEDLE_DEGREES = 15.0  # a facet's tip this sharp at the end of a piece goes to a neighbour
 TOUCH_SHARE = 1e-6  # of a new facet's two new edges: nearer than this to the rest of its piece, it touches it
 
 
@@ -212,12 +213,14 @@ def _hand_over_slivers(pieces: list[GrownPiece], owner: np.ndarray, vertices: np
     piece or as a piece of its own by the order of growth, or a piece narrower than twice that (a
     strip of needles across a thin blade's trailing edge) would leave the pieces along its two sides
     with outlines a hair apart that share no point: neither seam could be sewn, and no one can cut a
-    0.1 mm wide strip. In the pieces along its sides it is part of their surface.
+    0.1 mm wide strip. In the pieces along its sides it is part of their surface. So does a needle (a
+    facet whose tip is sharper than NEEDLE_DEGREES) at the end of a piece.
     """
     across = np.where(neighbours >= 0, owner[np.maximum(neighbours, 0)], -1)  # (t, 3) the piece across each edge
     # spiked[t, j]: facet t is a spike with its tip at corner j (the edges j - 1 and j run along each other)
     spiked = np.column_stack([_spikes(vertices[faces[:, (j - 1) % 3]], vertices[faces[:, j]],
                                       vertices[faces[:, (j + 1) % 3]], apart) for j in range(3)])
+    spiked |= _needle_corners(vertices, faces)
     moved = False
     for _ in range(_SLIVER_ROUNDS):
         inside = (across == owner[:, None]) & (neighbours >= 0)
@@ -263,6 +266,18 @@ def _spikes(p: np.ndarray, r: np.ndarray, q: np.ndarray, apart: float) -> np.nda
         return np.linalg.norm(m - a - t[:, None] * d, axis=1)
 
     return (off(0.5 * (p + r), r, q) <= apart) & (off(0.5 * (r + q), p, r) <= apart)
+
+
+def _needle_corners(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(t, 3) bool: the facet's angle at corner j is under NEEDLE_DEGREES. At the end of a piece
+    such a tip runs thinner than a seam's reach along its neighbours for a reach over the sine of
+    its angle (a 1 degree tip: 57 reaches), where a seam measured edge by edge counts it on both
+    of its sides."""
+    p = vertices[faces]
+    u = np.roll(p, -1, axis=1) - p  # corner j -> j + 1
+    w = np.roll(p, 1, axis=1) - p  # corner j -> j - 1
+    cos = np.einsum("tjd,tjd->tj", u, w) / np.maximum(np.linalg.norm(u, axis=2) * np.linalg.norm(w, axis=2), 1e-300)
+    return cos > np.cos(np.radians(NEEDLE_DEGREES))
 
 
 def _width(piece: GrownPiece) -> float:
