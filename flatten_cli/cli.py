@@ -229,8 +229,7 @@ def run(
     absolute, relative = _tolerance(tolerance)
     options = Options(tolerance=absolute, metric=metric, method=method, split=split, direction=direction,
                       prefer=prefer, units=units, formats=wanted, strict=strict, seam_allowance=seam_allowance,
-                      gap=gap,
-                      sheet_width=sheet_width, sheet_length=sheet_length, preview=preview)
+                      gap=gap, sheet_width=sheet_width, sheet_length=sheet_length, preview=preview)
     options = dataclasses.replace(options, notch_spacing=notch_spacing, layout=layout, dxf_flavor=dxf_flavor,
                                   grain=_grain(grain), max_piece_length=max_piece_length, axis=axis, seam=seam,
                                   nest=dataclasses.replace(options.nest, max_evaluations=nest_budget),
