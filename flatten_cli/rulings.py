@@ -195,8 +195,9 @@ def _plain_path(c1: Directrix, c2: Directrix, length_weight: float) -> np.ndarra
     the whole grid only if the best path runs along the band's edge."""
     m, n = len(c1.points), len(c2.points)
     half = max(8, int(0.12 * n))
-    banded = _banded_path(c1, c2, length_weight, *_diagonal_band(m, n, half)) if 2 * half + 1 < n else None
-    found = banded if banded is not None else _banded_path(c1, c2, length_weight, *_diagonal_band(m, n, n))
+    found = _banded_path(c1, c2, length_weight, *_diagonal_band(m, n, half))  # (the whole grid where that wide)
+    if found is None:
+        found = _banded_path(c1, c2, length_weight, *_diagonal_band(m, n, n))
     assert found is not None
     return found
 

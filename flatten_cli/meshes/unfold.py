@@ -217,7 +217,8 @@ def _hand_over_slivers(pieces: list[GrownPiece], owner: np.ndarray, vertices: np
     facet whose tip is sharper than NEEDLE_DEGREES) at the end of a piece.
     """
     across = np.where(neighbours >= 0, owner[np.maximum(neighbours, 0)], -1)  # (t, 3) the piece across each edge
-    # spiked[t, j]: facet t is a spike with its tip at corner j (the edges j - 1 and j run along each other)
+    # spiked[t, j]: facet t is a spike with its tip at corner j (the edges j - 1 and j run along each other),
+    # or a needle there
     spiked = np.column_stack([_spikes(vertices[faces[:, (j - 1) % 3]], vertices[faces[:, j]],
                                       vertices[faces[:, (j + 1) % 3]], apart) for j in range(3)])
     spiked |= _needle_corners(vertices, faces)
