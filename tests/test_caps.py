@@ -287,3 +287,96 @@ def test_a_triangle_on_two_sewn_edges_is_fanned_twice_without_overlap() -> None:
                         - (f[:, 1, 1] - f[:, 0, 1]) * (f[:, 2, 0] - f[:, 0, 0]))
     assert area.sum() == pytest.approx(6 * 0.07, rel=1e-9)
     assert len(boundary_loop(tri, len(sewn.flat))) == len(sewn.outline)
+
+
+def test_a_neighbours_vertex_is_sewn_into_the_nearest_edge_only() -> None:
+    """A face's piece with a rim edge (the x axis) and an inner edge leaving it at a grazing angle
+    (0.5 off the rim 80 along it), its neighbour below with a corner on the rim at x = 25: the corner
+    goes into the rim edge and not also into the inner edge 0.3 away (where it cut that edge into short
+    ones within a seam check's reach of the neighbour's seam)."""
+    from flatten_cli.meshes.cad_faces import sew_seams
+    from flatten_cli.meshes.regions import CapPiece
+
+    flat = np.array([[0.0, 0.0], [100.0, 0.0], [20.0, 0.5], [0.0, 10.0]])
+    needle = CapPiece(np.column_stack([flat, np.zeros(4)]), flat.copy(), np.array([[0, 1, 2], [0, 2, 3]]),
+                      np.array([0, 1, 2, 3]))
+    below = [_rectangle(0, 25, -5, 0), _rectangle(25, 100, -5, 0)]
+    sewn = sew_seams([needle, *below], 1.0)[0]
+    ring = sewn.points[sewn.outline]
+    corners = np.flatnonzero(np.isclose(ring[:, 0], 25.0))
+    assert len(corners) == 1 and abs(ring[corners[0], 1]) < 1e-12  # on the rim, nowhere else
+    assert len(sewn.outline) == 5
+
+
+def test_a_wavy_slot_is_cut_where_the_line_meets_it_twice() -> None:
+    """A plate with a long slot whose lower side waves (a rail's foot) and a row of round holes below:
+    the cut across the slot runs above its waves, meeting its outline only at the two ends, so no
+    sliver lies between the waves and the cut; and across the round holes a cut runs through their
+    middles, though a small hole reaching just into their bottoms could share one line with them."""
+    import shapely
+
+    from flatten_cli.meshes.cad_faces import _without_holes
+
+    x = np.linspace(20, 980, 97)
+    wave = 170 + 4 * np.sin(x / 40)  # 166 .. 174, the slot's top at 177
+    slot = np.vstack([np.column_stack([x, wave]), [[980, 177], [20, 177]]])
+    angle = np.linspace(0, 2 * np.pi, 33)[:-1]
+    circle = np.column_stack([50 + 4 * np.cos(angle), 60 + 4 * np.sin(angle)])
+    row = [circle + [60 * k, 0] for k in range(10)]
+    low = np.array([[700, 50], [720, 50], [720, 56.4], [700, 56.4]])  # its top 0.4 into the circles' bottoms (56)
+    plate = shapely.Polygon([[0, 0], [1000, 0], [1000, 180], [0, 180]], [slot, *row, low])
+    parts = _without_holes(plate, snap=0.5)
+    assert sum(p.area for p in parts) == pytest.approx(plate.area, rel=1e-9)
+    assert all(len(p.interiors) == 0 for p in parts)
+    # each part as wide as its outline lets it be: no lens between the waves and a cut
+    width = [2 * p.area / p.length for p in parts]
+    assert min(width) > 2.5, sorted(width)[:3]  # (the lenses: 1.6)
+    # the cut through the row lies in the middle band of the circles (their heights 56 .. 64)
+    cuts = set()
+    for p in parts:
+        ring = np.asarray(p.exterior.coords)
+        step = np.diff(ring, axis=0)
+        level = (np.abs(step[:, 1]) < 1e-9) & (np.abs(step[:, 0]) > 10) & (ring[:-1, 1] > 50) & (ring[:-1, 1] < 70)
+        level &= np.maximum(ring[:-1, 0], ring[1:, 0]) < 650  # beside the circles, not the small hole
+        cuts |= {round(float(y), 6) for y in ring[:-1][level, 1]}
+    assert cuts and all(56.8 <= y <= 63.2 for y in cuts), cuts  # (before: 56.08)
+
+
+def test_a_corner_on_a_neighbours_corner_goes_into_no_edge_farther_off() -> None:
+    """A hole's wall (a triangle) whose corner is a corner of the plate's piece it stands in, 2.4 above
+    a cut (the plate's piece above it and the piece below): within the reach (2.7), but the other
+    pieces' outlines pass nearest that corner at the corner itself, so neither side of the cut is cut
+    there (taken into each piece's nearest edge, it went into the lower side only; below the holes of
+    a bracket's plate, only that side of the cut was cut short, and a seam check read 35.6 against 1048)."""
+    from flatten_cli.meshes.cad_faces import sew_seams
+    from flatten_cli.meshes.regions import CapPiece
+
+    def piece(xy: list[tuple[float, float]], triangles: list[tuple[int, int, int]]) -> CapPiece:
+        flat = np.array(xy, dtype=float)
+        return CapPiece(np.column_stack([flat, np.zeros(len(flat))]), flat.copy(), np.array(triangles),
+                        np.arange(len(flat)))
+
+    below = piece([(0, -5), (10, -5), (10, 0), (0, 0)], [(0, 1, 2), (0, 2, 3)])
+    above = piece([(0, 0), (10, 0), (10, 5), (5, 2.4), (0, 5)], [(0, 1, 3), (1, 2, 3), (0, 3, 4)])
+    wall = piece([(5, 2.4), (10, 5), (0, 5)], [(0, 1, 2)])
+    sewn = sew_seams([below, above, wall], 2.7)
+    assert len(sewn[0].outline) == 4 and len(sewn[1].outline) == 5
+
+
+def test_an_inner_seams_corner_beside_the_rim_is_not_sewn_into_the_neighbour() -> None:
+    """Two pieces of one face meeting along an inner seam that bends 0.5 above the face's rim (the x
+    axis); below the rim, the neighbouring face's piece. The other pieces' outlines pass nearest the
+    bend at the bend itself (both pieces have it): it is not put into the neighbour's rim edge 0.5 off
+    (where it cut that edge short, within a seam check's reach of the inner seam beside it)."""
+    from flatten_cli.meshes.cad_faces import sew_seams
+    from flatten_cli.meshes.regions import CapPiece
+
+    def piece(xy: list[tuple[float, float]], triangles: list[tuple[int, int, int]]) -> CapPiece:
+        flat = np.array(xy, dtype=float)
+        return CapPiece(np.column_stack([flat, np.zeros(len(flat))]), flat.copy(), np.array(triangles),
+                        np.arange(len(flat)))
+
+    under = piece([(0, 0), (100, 0), (20, 0.5), (0, 10)], [(0, 1, 2), (0, 2, 3)])
+    over = piece([(100, 0), (100, 10), (0, 10), (20, 0.5)], [(0, 1, 3), (1, 2, 3)])
+    neighbour = piece([(0, -5), (100, -5), (100, 0), (0, 0)], [(0, 1, 2), (0, 2, 3)])
+    assert len(sew_seams([under, over, neighbour], 1.0)[2].outline) == 4

@@ -755,3 +755,19 @@ def test_a_needle_at_the_end_of_a_piece_goes_to_its_neighbour(monkeypatch) -> No
     monkeypatch.setattr(unfold, "NEEDLE_DEGREES", 0.0)
     owner, _ = owners()
     assert owner[needle] == owner[0]
+
+
+def test_an_inner_corner_hugging_a_shared_rim_goes_onto_it() -> None:
+    """A STEP face's facets with a long rim edge (0, 0, 0) - (100, 0, 0) and an inner corner 0.5 off it,
+    60 along: moved onto the rim within the reach (the needle between them dropped, no facet turned
+    over); farther off than the reach it stays."""
+    from flatten_cli.meshes.divide import corners_onto_rim
+
+    v = np.array([[0, 0, 0], [100, 0, 0], [60, 0.5, -0.2], [100, 20, 0], [0, 20, 0]], dtype=float)
+    f = np.array([[0, 1, 2], [1, 3, 2], [2, 3, 4], [0, 2, 4]])
+    moved, kept = corners_onto_rim(v, f, 1.0)
+    assert np.allclose(moved[2], [60, 0, 0]) and len(kept) == 3
+    p = moved[kept]
+    normals = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    assert (normals[:, 2] > 0).all()  # every facet still faces up
+    assert corners_onto_rim(v, f, 0.3) == (v, f) or corners_onto_rim(v, f, 0.3)[1] is f

@@ -142,3 +142,22 @@ def test_slivers_along_a_neighbour_are_dropped_and_lone_ones_kept() -> None:
         pieces, dropped = _without_slivers(points, [strip, square], tolerance=1.0)
         assert [p.id for p in pieces] == kept and dropped == 2 - len(kept)
         assert pieces[-1].vertex_ids.tolist() == [0, 1, 2, 3]  # the square, last, named in order
+
+
+def test_a_sliver_along_a_faces_rim_is_dropped() -> None:
+    """The strip 5 below the square is a sliver of a STEP face whose rim runs along it (its neighbour
+    beyond): measured to the rim too, it lies within a seam's reach of what is there, so it goes."""
+    import dataclasses
+
+    from flatten_cli.meshes.divide import slivers
+
+    xy = np.array([[1.0, 0, 0], [0, 1, 0]])
+    points = np.array([(0, 0, 0), (10, 0, 0), (10, 10, 0), (0, 10, 0),
+                       (0, -5.0005, 0), (10, -5.0005, 0), (10, -5, 0), (0, -5, 0)], float)
+    strip = dataclasses.replace(laid("P01", [4, 5, 6, 7], points, xy),
+                                stats=dataclasses.replace(STATS, area_flat=0.005))
+    square = dataclasses.replace(laid("P02", [0, 1, 2, 3], points, xy),
+                                 stats=dataclasses.replace(STATS, area_flat=100.0))
+    rim = np.array([[(0, -5.0003, 0), (10, -5.0003, 0)]], float)
+    assert slivers(points, [strip, square], 0.05) == set()
+    assert slivers(points, [strip, square], 0.05, rim=rim) == {0}

@@ -28,6 +28,7 @@ BANDED_KINDS = ("Torus", "Sphere")  # untrimmed: bands of cones between parallel
 SAGITTA_SHARE = 0.25  # a strip's chord stays within this share of the tolerance of its face
 SNAP_SHARE = 0.125  # a cut across holes bends through a boundary point this share of the tolerance away
 BAND_SHARE = 0.5  # a band's chord across the meridian arc stays within this share of the tolerance
+CUT_MIDDLE_SHARE = 0.1  # of a hole's height across a cut: the cut crosses it no nearer its top or bottom, if it can
 CUT_DIRECTIONS = 12  # directions tried for the lines across a face's holes (every 15 degrees)
 _MAX_RULINGS = 20_000
 EXTRUSION_SAMPLES = 1025  # samples of an extrusion's curve, for its rulings
@@ -235,27 +236,73 @@ def _stab(intervals: np.ndarray) -> list[list[int]]:
     return groups
 
 
+def _crossings(heights: np.ndarray, at: float, eps: float) -> int:
+    """How often a hole's boundary (its points' heights across the line, in ring order) meets the
+    line at that height: sign changes around the ring, a touch (a point on the line with both
+    neighbours on one side) counted as two, since the cut grazes the hole there."""
+    side = np.where(np.abs(heights - at) <= eps, 0, np.sign(heights - at)).astype(np.int64)
+    where = np.flatnonzero(side)
+    if not len(where):
+        return len(side)
+    following = np.roll(where, -1)
+    apart = (following - where) % len(side) != 1  # points on the line between the two
+    flips = side[where] != side[following]
+    return int(np.count_nonzero(flips) + 2 * np.count_nonzero(apart & ~flips))
+
+
+def _square_groups(intervals: np.ndarray) -> list[list[int]]:
+    """_stab's groups of holes, each split again where no one line can cross all its holes away from
+    their tops and bottoms (outside CUT_MIDDLE_SHARE of their heights): a small hole reaching just into
+    a row's bottoms shared a line with the row 0.3 mm above those bottoms, and the row's outlines ran
+    along the cut there, within a seam check's reach of it, on both sides."""
+    middles = intervals + CUT_MIDDLE_SHARE * np.ptp(intervals, axis=1)[:, None] * np.array([1.0, -1.0])
+    out = []
+    for group in _stab(intervals):
+        if middles[group, 0].max() < middles[group, 1].min():
+            out.append(group)
+        else:
+            out += [[group[k] for k in part] for part in _stab(middles[group])]
+    return out
+
+
 def _line_at(heights: list[np.ndarray], snap: float) -> float:
-    """Where a line across holes (their boundary points' heights across it) runs: through boundary
-    points where it can (a row of like holes shares them), never within snap of one it misses,
-    nearest a hole's middle, else in the middle of the range all the holes span."""
+    """Where a line across holes (their boundary points' heights across it) runs: where it meets each
+    hole's boundary only twice, if it can (a long wavy slot cut along its waves leaves slivers
+    between the waves and the cut), through boundary points where it can (a row of like holes
+    shares them), never within snap of one it misses, nearest a hole's middle, else in the middle
+    of the range all the holes span."""
     lo = max(float(h.min()) for h in heights)
     hi = min(float(h.max()) for h in heights)
     middle = 0.5 * (lo + hi)
     margin = 0.1 * (hi - lo)
     every = np.concatenate(heights)
-    candidates = np.unique(every[(every > lo + margin) & (every < hi - margin)])
-    if snap <= 0 or not len(candidates):
+    inside = np.unique(every[(every > lo + margin) & (every < hi - margin)])
+    if snap <= 0 or not len(inside):
         return middle
-    candidates = np.append(candidates, middle)
+    eps = 1e-9 * max(1.0, abs(middle))
+
+    def crossings(candidates: np.ndarray) -> np.ndarray:
+        return np.array([sum(_crossings(h, float(c), eps) for h in heights) for c in candidates])
+
+    candidates = np.append(inside, middle)
+    crossed = crossings(candidates)
+    if crossed.min() > 2 * len(heights):
+        # no boundary point gives a clean cut: the middles of the gaps between them may
+        gaps = np.unique(every[(every >= lo) & (every <= hi)])
+        mids = 0.5 * (gaps[1:] + gaps[:-1])
+        candidates = np.append(candidates, mids)
+        crossed = np.append(crossed, crossings(mids))
     misses = np.zeros(len(candidates))
     for h in heights:
         gap = np.abs(h[None, :] - candidates[:, None]).min(axis=1)
-        misses += (gap > 1e-9 * max(1.0, abs(middle))) & (gap < snap)
-    # through a hole's middle its boundary crosses the line square, the same on both sides of the cut
+        misses += (gap > eps) & (gap < snap)
+    # through a hole's middle its boundary crosses the line square, the same on both sides of the cut;
+    # near its top or bottom the two sides' outlines run close together beside the cut
     centres = np.array([0.5 * (float(h.min()) + float(h.max())) for h in heights])
-    off_centre = np.abs(candidates[:, None] - centres[None, :]).min(axis=1)
-    best = np.lexsort((np.abs(candidates - middle), off_centre, misses))[0]
+    halves = np.array([max(0.5 * float(np.ptp(h)), eps) for h in heights])
+    off_centre = (np.abs(candidates[:, None] - centres[None, :]) / halves[None, :]).max(axis=1)
+    grazing = (off_centre > 1.0 - 2.0 * CUT_MIDDLE_SHARE).astype(int)
+    best = np.lexsort((np.abs(candidates - middle), off_centre, misses, grazing, crossed))[0]
     return float(candidates[best])
 
 
@@ -276,7 +323,7 @@ def _without_holes(poly: Any, snap: float = 0.0, depth: int = 0) -> list[Any]:
         angle = np.pi * k / CUT_DIRECTIONS + 0.01 * depth
         normal = np.array([-np.sin(angle), np.cos(angle)])
         intervals = np.array([[(h @ normal).min(), (h @ normal).max()] for h in holes])
-        groups = _stab(intervals)
+        groups = _square_groups(intervals)
         if best is None or len(groups) < len(best[1]):
             best = (angle, groups)
     assert best is not None
@@ -600,14 +647,14 @@ def sew_seams(pieces: list[CapPiece], reach: float) -> list[CapPiece]:
     # nearer an edge's end than this, a neighbour's vertex is that end (a margin of the whole reach
     # left out a plane's cut 0.11 mm from a hole's polygon vertex, and the seam's lengths differed)
     end_gap = END_SHARE * reach
-    out = []
+    found_k, found_e, found_c, found_t, found_d = [], [], [], [], []
+    spans = []
     for k, piece in enumerate(pieces):
         loop = piece.outline
         a, b = piece.points[loop], piece.points[np.roll(loop, -1)]
         length = np.linalg.norm(b - a, axis=1)
-        mid = 0.5 * (a + b)
-        near = tree.query_ball_point(mid, 0.5 * length + reach)
-        inserts: dict[int, list[tuple[float, np.ndarray]]] = {}
+        spans.append((a, b))
+        near = tree.query_ball_point(0.5 * (a + b), 0.5 * length + reach)
         for e, cand in enumerate(near):
             if not cand or length[e] <= 2 * end_gap:
                 continue
@@ -619,12 +666,45 @@ def sew_seams(pieces: list[CapPiece], reach: float) -> list[CapPiece]:
             t = ((q[c] - a[e]) @ ab) / (length[e] ** 2)
             d = np.linalg.norm(q[c] - (a[e] + t[:, None] * ab), axis=1)
             ok = (d <= reach) & (t * length[e] > end_gap) & ((1 - t) * length[e] > end_gap)
-            if ok.any():
-                ts = np.unique(np.round(t[ok], 12))
-                inserts[e] = [(float(x), a[e] + x * ab) for x in ts]
-        if not inserts:
+            found_k.append(np.full(int(ok.sum()), k))
+            found_e.append(np.full(int(ok.sum()), e))
+            found_c.append(c[ok])
+            found_t.append(t[ok])
+            found_d.append(d[ok])
+    if not found_e:
+        return pieces
+    k_all, e_all, c_all, t_all, d_all = (np.concatenate(x) for x in (found_k, found_e, found_c, found_t, found_d))
+    # a vertex goes only where the other pieces' outlines pass nearest it (within sagittas: twice that,
+    # plus the end margin), not into every edge within reach: a hole's wall's corner at the hole's
+    # bottom, a corner of the plate's piece above a cut, went into the cut 2.4 mm below it as well;
+    # an inner seam's corner 1.4 mm beside a face's rim went into the neighbour's rim, cutting it into
+    # short edges within a seam check's reach of the inner seam
+    nearest = np.full(len(q), np.inf)
+    np.minimum.at(nearest, c_all, d_all)
+    others = min(8, len(q))
+    gap, at = tree.query(q[np.unique(c_all)], k=others)
+    gap, at = gap.reshape(-1, others), at.reshape(-1, others)
+    rows = np.unique(c_all)
+    apart = np.where(owner[at] != owner[rows][:, None], gap, np.inf).min(axis=1)
+    nearest[rows] = np.minimum(nearest[rows], apart)
+    keep = d_all <= 2.0 * nearest[c_all] + end_gap
+    k_all, e_all, c_all, t_all, d_all = k_all[keep], e_all[keep], c_all[keep], t_all[keep], d_all[keep]
+    # ... and into each piece's nearest edge only: on a rim edge, not also into an inner edge beside it
+    order = np.lexsort((d_all, c_all, k_all))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = (c_all[order][1:] != c_all[order][:-1]) | (k_all[order][1:] != k_all[order][:-1])
+    chosen = order[first]
+    out = []
+    for k, piece in enumerate(pieces):
+        mine = chosen[k_all[chosen] == k]
+        if not len(mine):
             out.append(piece)
             continue
+        a, b = spans[k]
+        inserts: dict[int, list[tuple[float, np.ndarray]]] = {}
+        for e in np.unique(e_all[mine]).tolist():
+            ts = np.unique(np.round(t_all[mine][e_all[mine] == e], 12))
+            inserts[e] = [(float(x), a[e] + x * (b[e] - a[e])) for x in ts]
         out.append(_split_edges(piece, inserts))
     return out
 

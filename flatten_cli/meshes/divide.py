@@ -22,7 +22,7 @@ from .clean import CleanMesh, clean_mesh, collapse_short_edges, edge_table
 from .simplify import SAMPLE_SPACING, Simplified, simplify_within
 from .unfold import GrownPiece, crease_edges, grow_pieces, guide_field
 
-__all__ = ["FacetDivision", "divide_into_facets", "facet_pieces", "sections_may_serve", "BAND_EDGES"]
+__all__ = ["FacetDivision", "divide_into_facets", "facet_pieces", "sections_may_serve", "slivers", "BAND_EDGES"]
 
 MAX_FACETS = 150_000  # pieces are grown facet by facet: beyond this a run would take minutes
 CRACK_FRACTION = 0.25  # boundary vertices closer than this share of the tolerance are one (an unwelded seam)
@@ -32,6 +32,7 @@ CREASE_SCALE = 4.0  # creases are judged between the input's mean normals over t
 ROOT_FRACTION = 0.1  # a part's rim corner this share of the tolerance from another part's facet edge goes into it
 SPIKE_FRACTION = 0.055  # a facet whose two new outline edges run this share of the tolerance apart joins no piece so
 # (a little over the seam check's reach of 1/20: a coarse mesh's fair triangles stay joinable)
+RIM_HUG_FRACTION = 0.1  # of the tolerance: an inner corner this near a shared rim's edge is moved onto it
 BAND_EDGES = 2.0  # how far along the guide a piece reaches, in spans of a facet along it (90th percentile)
 
 
@@ -93,6 +94,12 @@ def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options
     rooted = rims_into_edges(facets.vertices, facets.faces, ROOT_FRACTION * options.tolerance)
     if rooted is not facets.faces:
         facets = Simplified(facets.vertices, rooted, facets.deviation, facets.to_surface, facets.from_surface)
+    if shared_rim:
+        moved_v, kept_f = corners_onto_rim(facets.vertices, facets.faces, RIM_HUG_FRACTION * options.tolerance)
+        if kept_f is not facets.faces:
+            moved_by = RIM_HUG_FRACTION * options.tolerance  # (at most: the facets' own distances grow no more)
+            facets = Simplified(moved_v, kept_f, facets.deviation + moved_by, facets.to_surface + moved_by,
+                                facets.from_surface + moved_by)
     v, f = facets.vertices, facets.faces
     edges, face_edges, neighbours = edge_table(f)
     steep = crease_edges(v, f, neighbours, options.crease_angle)
@@ -128,6 +135,89 @@ def rims_into_edges(v: np.ndarray, f: np.ndarray, reach: float) -> np.ndarray:
             break
         out = split
     return out
+
+
+def corners_onto_rim(v: np.ndarray, f: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices and faces with each inner corner that lies within reach of a rim edge moved onto it
+    (onto the edge's end where its foot lies within reach of that end: the two are one vertex then),
+    the facets left without area there dropped; or v and f themselves. A corner that would turn a
+    facet over, or give an edge three facets, stays.
+
+    On a STEP face the rim is its neighbours' edge too, often long (a loft's straight foot: 93 mm
+    between two points); a facet with an inner corner 1 mm from it is a needle whose inner side runs
+    within a seam check's reach of the neighbour's seam for half its length, so the face's side of
+    that seam counts 38 mm more than the neighbour's (and a blend meeting a plane tangentially has
+    a row of corners 0.06 mm inside its rim). Moved onto the rim, a corner splits the rim edge (the
+    faces' sewing puts it into the neighbour's edge too), and the needle is gone."""
+    from scipy.spatial import cKDTree
+
+    sides = np.sort(f[:, [[0, 1], [1, 2], [2, 0]]].reshape(-1, 2), axis=1)
+    edges, uses = np.unique(sides, axis=0, return_counts=True)
+    rim = edges[uses == 1]
+    if not len(rim) or not reach > 0:
+        return v, f
+    on_rim = np.zeros(len(v), dtype=bool)
+    on_rim[rim.ravel()] = True
+    inner = np.setdiff1d(np.unique(f), np.flatnonzero(on_rim))
+    if not len(inner):
+        return v, f
+    a, b = v[rim[:, 0]], v[rim[:, 1]]
+    length = np.linalg.norm(b - a, axis=1)
+    count = np.ceil(length / reach).astype(np.int64) + 1
+    edge = np.repeat(np.arange(len(rim)), count)
+    first = np.concatenate([[0], np.cumsum(count)[:-1]])
+    t = (np.arange(len(edge)) - np.repeat(first, count)) / np.repeat(count - 1, count)
+    samples = a[edge] + t[:, None] * (b - a)[edge]
+    near = 4
+    dist, found = cKDTree(samples).query(v[inner], k=near, distance_upper_bound=2.0 * reach)
+    best_gap = np.full(len(inner), np.inf)
+    best_edge = np.zeros(len(inner), dtype=np.int64)
+    best_s = np.zeros(len(inner))
+    for j in range(near):
+        hit = np.flatnonzero(np.isfinite(dist[:, j]))
+        e = edge[np.minimum(found[hit, j], len(edge) - 1)]
+        p, ea, eb = v[inner[hit]], a[e], b[e]
+        s = np.clip(np.einsum("ij,ij->i", p - ea, eb - ea) / np.maximum(length[e] ** 2, 1e-300), 0.0, 1.0)
+        gap = np.linalg.norm(p - (ea + s[:, None] * (eb - ea)), axis=1)
+        better = gap < best_gap[hit]
+        rows = hit[better]
+        best_gap[rows], best_edge[rows], best_s[rows] = gap[better], e[better], s[better]
+    move = best_gap <= reach
+    if not move.any():
+        return v, f
+    along = best_s * length[best_edge]
+    # a foot within reach of an edge's end: that end
+    to_start = along <= reach
+    to_end = ~to_start & ((length[best_edge] - along) <= reach)
+    target = np.where(to_start, rim[best_edge, 0], np.where(to_end, rim[best_edge, 1], -1))
+    foot = a[best_edge] + best_s[:, None] * (b - a)[best_edge]
+    before = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    for _ in range(4):
+        moved = v.copy()
+        slide = move & (target < 0)
+        moved[inner[slide]] = foot[slide]
+        index = np.arange(len(v))
+        merge = move & (target >= 0)
+        index[inner[merge]] = target[merge]
+        g = index[f]
+        after = np.cross(moved[g[:, 1]] - moved[g[:, 0]], moved[g[:, 2]] - moved[g[:, 0]])
+        scale = np.linalg.norm(moved[g] - np.roll(moved[g], -1, axis=1), axis=2).max(axis=1) ** 2
+        gone = (np.linalg.norm(after, axis=1) <= 1e-9 * np.maximum(scale, 1e-300)) | (g[:, 0] == g[:, 1]) | (
+            g[:, 1] == g[:, 2]) | (g[:, 2] == g[:, 0])
+        bad = ~gone & (np.einsum("ij,ij->i", before, after) <= 0.0)
+        kept = g[~gone]
+        kept_sides = np.sort(kept[:, [[0, 1], [1, 2], [2, 0]]].reshape(-1, 2), axis=1)
+        side_keys, side_uses = np.unique(kept_sides, axis=0, return_counts=True)
+        crowded = side_keys[side_uses > 2].ravel()
+        if not bad.any() and not len(crowded):
+            return moved, kept
+        stay = np.isin(inner, f[bad].ravel()) | np.isin(inner, crowded) | np.isin(index[inner], crowded)
+        if not (move & stay).any():
+            break
+        move &= ~stay
+        if not move.any():
+            break
+    return v, f
 
 
 def _rims_into_edges_once(v: np.ndarray, f: np.ndarray, reach: float) -> np.ndarray:
@@ -319,3 +409,44 @@ def facet_pieces(division: FacetDivision, options: Options, offset: int = 0, pre
         "pieces": [p.id for p in pieces],
     }
     return v3, pieces, block
+
+
+def slivers(points_3d: np.ndarray, pieces: list[FlatPiece], reach: float, rim: np.ndarray | None = None) -> set[int]:
+    """The pieces narrower than reach on the whole (flat area under reach times half the outline)
+    whose every corner lies within reach of the other pieces (or of the rim, (r, 2, 3) segments where
+    others' pieces lie beyond: a STEP face's edges): slivers of near-degenerate triangles along a
+    thin edge (a "bad" STL's wing: 16.8 mm long, 0.0006 mm wide, its two sides on one neighbour's
+    seam, so a seam check counted that seam twice). What they cover lies within their width of the
+    rest, so they can go. points_3d: the table the pieces' vertex_ids index."""
+    thin = []
+    for k, p in enumerate(pieces):
+        ring = points_3d[p.vertex_ids[p.outline]]
+        half_outline = 0.5 * float(np.linalg.norm(np.roll(ring, -1, axis=0) - ring, axis=1).sum())
+        if p.stats.area_flat < reach * half_outline:
+            thin.append(k)
+    if not thin or len(thin) == len(pieces):
+        return set()
+    rest = np.vstack([points_3d[p.vertex_ids][p.triangles] for k, p in enumerate(pieces) if k not in set(thin)])
+    search = TriangleSearch(rest)
+    dropped = set()
+    for k in thin:
+        corners = points_3d[pieces[k].vertex_ids]
+        gap = search.distances(corners)
+        if rim is not None and len(rim):
+            gap = np.minimum(gap, _to_segments(corners, rim))
+        if gap.max() <= reach:
+            dropped.add(k)
+    return dropped
+
+
+def _to_segments(points: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    """(p,) each point's distance to the nearest of the segments (s, 2, 3), a few thousand at a time."""
+    a, ab = segments[:, 0], segments[:, 1] - segments[:, 0]
+    square = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
+    out = np.empty(len(points))
+    step = max(1, 2_000_000 // max(len(segments), 1))
+    for start in range(0, len(points), step):
+        p = points[start:start + step, None, :] - a[None]
+        t = np.clip(np.einsum("pij,ij->pi", p, ab) / square, 0.0, 1.0)
+        out[start:start + step] = np.linalg.norm(p - t[..., None] * ab[None], axis=2).min(axis=1)
+    return out

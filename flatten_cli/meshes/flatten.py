@@ -20,6 +20,7 @@ from ..surface import GridSurface
 from .caps import SEAM_REACH
 from .directrices import SectionSurface
 from .regions import CapPiece, Part, PartsResult
+from .seams import CHECKED_SEAM_SHARE
 
 __all__ = ["flatten_parts"]
 
@@ -555,25 +556,11 @@ def _welded(result: PartsResult) -> PartsResult:
 
 def _without_slivers(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
                      ) -> tuple[list[FlatPiece], int]:
-    """The pieces (renamed P1, P2, ... in order) but those narrower than a seam's reach on the whole
-    (flat area under the reach times half the outline) whose every corner lies within a reach of
-    the other pieces, and how many were dropped: slivers of near-degenerate triangles along a thin
-    edge (a "bad" STL's wing: 16.8 mm long, 0.0006 mm wide, its two sides on one neighbour's seam,
-    so a seam check counted that seam twice). What they covered lies within their width of the rest."""
-    from ..distance import TriangleSearch
+    """The pieces (renamed P1, P2, ... in order) but their slivers (divide.slivers, within a seam's
+    reach), and how many were dropped."""
+    from .divide import slivers
 
-    reach = CHECKED_SEAM_SHARE * tolerance
-    thin = []
-    for k, p in enumerate(pieces):
-        ring = points_3d[p.vertex_ids[p.outline]]
-        half_outline = 0.5 * float(np.linalg.norm(np.roll(ring, -1, axis=0) - ring, axis=1).sum())
-        if p.stats.area_flat < reach * half_outline:
-            thin.append(k)
-    if not thin or len(thin) == len(pieces):
-        return pieces, 0
-    rest = np.vstack([points_3d[p.vertex_ids][p.triangles] for k, p in enumerate(pieces) if k not in set(thin)])
-    search = TriangleSearch(rest)
-    drop = {k for k in thin if search.distances(points_3d[pieces[k].vertex_ids]).max() <= reach}
+    drop = slivers(points_3d, pieces, CHECKED_SEAM_SHARE * tolerance)
     if not drop:
         return pieces, 0
     kept = [p for k, p in enumerate(pieces) if k not in drop]
@@ -583,7 +570,6 @@ def _without_slivers(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: 
     return kept, len(drop)
 
 
-CHECKED_SEAM_SHARE = 1 / 20  # of the tolerance: a seam check counts the outline edges whose midpoints lie this close
 EVEN_SEAM_ROUNDS = 3  # of cutting the pairs of pieces whose seams measure unevenly
 EVEN_SEAM_REACH = 3 * CHECKED_SEAM_SHARE  # of the tolerance: how far from the other piece edges are cut short
 EVEN_SEAM_FINER_PAIRS = 8  # pairs still uneven after the rounds are cut once more, finer, while no more than this
