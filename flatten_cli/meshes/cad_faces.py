@@ -634,6 +634,7 @@ def sew_seams(pieces: list[CapPiece], reach: float) -> list[CapPiece]:
     """Insert into every piece's boundary edges the other pieces' boundary vertices lying on them
     (within reach, away from the edge's ends), so both sides of a seam run through the same points:
     a face cut across its holes, or a strip's ruling, puts vertices on the edges of its neighbours.
+    A vertex goes only where the other pieces' outlines pass nearest it, into each piece's nearest edge.
     The triangle on a split edge is fanned from its third corner; the new flat points divide the
     flat edge as the 3D ones divide the 3D edge, so every piece stays an exact isometry."""
     from scipy.spatial import cKDTree
@@ -694,9 +695,11 @@ def sew_seams(pieces: list[CapPiece], reach: float) -> list[CapPiece]:
     first = np.ones(len(order), dtype=bool)
     first[1:] = (c_all[order][1:] != c_all[order][:-1]) | (k_all[order][1:] != k_all[order][:-1])
     chosen = order[first]
+    chosen = chosen[np.argsort(k_all[chosen], kind="stable")]
+    starts = np.searchsorted(k_all[chosen], np.arange(len(pieces) + 1))
     out = []
     for k, piece in enumerate(pieces):
-        mine = chosen[k_all[chosen] == k]
+        mine = chosen[starts[k]:starts[k + 1]]
         if not len(mine):
             out.append(piece)
             continue
