@@ -683,9 +683,9 @@ def sew_seams(pieces: list[CapPiece], reach: float) -> list[CapPiece]:
     nearest = np.full(len(q), np.inf)
     np.minimum.at(nearest, c_all, d_all)
     others = min(8, len(q))
-    gap, at = tree.query(q[np.unique(c_all)], k=others)
-    gap, at = gap.reshape(-1, others), at.reshape(-1, others)
     rows = np.unique(c_all)
+    gap, at = tree.query(q[rows], k=others)
+    gap, at = gap.reshape(-1, others), at.reshape(-1, others)
     apart = np.where(owner[at] != owner[rows][:, None], gap, np.inf).min(axis=1)
     nearest[rows] = np.minimum(nearest[rows], apart)
     keep = d_all <= 2.0 * nearest[c_all] + end_gap

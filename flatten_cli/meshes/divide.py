@@ -19,7 +19,7 @@ from ..errors import InputError
 from ..model import FlatPiece, PieceStats
 from ..options import Options
 from .clean import CleanMesh, clean_mesh, collapse_short_edges, edge_table
-from .simplify import SAMPLE_SPACING, Simplified, simplify_within
+from .simplify import SAMPLE_SPACING, Simplified, rim_edges, simplify_within
 from .unfold import GrownPiece, crease_edges, grow_pieces, guide_field
 
 __all__ = ["FacetDivision", "divide_into_facets", "facet_pieces", "sections_may_serve", "slivers", "BAND_EDGES"]
@@ -151,9 +151,7 @@ def corners_onto_rim(v: np.ndarray, f: np.ndarray, reach: float) -> tuple[np.nda
     faces' sewing puts it into the neighbour's edge too), and the needle is gone."""
     from scipy.spatial import cKDTree
 
-    sides = np.sort(f[:, [[0, 1], [1, 2], [2, 0]]].reshape(-1, 2), axis=1)
-    edges, uses = np.unique(sides, axis=0, return_counts=True)
-    rim = edges[uses == 1]
+    rim = rim_edges(f)
     if not len(rim) or not reach > 0:
         return v, f
     on_rim = np.zeros(len(v), dtype=bool)

@@ -16,8 +16,8 @@ import numpy as np
 from ..distance import TriangleSearch, farthest_on_triangles, lattice_points, lattice_weights, surface_samples
 from .clean import CleanMesh
 
-__all__ = ["Simplified", "simplify_within", "split_peaks", "flip_slivers", "drop_rim_slivers", "snap_to_rim",
-           "snap_to_tips", "BUDGET", "SAMPLE_SPACING"]
+__all__ = ["Simplified", "simplify_within", "rim_edges", "split_peaks", "flip_slivers", "drop_rim_slivers",
+           "snap_to_rim", "snap_to_tips", "BUDGET", "SAMPLE_SPACING"]
 
 RIM_FRACTION = 0.25  # a facets' rim corner farther than this share of the tolerance out past the input's rim goes on it
 _RIM_STEPS = np.array([1.0, 0.75, 0.5, 0.25])  # shares of the way a corner is moved, tried in turn
@@ -268,8 +268,8 @@ def snap_to_rim(v: np.ndarray, f: np.ndarray, mesh: CleanMesh, search: TriangleS
     """
     from scipy.spatial import cKDTree
 
-    rim = _rim_edges(f)
-    ring = _rim_edges(mesh.faces)
+    rim = rim_edges(f)
+    ring = rim_edges(mesh.faces)
     if len(rim) == 0 or len(ring) == 0:
         return v
     corner = np.unique(rim)
@@ -510,7 +510,7 @@ def _split_at(v: np.ndarray, f: np.ndarray, neighbours: np.ndarray, splits: list
     return np.vstack([v, np.array(points)]), np.vstack([f[keep], np.array(extra, dtype=np.int64)])
 
 
-def _rim_edges(f: np.ndarray) -> np.ndarray:
+def rim_edges(f: np.ndarray) -> np.ndarray:
     """(e, 2) the edges of only one facet."""
     e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
     n = int(f.max()) + 1
@@ -631,7 +631,7 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
                 v2, (to_surface, from_surface) = snapped, after
     fixed = np.zeros(len(v2), dtype=bool)
     if shared_rim and len(f2):  # (a rim corner is a neighbour's too: it stays where it is)
-        fixed[_rim_edges(f2).ravel()] = True
+        fixed[rim_edges(f2).ravel()] = True
     deviation = (to_surface, from_surface)
     for _ in range(_TIP_ROUNDS if f2 is not f else 0):  # facet corners put on the input's tips: measured again
         v2, deviation, fixed, moved = _onto_tips(v2, f2, fixed, deviation, mesh, search, points, tolerance)

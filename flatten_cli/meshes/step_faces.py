@@ -36,6 +36,7 @@ def _facet_caps(path: str, face: Any, options: Options) -> list[CapPiece]:
 
     from .divide import divide_into_facets, facet_pieces, slivers
     from .seams import CHECKED_SEAM_SHARE
+    from .simplify import rim_edges
 
     mesh: MeshInput = validate_mesh(path, face.mesh_vertices, face.mesh_triangles)
     size = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0)))
@@ -53,9 +54,7 @@ def _facet_caps(path: str, face: Any, options: Options) -> list[CapPiece]:
             break
     # a sliver of the face's mesh (a triangle 3.5 mm long and 0.09 mm wide along a lofted rib's
     # foot) would put a second side beside a neighbour's seam
-    sides = np.sort(mesh.faces[:, [[0, 1], [1, 2], [2, 0]]].reshape(-1, 2), axis=1)
-    edges, uses = np.unique(sides, axis=0, return_counts=True)
-    dropped = slivers(v3, pieces, CHECKED_SEAM_SHARE * options.tolerance, rim=mesh.vertices[edges[uses == 1]])
+    dropped = slivers(v3, pieces, CHECKED_SEAM_SHARE * options.tolerance, rim=mesh.vertices[rim_edges(mesh.faces)])
     return [CapPiece(v3[p.vertex_ids], p.flat, p.triangles, p.outline, max_deviation=p.stats.max_deviation,
                      mean_deviation=p.stats.mean_deviation) for k, p in enumerate(pieces) if k not in dropped]
 
