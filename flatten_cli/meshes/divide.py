@@ -391,10 +391,13 @@ def facet_pieces(division: FacetDivision, options: Options, offset: int = 0, pre
         piece_of_face[piece.faces] = k
     _, nearest = cKDTree(lattice).query(probe)
     piece_of_probe = piece_of_face[nearest // per]
+    by_piece = np.argsort(piece_of_probe, kind="stable")  # each piece's probes in their order, in one run
+    bounds = np.searchsorted(piece_of_probe[by_piece], np.arange(len(grown) + 1))
+    cover = cover[by_piece]
     width = max(2, len(str(len(grown))))
     pieces = []
     for k, piece in enumerate(grown):  # v_range: the piece's place in the order it was grown
-        stats = _stats(piece, v3, to_surface, cover[piece_of_probe == k], options, float(k))
+        stats = _stats(piece, v3, to_surface, cover[bounds[k]:bounds[k + 1]], options, float(k))
         name = names[k] if names is not None else f"P{k + 1:0{width}d}"
         pieces.append(FlatPiece(f"{prefix}{name}", offset + piece.vertices, piece.flat.copy(),
                                 piece.triangles.copy(), piece.outline.copy(), _interior_edges(piece), stats))

@@ -223,9 +223,11 @@ def _hand_over_slivers(pieces: list[GrownPiece], owner: np.ndarray, vertices: np
                                       vertices[faces[:, (j + 1) % 3]], apart) for j in range(3)])
     spiked |= _needle_corners(vertices, faces)
     moved = False
+    width = np.array([_width(piece) for piece in pieces])  # (kept up to date for the pieces a round changes)
     for _ in range(_SLIVER_ROUNDS):
         inside = (across == owner[:, None]) & (neighbours >= 0)
-        thin = np.array([_width(piece) < 2 * apart for piece in pieces])
+        thin = width < 2 * apart
+        changed: set[int] = set()
         ends = inside.sum(axis=1) <= 1
         ends &= thin[owner] | spiked.any(axis=1)
         progress = False
@@ -248,6 +250,7 @@ def _hand_over_slivers(pieces: list[GrownPiece], owner: np.ndarray, vertices: np
                                and _take_spike(pieces[int(across[g, side])], g, faces[g], side, vertices)), -1)
                 if target >= 0:
                     _drop_spike(home, g, r)
+                    changed.update((int(owner[g]), target))
                     owner[g] = target
                     beside = neighbours[g][neighbours[g] >= 0]
                     across[beside] = np.where(neighbours[beside] == g, target, across[beside])
@@ -255,6 +258,8 @@ def _hand_over_slivers(pieces: list[GrownPiece], owner: np.ndarray, vertices: np
                     break
         if not progress:
             break
+        for k in changed:
+            width[k] = _width(pieces[k])
     if moved:
         pieces[:] = [piece for piece in pieces if len(piece.faces)]
 
