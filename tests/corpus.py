@@ -39,6 +39,7 @@ __all__ = [
     "animal",
     "mug",
     "bracket",
+    "bent_sheet",
     "face",
     "genus2",
     "teapot",
@@ -557,6 +558,54 @@ def bracket(resolution: int = 160, holes: int = 3) -> Mesh:
     faces = index[np.asarray(tri_tags, dtype=np.int64).reshape(-1, 3)]
     v, f = _weld(coords.reshape(-1, 3), faces, tolerance=1e-6 * size)
     f = _orient(f)  # gmsh orients each CAD face by its own parametrisation
+    if _signed_volume(v, f) < 0:
+        f = f[:, ::-1].copy()
+    return v, f
+
+
+def bent_sheet(thickness: float = 0.05, size: float = 10.0) -> Mesh:
+    """A sheet-metal L, through gmsh / OpenCASCADE, closed: a 120 x 60 mm base bent up round a 5 mm radius
+    into a 70 mm flange, thickness mm thick, with five round holes and a slot in the base and two holes in
+    the flange; triangles about size mm (10: about 2k of them).
+
+    Hard where the sheet is thinner than the tolerance: its rims are strips of slivers, which judge no
+    crease, so pieces wrap from one side of the sheet round the rim onto the other.
+    Returns vertices (n, 3) float64, faces (m, 3) int64.
+    """
+    import gmsh
+
+    gmsh.initialize(readConfigFiles=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.option.setNumber("General.NumThreads", 1)
+        gmsh.model.add("sheet")
+        occ = gmsh.model.occ
+        t, r = thickness, 5.0
+        base = occ.addBox(0, 0, 0, 120, 60, t)
+        ring = occ.cut([(3, occ.addCylinder(120, 0, r + t, 0, 60, 0, r + t))],
+                       [(3, occ.addCylinder(120, 0, r + t, 0, 60, 0, r))])[0]
+        bend = occ.intersect(ring, [(3, occ.addBox(120, 0, 0, r + t, 60, r + t))])[0]
+        flange = occ.addBox(120 + r, 0, r + t, t, 60, 70)
+        body = occ.fuse([(3, base)], bend + [(3, flange)])[0]
+        holes = [occ.addCylinder(x, y, -1, 0, 0, t + 2, 4) for x, y in ((20, 15), (20, 45), (60, 30), (95, 15),
+                                                                         (95, 45))]
+        holes += [occ.addCylinder(120 + r - 1, 30, z, t + 2, 0, 0, 6) for z in (35, 60)]
+        holes.append(occ.addBox(40, 26, -1, 30, 8, t + 2))
+        occ.cut(body, [(3, h) for h in holes])
+        occ.synchronize()
+        gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 8)
+        gmsh.option.setNumber("Mesh.MeshSizeMax", size)
+        gmsh.option.setNumber("Mesh.RandomSeed", 1)
+        gmsh.model.mesh.generate(2)
+        tags, coords, _ = gmsh.model.mesh.getNodes()
+        tri_tags = gmsh.model.mesh.getElementsByType(2)[1]
+    finally:
+        gmsh.finalize()
+    index = np.zeros(int(tags.max()) + 1, dtype=np.int64)
+    index[tags.astype(np.int64)] = np.arange(len(tags))
+    faces = index[np.asarray(tri_tags, dtype=np.int64).reshape(-1, 3)]
+    v, f = _weld(coords.reshape(-1, 3), faces, tolerance=1e-4 * thickness)
+    f = _orient(f)
     if _signed_volume(v, f) < 0:
         f = f[:, ::-1].copy()
     return v, f

@@ -438,6 +438,29 @@ def _heights(v: np.ndarray, f: np.ndarray) -> np.ndarray:
         np.roll(p, -1, axis=1) - p, axis=2).max(axis=1)
 
 
+def test_a_piece_wrapped_round_a_thin_sheets_rim_never_lies_over_itself() -> None:
+    """A facet closing a notch of its piece (its third corner placed already) joins only where it keeps
+    clear of the piece's other facets: on a sheet 0.05 mm thick at a tolerance of 0.79 its rims judge no
+    crease, a piece wraps from one side round the rim onto the other, and a notch's facet on one side
+    lay over facets of the other (the outline crossed itself: no cutter takes it)."""
+    import shapely
+    from shapely.strtree import STRtree
+
+    from flatten_cli.meshes.divide import divide_into_facets
+
+    from .corpus import bent_sheet
+
+    v, f = bent_sheet(thickness=0.05, size=10.0)
+    division = divide_into_facets(v, f, Options(tolerance=0.79))
+    for piece in division.pieces:
+        polygons = [shapely.Polygon(t) for t in piece.flat[piece.triangles]]
+        tree = STRtree(polygons)
+        overlaps = [(i, int(j)) for i, a in enumerate(polygons) for j in tree.query(a)
+                    if j > i and a.intersection(polygons[j]).area > 1e-9]
+        assert overlaps == []
+        assert shapely.LineString(piece.flat[np.r_[piece.outline, piece.outline[:1]]]).is_simple
+
+
 def test_two_slivers_on_one_facet_are_both_flipped() -> None:
     """Two slivers whose longest edges are two edges of one facet both want it: the thinner is
     flipped first, the other the next round (were both to wait, neither would ever be)."""

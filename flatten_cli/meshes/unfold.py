@@ -390,6 +390,9 @@ def _grow(seed: int, label: int, vertices: np.ndarray, faces: np.ndarray, open_n
                 continue
             if prv.get(p) == r and not _open_between(faces, open_nb, owner, label, g, r, p):
                 continue
+            notch = np.array([flat[p], pr, flat[q]])
+            if _overlaps(notch, cells.near(notch)):
+                continue  # (a piece wrapped round a sheet's thin rim: the notch's far side holds another layer)
             if nxt.get(q) == r:  # fills the notch at q: p -> r
                 del prv[q], nxt[q]
                 nxt[p], prv[r] = r, p
