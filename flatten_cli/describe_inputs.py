@@ -55,10 +55,11 @@ def _curvature_lines(K: np.ndarray, size: float) -> tuple[list[str], float]:
         max(abs(lo), abs(hi))
 
 
-def _mesh_plan(data: Any, options: Options) -> tuple[str, str, str]:
+def _mesh_plan(data: Any, options: Options) -> tuple[str, str, str, Any]:
     """The slicing axis, the sections' estimate and the division by facets, as `flatten run` weighs
     them: the facets first; sections only where a dry run of them on the facets (a coarse copy, cheap
-    to slice) covers the mesh with no crease along the axis. Three lines."""
+    to slice) covers the mesh with no crease along the axis. Three lines, and the division (None
+    where the tolerance keeps too many facets)."""
     from .errors import BudgetError
     from .meshes.bodies import axis_vector, seam_vector
     from .meshes.divide import divide_into_facets, sections_may_serve
@@ -68,7 +69,7 @@ def _mesh_plan(data: Any, options: Options) -> tuple[str, str, str]:
         division = divide_into_facets(data.vertices, data.faces, options, data.path)
     except BudgetError as exc:
         return ("slicing axis: not estimated", "sections: not estimated",
-                f"division by facets at tolerance {tol:g}: not made: {exc}")
+                f"division by facets at tolerance {tol:g}: not made: {exc}", None)
     facets = (f"division by facets at tolerance {tol:g}: {len(division.facets.faces)} facets "
               f"(deviation {division.facets.deviation:.4g}), {division.creases} crease edge(s) as seams, "
               f"{division.parts} part(s), {len(division.pieces)} pieces")
@@ -78,22 +79,34 @@ def _mesh_plan(data: Any, options: Options) -> tuple[str, str, str]:
         seam = seam_vector(options.seam.value)
         if not sections_may_serve(division, axis, seam):
             return (axis_line, "sections: not used (a dry run of them on the facets leaves part of the mesh "
-                               "uncovered, or creases run along the axis): the run divides it by facets", facets)
-        return axis_line, _sections_estimate(division, axis, seam, tol), facets
+                               "uncovered, or creases run along the axis): the run divides it by facets", facets,
+                    division)
+        return axis_line, _sections_estimate(division, axis, seam, tol), facets, division
     except Exception as exc:  # noqa: BLE001 - the sections' estimate is advice; the facets serve any mesh
-        return "slicing axis: not estimated", f"sections: not estimated ({exc})", facets
+        return "slicing axis: not estimated", f"sections: not estimated ({exc})", facets, division
 
 
-def _field_plan(data: Any, options: Options) -> str:
+def _field_plan(data: Any, options: Options, division: Any) -> str:
     """One line: whether level sets of a harmonic field can stripe the mesh, whole or cut into
-    regions at its branches (how many), as `flatten run` would try them."""
+    regions at its branches (how many), as `flatten run` would try them: not across a CAD part's
+    creases, and on the same coarse copy of the mesh (the field over a 1.3M-triangle scan's own
+    vertices took 3 minutes and 3.6 GB)."""
     from .meshes.branches import cut_each_part
     from .meshes.clean import clean_mesh
     from .meshes.fields import STILL_SHARE, body_ends, harmonic_field, still_share
+    from .meshes.flatten import FIELD_COARSE_SHARE, FIELD_CREASES, FIELD_FACES, crease_length, fewer_faces
     from .meshes.slicing import mesh_components
 
     try:
-        mesh = clean_mesh(data.vertices, data.faces)
+        if division is not None:
+            creases = crease_length(division) / division.mesh.diagonal
+            if creases > FIELD_CREASES:
+                return f"field: not used (creases {creases:.3g} diagonals long: a CAD part's edges)"
+        mesh = division.reference if division is not None else clean_mesh(data.vertices, data.faces)
+        mesh, spent = fewer_faces(mesh, FIELD_FACES)
+        if spent > FIELD_COARSE_SHARE * options.tolerance:
+            return (f"field: not used ({FIELD_FACES} faces of the mesh lie {spent:.3g} from it, over a tenth of "
+                    "the tolerance)")
         v, f = mesh.vertices, mesh.faces
         count, _, part = mesh_components(len(v), f)
         shapes = []
@@ -145,11 +158,11 @@ def describe_other(path: Any, data: Any, options: Options | None = None) -> list
         parts, _, _ = mesh_components(len(v), f)
         K, boundary = mesh_curvature(v, f)
         curv, _ = _curvature_lines(K, size)
-        axis_line, sections, facets = _mesh_plan(data, options)
+        axis_line, sections, facets, division = _mesh_plan(data, options)
         lines += [f"kind: mesh, {len(v)} vertices, {len(f)} triangles, {parts} connected part(s)",
                   f"units: {units}", _box(pts),
                   f"closed: {'yes (no boundary edges)' if boundary == 0 else f'no ({boundary} boundary edges)'}",
-                  axis_line, *curv, sections, _field_plan(data, options), facets]
+                  axis_line, *curv, sections, _field_plan(data, options, division), facets]
     elif data.kind == "sections":
         from .meshes.section_stack import section_grid
         from .surface import GridSurface

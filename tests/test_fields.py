@@ -268,3 +268,29 @@ def test_info_prints_the_fields_plan(tmp_path):
     _sphere().save(ball)
     run = CliRunner().invoke(app, ["info", str(ball), "-t", "1"])
     assert "field: level sets over the whole body (sphere)" in run.output
+
+
+def test_info_weighs_the_field_as_the_run_does(tmp_path, monkeypatch):
+    """Not across creases longer than FIELD_CREASES diagonals (a rough 1.3M-triangle sphere's field was
+    solved over its own vertices in 3 minutes and 3.6 GB only to be told it serves), and on the run's coarse
+    copy of the mesh (FIELD_FACES faces)."""
+    from typer.testing import CliRunner
+
+    import flatten_cli.meshes.fields as fields
+    import flatten_cli.meshes.flatten as flatten
+    from flatten_cli.cli import app
+
+    ball = tmp_path / "ball.ply"
+    _sphere().save(ball)
+    sizes = []
+    solve = fields.harmonic_field
+    monkeypatch.setattr(fields, "harmonic_field", lambda v, f, *a: sizes.append(len(f)) or solve(v, f, *a))
+    monkeypatch.setattr(flatten, "FIELD_FACES", 8000)
+    run = CliRunner().invoke(app, ["info", str(ball), "-t", "1"])
+    assert "field: level sets over the whole body (sphere)" in run.output
+    assert sizes and max(sizes) <= 8000 * 1.01
+    monkeypatch.setattr(flatten, "FIELD_CREASES", 0.0)
+    monkeypatch.setattr(flatten, "crease_length", lambda division: 1.0)
+    run = CliRunner().invoke(app, ["info", str(ball), "-t", "1"])
+    assert run.exit_code == 0, run.output
+    assert "field: not used (creases" in run.output

@@ -22,7 +22,7 @@ from .directrices import SectionSurface
 from .regions import CapPiece, Part, PartsResult
 from .seams import CHECKED_SEAM_SHARE
 
-__all__ = ["flatten_parts"]
+__all__ = ["FIELD_COARSE_SHARE", "FIELD_CREASES", "FIELD_FACES", "crease_length", "fewer_faces", "flatten_parts"]
 
 
 def _cap_flat_piece(name: str, cap: CapPiece, tolerance: float, offset: int) -> FlatPiece:
@@ -241,11 +241,11 @@ def _field_candidate(cleaned: Any, division: Any, options: Options) -> tuple[Par
     measures the same on both sides (where a band is narrower than a seam's reach, its sides cannot
     be told apart) and they need at most FIELD_PIECES times the facets' pieces: smooth bands
     whose outlines are a fraction of the facets' zigzags (a bent tube: 3543 mm against 8033 mm)."""
-    creases = _crease_length(division) / division.mesh.diagonal
+    creases = crease_length(division) / division.mesh.diagonal
     if creases > FIELD_CREASES:
         return None, f"field: creases {creases:.3g} diagonals long (a CAD part's edges, stripes across them thin)"
     cap = min(int(FIELD_PIECES * len(division.pieces)), FIELD_MAX_STRIPES)
-    coarse, spent = _fewer_faces(cleaned, FIELD_FACES)
+    coarse, spent = fewer_faces(cleaned, FIELD_FACES)
     if spent > FIELD_COARSE_SHARE * options.tolerance:  # (the field on the whole of a big mesh costs minutes)
         return None, f"field: {FIELD_FACES} faces of the mesh lie {spent:.3g} from it, over a tenth of the tolerance"
     try:
@@ -330,7 +330,7 @@ FIELD_FACES = 15_000
 FIELD_COARSE_SHARE = 0.1
 
 
-def _fewer_faces(mesh: Any, count: int) -> tuple[Any, float]:
+def fewer_faces(mesh: Any, count: int) -> tuple[Any, float]:
     """The mesh simplified to about `count` faces, and how far it lies from the mesh both ways (its
     corners and centres to the mesh, the mesh's to it); the mesh itself, 0, where it has no more."""
     from ..distance import TriangleSearch
@@ -345,7 +345,8 @@ def _fewer_faces(mesh: Any, count: int) -> tuple[Any, float]:
     return dataclasses.replace(mesh, vertices=v2, faces=f2), float(max(there.max(), back.max()))
 
 
-def _crease_length(division: Any) -> float:
+def crease_length(division: Any) -> float:
+    """The length of the division's crease edges (each counted once)."""
     v, f = division.facets.vertices, division.facets.faces
     face, corner = np.nonzero(division.crease_mask)
     return 0.5 * float(np.linalg.norm(v[f[face, (corner + 1) % 3]] - v[f[face, corner]], axis=1).sum())
