@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CleanMesh", "clean_mesh", "collapse_short_edges", "edge_table", "weld_points"]
+__all__ = ["CleanMesh", "clean_mesh", "collapse_short_edges", "edge_table", "stitch_cracks", "weld_points"]
 
 
 @dataclass(frozen=True)
@@ -44,6 +44,15 @@ def clean_mesh(vertices: np.ndarray, faces: np.ndarray, crack: float = 0.0) -> C
     f = f[np.sort(keep)]
     used, f = np.unique(f, return_inverse=True)
     return CleanMesh(v[used], orient_consistently(f.reshape(-1, 3)), diag)
+
+
+def stitch_cracks(mesh: CleanMesh, crack: float) -> CleanMesh:
+    """clean_mesh's crack stitching on a mesh clean_mesh made: the mesh itself where no crack or
+    T-junction is found (cleaning it again changes nothing, and on a 1.3M-triangle scan costs 3 s)."""
+    v, f = _stitch_cracks(mesh.vertices, mesh.faces, crack)
+    if v is mesh.vertices and f is mesh.faces and _zip_t_junctions(v, f, crack) is f:
+        return mesh
+    return clean_mesh(mesh.vertices, mesh.faces, crack=crack)
 
 
 def orient_consistently(faces: np.ndarray) -> np.ndarray:

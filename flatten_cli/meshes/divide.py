@@ -18,7 +18,7 @@ from ..distance import TriangleSearch, farthest_on_triangles, lattice_points, su
 from ..errors import InputError
 from ..model import FlatPiece, PieceStats
 from ..options import Options
-from .clean import CleanMesh, clean_mesh, collapse_short_edges, edge_table
+from .clean import CleanMesh, clean_mesh, collapse_short_edges, edge_table, stitch_cracks
 from .simplify import SAMPLE_SPACING, Simplified, rim_edges, simplify_within
 from .unfold import GrownPiece, crease_edges, grow_pieces, guide_field
 
@@ -78,7 +78,7 @@ def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options
     reference = clean_mesh(vertices, faces)
     if len(reference.faces) == 0:
         raise InputError(path, "no triangle of the mesh has any area")
-    mesh = clean_mesh(reference.vertices, reference.faces, crack=CRACK_FRACTION * options.tolerance)
+    mesh = stitch_cracks(reference, CRACK_FRACTION * options.tolerance)
     # (not with style lines: there it made a grazing seam on the pebble's belt fail the shared checker)
     # (nor on a STEP face: its rim's points are its neighbours' too)
     short = 0.0 if options.cuts or shared_rim else SHORT_EDGE_FRACTION * options.tolerance
