@@ -76,12 +76,17 @@ def child_flatten(path: Path, tolerance: str, check: bool = False, max_strain: f
                                                 tolerance=result.pattern.report["tolerance"]) if f.failed]
     report = result.pattern.report
     s = report["summary"]
+    triangles = report["surface"].get("division", {}).get("facets", {}).get("input_triangles", 0)
+    if not triangles and path.suffix.lower() in (".ply", ".obj", ".stl", ".off"):  # (a field's or sections' run)
+        from flatten_cli.readers import read_input
+
+        triangles = len(read_input(path).faces)
     return {"seconds": seconds, "pieces": s["stripe_count"], "max_deviation": s["max_deviation"],
             "tolerance": report["tolerance"], "division": report["surface"].get("division", {}).get("method", "grid"),
             "not_covered": len(s.get("not_covered", [])), "check_failed": failed,
             "max_edge_strain": s["max_edge_strain"], "max_diagonal_strain": s["max_diagonal_strain"],
             "max_strain": s.get("max_strain", 0.0),
-            "triangles": report["surface"].get("division", {}).get("facets", {}).get("input_triangles", 0)}
+            "triangles": int(triangles)}
 
 
 def corpus_rows(tmp: Path, million: bool) -> list[dict]:
@@ -150,6 +155,24 @@ def public_mesh_rows() -> list[dict]:
                   f"{ours['pieces']} pieces, max deviation {ours['max_deviation']:.4g} of {ours['tolerance']:.4g}, "
                   f"check {'passed' if not ours['check_failed'] else ours['check_failed']}", flush=True)
     return rows
+
+
+def rough_sphere(path: Path) -> None:
+    """A sphere of radius 100 with 80 random waves 2-5 mm high and 6-16 mm long over it, 1.3M triangles:
+    detail over the whole surface at a 0.5 % tolerance (about 2,700 pieces), the scale a run's per-piece
+    work shows at."""
+    import pyvista as pv
+
+    sphere = pv.Icosphere(radius=100.0, nsub=8)
+    p = np.asarray(sphere.points)
+    n = p / np.linalg.norm(p, axis=1)[:, None]
+    rng = np.random.default_rng(3)
+    height = np.zeros(len(p))
+    for _ in range(80):
+        d = rng.normal(size=3)
+        height += np.sin(rng.uniform(40, 100) * (n @ (d / np.linalg.norm(d))) + rng.uniform(0, 6.28)) / np.sqrt(80)
+    sphere.points = p + n * 3.0 * height[:, None]
+    sphere.save(path)
 
 
 def pebble_subdivided(path: Path, levels: int = 3) -> None:
@@ -342,6 +365,16 @@ def main() -> None:
                 print(f"{name}: {ours['seconds']:.1f} s, {ours['process_seconds']:.1f} s process, "
                       f"{ours['peak_mb']:.0f} MB peak, {ours['pieces']} pieces, "
                       f"max deviation {ours['max_deviation']:.4f}", flush=True)
+        if not quick:  # detail everywhere: thousands of pieces
+            mesh = Path(tmp) / "rough_sphere.ply"
+            rough_sphere(mesh)
+            ours = run_child("flatten", str(mesh), "0.5%")
+            name = f"rough sphere {ours['triangles'] / 1e6:.2f}M triangles"
+            scans.append({"case": name, "triangles": ours["triangles"], "tolerance": ours["tolerance"],
+                          "flatten": ours})
+            print(f"{name} at 0.5 %: {ours['seconds']:.1f} s, {ours['process_seconds']:.1f} s process, "
+                  f"{ours['peak_mb']:.0f} MB peak, {ours['pieces']} pieces, "
+                  f"max deviation {ours['max_deviation']:.4f} of {ours['tolerance']:.4g}", flush=True)
         scans += corpus_rows(Path(tmp), million=not quick)
         scans += public_mesh_rows()
         elastic = []  # --max-strain 0.03: the sample sphere and the pebble scan
