@@ -548,16 +548,28 @@ def bracket(resolution: int = 160, holes: int = 3) -> Mesh:
         gmsh.option.setNumber("Mesh.Algorithm", 6)
         gmsh.option.setNumber("Mesh.RandomSeed", 1)
         gmsh.model.mesh.generate(2)
-
-        tags, coords, _ = gmsh.model.mesh.getNodes()
-        tri_tags = gmsh.model.mesh.getElementsByType(2)[1]
+        nodes, triangles = _gmsh_triangles()
     finally:
         gmsh.finalize()
+    return _closed_outward(nodes, triangles, weld=1e-6 * size)
+
+
+def _gmsh_triangles() -> Mesh:
+    """The nodes (n, 3) and triangles (m, 3) of gmsh's current surface mesh, 0-based."""
+    import gmsh
+
+    tags, coords, _ = gmsh.model.mesh.getNodes()
+    tri_tags = gmsh.model.mesh.getElementsByType(2)[1]
     index = np.zeros(int(tags.max()) + 1, dtype=np.int64)
     index[tags.astype(np.int64)] = np.arange(len(tags))
-    faces = index[np.asarray(tri_tags, dtype=np.int64).reshape(-1, 3)]
-    v, f = _weld(coords.reshape(-1, 3), faces, tolerance=1e-6 * size)
-    f = _orient(f)  # gmsh orients each CAD face by its own parametrisation
+    return coords.reshape(-1, 3), index[np.asarray(tri_tags, dtype=np.int64).reshape(-1, 3)]
+
+
+def _closed_outward(nodes: np.ndarray, triangles: np.ndarray, weld: float) -> Mesh:
+    """A CAD solid's triangles welded across its faces (nodes closer than about weld), turned alike and
+    outward (gmsh orients each CAD face by its own parametrisation)."""
+    v, f = _weld(nodes, triangles, tolerance=weld)
+    f = _orient(f)
     if _signed_volume(v, f) < 0:
         f = f[:, ::-1].copy()
     return v, f
@@ -597,18 +609,10 @@ def bent_sheet(thickness: float = 0.05, size: float = 10.0) -> Mesh:
         gmsh.option.setNumber("Mesh.MeshSizeMax", size)
         gmsh.option.setNumber("Mesh.RandomSeed", 1)
         gmsh.model.mesh.generate(2)
-        tags, coords, _ = gmsh.model.mesh.getNodes()
-        tri_tags = gmsh.model.mesh.getElementsByType(2)[1]
+        nodes, triangles = _gmsh_triangles()
     finally:
         gmsh.finalize()
-    index = np.zeros(int(tags.max()) + 1, dtype=np.int64)
-    index[tags.astype(np.int64)] = np.arange(len(tags))
-    faces = index[np.asarray(tri_tags, dtype=np.int64).reshape(-1, 3)]
-    v, f = _weld(coords.reshape(-1, 3), faces, tolerance=1e-4 * thickness)
-    f = _orient(f)
-    if _signed_volume(v, f) < 0:
-        f = f[:, ::-1].copy()
-    return v, f
+    return _closed_outward(nodes, triangles, weld=1e-4 * thickness)
 
 
 def _weld(v: np.ndarray, f: np.ndarray, tolerance: float) -> Mesh:
