@@ -28,7 +28,9 @@ scripts/make_corpus.py writes them all as binary PLY files and prints their fact
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
 
 import numpy as np
 
@@ -505,16 +507,10 @@ def bracket(resolution: int = 160, holes: int = 3) -> Mesh:
         triangles, the default 160 about 120k.
     Returns vertices (n, 3) float64, faces (m, 3) int64.
     """
-    import gmsh
-
     if holes not in (2, 3):
         raise ValueError("holes must be 2 or 3")
     size = 120.0 / resolution
-    gmsh.initialize(readConfigFiles=False)
-    try:
-        gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.option.setNumber("General.NumThreads", 1)
-        gmsh.model.add("bracket")
+    with _gmsh_model("bracket") as gmsh:
         occ = gmsh.model.occ
         t, length, width, rise = 8.0, 120.0, 60.0, 100.0
         profile = [(0, 0), (length, 0), (length, t), (t, t), (t, rise), (0, rise)]  # the L in the xz plane
@@ -549,9 +545,22 @@ def bracket(resolution: int = 160, holes: int = 3) -> Mesh:
         gmsh.option.setNumber("Mesh.RandomSeed", 1)
         gmsh.model.mesh.generate(2)
         nodes, triangles = _gmsh_triangles()
+    return _closed_outward(nodes, triangles, weld=1e-6 * size)
+
+
+@contextmanager
+def _gmsh_model(name: str) -> Iterator[Any]:
+    """gmsh with a new model `name`, quiet and on one thread (deterministic), finalized after."""
+    import gmsh
+
+    gmsh.initialize(readConfigFiles=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.option.setNumber("General.NumThreads", 1)
+        gmsh.model.add(name)
+        yield gmsh
     finally:
         gmsh.finalize()
-    return _closed_outward(nodes, triangles, weld=1e-6 * size)
 
 
 def _gmsh_triangles() -> Mesh:
@@ -584,13 +593,7 @@ def bent_sheet(thickness: float = 0.05, size: float = 10.0) -> Mesh:
     crease, so pieces wrap from one side of the sheet round the rim onto the other.
     Returns vertices (n, 3) float64, faces (m, 3) int64.
     """
-    import gmsh
-
-    gmsh.initialize(readConfigFiles=False)
-    try:
-        gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.option.setNumber("General.NumThreads", 1)
-        gmsh.model.add("sheet")
+    with _gmsh_model("sheet") as gmsh:
         occ = gmsh.model.occ
         t, r = thickness, 5.0
         base = occ.addBox(0, 0, 0, 120, 60, t)
@@ -610,8 +613,6 @@ def bent_sheet(thickness: float = 0.05, size: float = 10.0) -> Mesh:
         gmsh.option.setNumber("Mesh.RandomSeed", 1)
         gmsh.model.mesh.generate(2)
         nodes, triangles = _gmsh_triangles()
-    finally:
-        gmsh.finalize()
     return _closed_outward(nodes, triangles, weld=1e-4 * thickness)
 
 
