@@ -427,17 +427,14 @@ def slivers(points_3d: np.ndarray, pieces: list[FlatPiece], reach: float, rim: n
             thin.append(k)
     if not thin or len(thin) == len(pieces):
         return set()
-    rest = np.vstack([points_3d[p.vertex_ids][p.triangles] for k, p in enumerate(pieces) if k not in set(thin)])
-    search = TriangleSearch(rest)
-    dropped = set()
-    for k in thin:
-        corners = points_3d[pieces[k].vertex_ids]
-        gap = search.distances(corners)
-        if rim is not None and len(rim):
-            gap = np.minimum(gap, _to_segments(corners, rim))
-        if gap.max() <= reach:
-            dropped.add(k)
-    return dropped
+    thin_set = set(thin)
+    rest = np.vstack([points_3d[p.vertex_ids][p.triangles] for k, p in enumerate(pieces) if k not in thin_set])
+    corners = points_3d[np.concatenate([pieces[k].vertex_ids for k in thin])]
+    gap = TriangleSearch(rest).distances(corners)  # every thin piece's corners in one query
+    if rim is not None and len(rim):
+        gap = np.minimum(gap, _to_segments(corners, rim))
+    worst = np.maximum.reduceat(gap, np.cumsum([0] + [len(pieces[k].vertex_ids) for k in thin[:-1]]))
+    return {k for k, w in zip(thin, worst, strict=True) if w <= reach}
 
 
 def _to_segments(points: np.ndarray, segments: np.ndarray) -> np.ndarray:

@@ -19,11 +19,11 @@ import dataclasses
 
 import numpy as np
 
+from ..check import NEAR_SEAM_SHARE as CHECKED_SEAM_SHARE  # a seam check's reach: as `flatten check` pairs outlines
 from ..model import FlatPiece
 
 __all__ = ["CHECKED_SEAM_SHARE", "NEAR_SHARE", "REFINED_SHARE", "refine_near_junctions", "split_outline_edges"]
 
-CHECKED_SEAM_SHARE = 1 / 20  # of the tolerance: a seam check counts the outline edges whose midpoints lie this close
 NEAR_SHARE = 1.0  # of the tolerance: an edge this close to a piece it does not border is refined there
 REFINED_SHARE = 0.02  # of the tolerance: the longest edge there
 FOLD_SHARE = 0.01  # of the reach: a piece's outline coming back this close to itself folds there
