@@ -671,6 +671,19 @@ def test_a_sliver_is_not_taken_by_its_short_edge_as_a_spike() -> None:
     assert sorted(np.concatenate([piece.faces for piece in pieces]).tolist()) == [0, 1, 2, 3]
 
 
+def test_a_facet_across_an_edge_of_no_length_has_no_place() -> None:
+    import warnings
+
+    from flatten_cli.meshes.unfold import _apex
+
+    # two corners of a simplified CAD mesh's fold land on one point of the plane (br38x4, bulldog):
+    # the apex over them was 0 / 0, with numpy's warnings on the user's terminal
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert np.isnan(_apex(np.array([1.0, 2.0]), np.array([1.0, 2.0]), 1.0, 1.0)).all()
+        assert np.allclose(_apex(np.zeros(2), np.array([2.0, 0.0]), np.sqrt(2), np.sqrt(2)), [1.0, -1.0])
+
+
 def test_a_lone_sliver_piece_is_given_to_the_piece_along_its_long_side() -> None:
     from flatten_cli.meshes.unfold import grow_pieces
 

@@ -23,7 +23,7 @@ from flatten_cli.options import Options  # noqa: E402
 from flatten_cli.readers import read_input  # noqa: E402
 from flatten_cli.readers.step_files import boundary_loops  # noqa: E402
 
-from .step_models import boss_plate, filleted_box, write_step  # noqa: E402
+from .step_models import boss_plate, bracket, filleted_box, write_step  # noqa: E402
 
 runner = CliRunner()
 
@@ -134,6 +134,25 @@ def test_faces_narrower_than_the_tolerance_fall_back_to_the_facets_of_the_triang
     assert report["surface"]["kind"] == "step" and report["surface"]["faces"] == 26
     assert report["summary"]["within_tolerance"] and report["summary"]["stripe_count"] <= 12
     assert_check_passes(out / "box", step, report["tolerance"])
+
+
+def test_faces_whose_seams_part_at_corners_stay_one_piece_each(tmp_path: Path) -> None:
+    """The bracket at 1 % of its diagonal: three pairs of its faces' pieces measured a seam up to
+    0.056 unevenly (under a seam's reach, 0.075), where two faces' edges part at a corner and one
+    of them runs in long edges; the whole part fell back to its triangulation's facets. Those edges
+    cut short, the planes and cylinders stay exact pieces, and the shared checks pass."""
+    from .checking import assert_check_passes
+
+    step = write_step(bracket(), tmp_path / "bracket.step")
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["run", str(step), "-o", str(out), "-t", "1%", "--quiet"])
+    assert result.exit_code == 0, result.output
+    report = json.loads((out / "bracket" / "bracket.report.json").read_text())
+    division = report["surface"]["division"]
+    assert "method" not in division, division.get("why")  # (the facets' division names its method)
+    assert Counter(f["as"] for f in division["faces"]) == {"exact": 30, "facets": 1}  # (its one B-spline face)
+    assert report["summary"]["seams_match"] is True
+    assert_check_passes(out / "bracket", step, report["tolerance"])
 
 
 def test_corrupt_step_exits_3_in_one_line(boss: Path, tmp_path: Path) -> None:

@@ -188,7 +188,10 @@ def step_triangulation(data: Any) -> Any:
 def _step_problem(result: PartsResult, mesh: Any, tolerance: float) -> str | None:
     """What the faces' pieces fail of the pattern's checks, as `flatten check` reads them (a piece
     of no area, an outline that is not one simple loop, a seam of two lengths, a point of the part's
-    triangulation mesh farther than the tolerance from every piece), or None."""
+    triangulation mesh farther than the tolerance from every piece), or None. Seams uneven by no
+    more than a seam's reach (where two faces' edges part at a corner, one of them in long edges)
+    are evened first, in place; more is faces' pieces lying over each other, which cutting edges
+    does not mend (a 1202-piece part: 40 s and 470k new points for nothing)."""
     import shapely
 
     from ..check import boundary_of, outline_loops, outline_rings
@@ -204,7 +207,11 @@ def _step_problem(result: PartsResult, mesh: Any, tolerance: float) -> str | Non
     if not simple.all():
         bad = [result.pieces[k].id for k in np.flatnonzero(~simple)]
         return f"{len(bad)} outline(s) not one simple loop ({', '.join(bad[:3])})"
-    unequal = _worst_seam(_seam_table(result.points_3d, result.pieces, tolerance, stripes), result.pieces)
+    seams = _seam_table(result.points_3d, result.pieces, tolerance, stripes)
+    if 0 < max(_seam_excess(seams).values(), default=0.0) <= seam_reach:
+        result.points_3d, result.pieces, seams = _even_seams(result.points_3d, result.pieces, tolerance, seams,
+                                                             around_first=True)
+    unequal = _worst_seam(seams, result.pieces)
     if unequal is not None:
         a, b, x, y = unequal
         return f"the seam of {a} and {b} is {x:.4g} long on one side, {y:.4g} on the other"
@@ -606,7 +613,8 @@ def _seam_excess(table: dict[tuple[int, int], float], share: float = 1.0) -> dic
     return out
 
 
-def _even_seams(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
+def _even_seams(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float,
+                table: dict[tuple[int, int], float] | None = None, around_first: bool = False
                 ) -> tuple[np.ndarray, list[FlatPiece], dict[tuple[int, int], float]]:
     """The points, the pieces and their _seam_table, with outline edges cut short where two pieces'
     boundaries come within a seam's reach (a twentieth of the tolerance) of each other without being
@@ -620,14 +628,18 @@ def _even_seams(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
     kept only while it leaves fewer pairs over the allowed difference (or the same, less over):
     along two sheets a hair apart over a long run, short edges can measure worse than long ones.
     A few pairs still over it are cut once more, four times finer (a Minetest staircase's two
-    pieces 0.011 over, even after it)."""
+    pieces 0.011 over, even after it). around_first: the first round cuts the uneven pairs' pieces'
+    edges near every piece, and every piece's edges near them (a STEP part's faces meet three and
+    more at a corner: cutting only one pair's edges there made the third face's seams uneven; on
+    meshes' facets the same made two of 122 runs fail). table: the pieces' _seam_table, where the
+    caller has it."""
     from .seams import REFINED_SHARE, refine_near_junctions
 
     def score(table: dict[tuple[int, int], float]) -> tuple[int, float]:
         failing = _seam_excess(table)
         return len(failing), max(failing.values(), default=0.0)
 
-    table = _seam_table(points_3d, pieces, tolerance)
+    table = _seam_table(points_3d, pieces, tolerance) if table is None else table
     done: set[tuple[int, int]] = set()
     finer = stalled = False
     for _ in range(EVEN_SEAM_ROUNDS + 1):
@@ -640,8 +652,11 @@ def _even_seams(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
                 break
             finer = True
         done |= uneven
-        cut_points, cut_pieces = refine_near_junctions(points_3d, pieces, tolerance, np.array(sorted(uneven)),
-                                                       reach_share=EVEN_SEAM_REACH, step_share=step)
+        pairs, around = np.array(sorted(uneven)), None
+        if around_first and done == uneven and not finer:
+            around = np.array(sorted({k for pair in uneven for k in pair}))
+        cut_points, cut_pieces = refine_near_junctions(points_3d, pieces, tolerance, pairs,
+                                                       reach_share=EVEN_SEAM_REACH, step_share=step, around=around)
         cut_table = _seam_table(cut_points, cut_pieces, tolerance)
         stalled = score(cut_table) >= score(table)
         if not stalled:

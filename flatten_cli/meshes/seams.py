@@ -87,12 +87,15 @@ def _outline_edges(pieces: list[FlatPiece]) -> tuple[np.ndarray, np.ndarray, np.
 
 
 def _refined_params(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, owners: np.ndarray, slit: np.ndarray,
-                    reach: float, only: np.ndarray | None = None) -> dict[int, list[tuple[float, float]]]:
+                    reach: float, only: np.ndarray | None = None, around: np.ndarray | None = None
+                    ) -> dict[int, list[tuple[float, float]]]:
     """For each edge (lo[e], hi[e]) of the outlines (unique), owned by the pieces owners[e] (2,)
     (-1: none), the intervals of its parameter (from lo to hi) lying within reach of an edge of a
     piece that does not own it, where the two do not simply coincide. slit (e,) bool: the edge
     is on both sides of a cut within one piece (a closed band's seam), left as it is. only (q, 2):
-    pairs of pieces (either order); when given, an edge is refined only near its pair's edges."""
+    pairs of pieces (either order); when given, an edge is refined only near its pair's edges.
+    around (k,): pieces; when given (in place of only), an edge is refined where it or the edge
+    near it is one of theirs."""
     from scipy.spatial import cKDTree
 
     a, b = points[lo], points[hi]
@@ -114,7 +117,9 @@ def _refined_params(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, owners: 
     middle = 0.5 * (a + b)
     folded = np.unique(e[own][_point_segment(middle[e[own]], a[f[own]], b[f[own]]) <= FOLD_SHARE * reach])
     keep = foreign & ~np.isin(e, folded) & ~slit[e]
-    if only is not None:
+    if around is not None:
+        keep &= np.isin(owners[e], around).any(axis=1) | np.isin(owners[f], around).any(axis=1)
+    elif only is not None:
         span = int(max(owners.max(), only.max(initial=0))) + 2
         both_orders = np.vstack([only, only[:, ::-1]])
         wanted = (both_orders[:, 0] + 1) * span + both_orders[:, 1] + 1
@@ -199,11 +204,12 @@ def split_outline_edges(piece: FlatPiece, splits: list[tuple[int, np.ndarray, np
 
 def refine_near_junctions(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float,
                           only: np.ndarray | None = None, reach_share: float = NEAR_SHARE,
-                          step_share: float = REFINED_SHARE) -> tuple[np.ndarray, list[FlatPiece]]:
+                          step_share: float = REFINED_SHARE, around: np.ndarray | None = None
+                          ) -> tuple[np.ndarray, list[FlatPiece]]:
     """The pattern's 3D points (with the new ones appended) and its pieces, their outline edges
     cut short where they run within reach_share * tolerance of a piece they do not border (with
-    only (q, 2), of their pair's piece in those pairs of piece indices): into edges at most
-    step_share * tolerance long.
+    only (q, 2), of their pair's piece in those pairs of piece indices; with around (k,), where
+    they or that piece are one of those): into edges at most step_share * tolerance long.
 
     points_3d : (n, 3) float, the table the pieces' vertex_ids index
     """
@@ -224,7 +230,7 @@ def refine_near_junctions(points_3d: np.ndarray, pieces: list[FlatPiece], tolera
     pair_keys, uses = np.unique(np.column_stack([edge, piece]), axis=0, return_counts=True)
     slit = np.zeros(len(keys), dtype=bool)
     slit[pair_keys[uses > 1, 0]] = True
-    found = _refined_params(points_3d, keys[:, 0], keys[:, 1], owners, slit, reach, only)
+    found = _refined_params(points_3d, keys[:, 0], keys[:, 1], owners, slit, reach, only, around)
     if not found:
         return points_3d, pieces
     length = np.linalg.norm(points_3d[keys[:, 1]] - points_3d[keys[:, 0]], axis=1)

@@ -188,7 +188,7 @@ def flip_slivers(v: np.ndarray, f: np.ndarray, min_height: float) -> np.ndarray:
         q = v[first]
         normal = np.cross(q[..., 1, :] - q[..., 0, :], q[..., 2, :] - q[..., 0, :])  # (m, 2, 3)
         longest = np.linalg.norm(np.roll(q, -1, axis=2) - q, axis=-1).max(axis=-1)
-        new_height = np.linalg.norm(normal, axis=-1) / longest
+        new_height = np.linalg.norm(normal, axis=-1) / np.maximum(longest, 1e-300)  # (0 where two corners are one)
         unit = normal / np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-300)
         pg = v[other]
         ng = np.cross(pg[:, 1] - pg[:, 0], pg[:, 2] - pg[:, 0])

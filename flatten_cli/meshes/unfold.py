@@ -72,9 +72,12 @@ def guide_field(vertices: np.ndarray, faces: np.ndarray, component: np.ndarray) 
 
 
 def _apex(pa: np.ndarray, pb: np.ndarray, lac: float, lbc: float) -> np.ndarray:
-    """The point at distances lac from pa and lbc from pb, to the right of pa -> pb."""
+    """The point at distances lac from pa and lbc from pb, to the right of pa -> pb (NaN where pa
+    and pb are one point: a facet across an edge of no length has no place)."""
     d = pb - pa
     length = float(np.hypot(d[0], d[1]))
+    if not length > 0:
+        return np.full(2, np.nan)
     x = (lac * lac - lbc * lbc + length * length) / (2 * length)
     y = np.sqrt(max(lac * lac - x * x, 0.0))
     ex = d / length
@@ -381,6 +384,8 @@ def _grow(seed: int, label: int, vertices: np.ndarray, faces: np.ndarray, open_n
         # facet g runs q -> p -> r: its edge kk + 1 is p -> r, its edge kk + 2 is r -> q
         lpr, lrq = edge_len[g, (kk + 1) % 3], edge_len[g, (kk + 2) % 3]
         pr = _apex(flat[p], flat[q], lpr, lrq)
+        if np.isnan(pr[0]):
+            continue
         if r in flat:
             closes = (nxt.get(q) == r) != (prv.get(p) == r)  # both: the last hole of a closed part
             gap = float(np.hypot(*(flat[r] - pr)))
