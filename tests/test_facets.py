@@ -684,6 +684,33 @@ def test_a_facet_across_an_edge_of_no_length_has_no_place() -> None:
         assert np.allclose(_apex(np.zeros(2), np.array([2.0, 0.0]), np.sqrt(2), np.sqrt(2)), [1.0, -1.0])
 
 
+def test_a_fan_of_needles_is_one_piece() -> None:
+    from flatten_cli.meshes.unfold import grow_pieces
+
+    # a strip 100 x 2 laid as a CAD export lays a planar face: a fan of needles from its corner
+    # (100, 0), each 10 long on its short side, beside a row of squares grown into pieces 15 wide
+    # across the strip (br38x4: needles 1056 mm long, 0.4 mm high). Grown with the rest, each needle
+    # went by its short side to the squares' piece beyond it: five pieces, each with needles whose
+    # long sides ran a hair from the next piece's for up to 100, which no seam check can pair. The
+    # piece that takes one needle takes the others beside it first, beyond its band
+    xs = np.arange(0, 101, 10.0)
+    v = np.array([(x, 2.0, 0.0) for x in xs] + [(0.0, 0.0, 0.0), (100.0, 0.0, 0.0)] + [(x, 12.0, 0.0) for x in xs])
+    fan = [[12, i + 1, i] for i in range(10)] + [[11, 12, 0]]
+    squares = [[i, i + 1, 14 + i] for i in range(10)] + [[i, 14 + i, 13 + i] for i in range(10)]
+    f = np.array(fan + squares)
+    _, _, neighbours = edge_table(f)
+    guide = v[f][:, :, 0]
+    pieces = grow_pieces(v, f, neighbours, np.zeros(f.shape, dtype=bool), guide, band=15.0, apart=0.055)
+    assert sorted(np.concatenate([piece.faces for piece in pieces]).tolist()) == list(range(len(f)))
+    home = [piece for piece in pieces if set(piece.faces.tolist()) & set(range(len(fan)))]
+    assert len(home) == 1 and set(range(len(fan))) <= set(home[0].faces.tolist())  # and the squares at its end
+    flat = home[0].flat[home[0].triangles]
+    local = home[0].vertices[home[0].triangles]
+    np.testing.assert_allclose(np.linalg.norm(np.roll(flat, -1, axis=1) - flat, axis=2),
+                               np.linalg.norm(v[np.roll(local, -1, axis=1)] - v[local], axis=2), atol=1e-9)
+    assert len(pieces) == 5  # the squares in slabs as before, the first with the fan
+
+
 def test_a_lone_sliver_piece_is_given_to_the_piece_along_its_long_side() -> None:
     from flatten_cli.meshes.unfold import grow_pieces
 

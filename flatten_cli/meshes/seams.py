@@ -27,7 +27,7 @@ __all__ = ["CHECKED_SEAM_SHARE", "NEAR_SHARE", "REFINED_SHARE", "refine_near_jun
 NEAR_SHARE = 1.0  # of the tolerance: an edge this close to a piece it does not border is refined there
 REFINED_SHARE = 0.02  # of the tolerance: the longest edge there
 FOLD_SHARE = 0.01  # of the reach: a piece's outline coming back this close to itself folds there
-_SEARCH_STEPS = 60  # of the ternary and bisection searches along an edge (each shrinks by a third or half)
+_SEARCH_STEPS = 40  # of the bisections along an edge (each halves the interval: to 1e-12 of the edge)
 
 
 def _point_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -37,40 +37,59 @@ def _point_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.linalg.norm(p - (a + np.clip(t, 0.0, 1.0)[:, None] * ab), axis=1)
 
 
+def _nearest_param(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """(m,) the parameter t of the point a + t (b - a) of each segment a-b nearest its segment c-d
+    (the clamped solution of the two segments' closest points; one of them where they run parallel)."""
+    u, v, w = b - a, d - c, a - c
+    uu, vv = np.einsum("ij,ij->i", u, u), np.einsum("ij,ij->i", v, v)
+    uv, uw, vw = np.einsum("ij,ij->i", u, v), np.einsum("ij,ij->i", u, w), np.einsum("ij,ij->i", v, w)
+    tiny = 1e-300
+    denominator = uu * vv - uv * uv
+    t = np.where(denominator > 1e-12 * uu * vv, np.clip((uv * vw - uw * vv) / np.maximum(denominator, tiny), 0, 1), 0.0)
+    s = (uv * t + vw) / np.maximum(vv, tiny)  # along c-d
+    t = np.where(s < 0, np.clip(-uw / np.maximum(uu, tiny), 0, 1),
+                 np.where(s > 1, np.clip((uv - uw) / np.maximum(uu, tiny), 0, 1), t))
+    return np.where(uu > tiny, t, 0.0)
+
+
 def _near_intervals(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, reach: float, touch: float
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Where along each segment a-b the segment c-d is within reach but does not touch it (is
     farther than touch): (near (m,) bool, spans (m, 2, 2) the two intervals [t0, t1] of
-    a + t (b - a), either of which may be empty (t0 > t1)). The distance is convex in t (distance
-    to a convex set along a line): each level set is one interval around the minimum, found by
-    ternary search, its ends by bisection."""
+    a + t (b - a), either of which may be empty (t0 > t1); for pairs not near, empty). The distance
+    is convex in t (distance to a convex set along a line): each level set is one interval around
+    the nearest point, its ends found by bisection, only for the pairs that come within reach."""
+    best = _nearest_param(a, b, c, d)
 
-    def gap(t: np.ndarray) -> np.ndarray:
-        return _point_segment(a + t[:, None] * (b - a), c, d)
+    def gap(t: np.ndarray, k: np.ndarray) -> np.ndarray:
+        return _point_segment(a[k] + t[:, None] * (b[k] - a[k]), c[k], d[k])
 
-    lo, hi = np.zeros(len(a)), np.ones(len(a))
-    for _ in range(_SEARCH_STEPS):
-        m1, m2 = lo + (hi - lo) / 3, hi - (hi - lo) / 3
-        lower = gap(m1) < gap(m2)
-        lo, hi = np.where(lower, lo, m1), np.where(lower, m2, hi)
-    best = 0.5 * (lo + hi)
-    least = gap(best)
+    least = gap(best, np.arange(len(a)))
 
-    def edge_of(inside: np.ndarray, outside: np.ndarray, level: float) -> np.ndarray:
-        fixed = gap(outside) <= level  # the whole side is within
+    def edge_of(inside: np.ndarray, outside: np.ndarray, level: float, k: np.ndarray) -> np.ndarray:
+        fixed = gap(outside, k) <= level  # the whole side is within
         for _ in range(_SEARCH_STEPS):
             middle = 0.5 * (inside + outside)
-            within = gap(middle) <= level
+            within = gap(middle, k) <= level
             inside, outside = np.where(within, middle, inside), np.where(within, outside, middle)
         return np.where(fixed, outside, inside)
 
-    zeros, ones = np.zeros(len(a)), np.ones(len(a))
-    t0, t1 = edge_of(best, zeros, reach), edge_of(best, ones, reach)
-    touching = least <= touch
-    s0 = np.where(touching, edge_of(best, zeros, touch), best)
-    s1 = np.where(touching, edge_of(best, ones, touch), best)
-    spans = np.stack([np.column_stack([t0, s0]), np.column_stack([s1, t1])], axis=1)
-    return (least <= reach) & ((s0 - t0 > 0) | (t1 - s1 > 0)), spans
+    spans = np.stack([np.column_stack([best, best - 1]), np.column_stack([best + 1, best])], axis=1)  # empty
+    within = np.flatnonzero(least <= reach)
+    if len(within):
+        at = best[within]
+        zeros, ones = np.zeros(len(within)), np.ones(len(within))
+        t0, t1 = edge_of(at, zeros, reach, within), edge_of(at, ones, reach, within)
+        s0, s1 = at.copy(), at.copy()
+        touching = np.flatnonzero(least[within] <= touch)
+        if len(touching):
+            k = within[touching]
+            s0[touching] = edge_of(at[touching], zeros[touching], touch, k)
+            s1[touching] = edge_of(at[touching], ones[touching], touch, k)
+        spans[within] = np.stack([np.column_stack([t0, s0]), np.column_stack([s1, t1])], axis=1)
+    near = np.zeros(len(a), dtype=bool)
+    near[within] = True
+    return near & ((spans[:, 0, 1] - spans[:, 0, 0] > 0) | (spans[:, 1, 1] - spans[:, 1, 0] > 0)), spans
 
 
 def _outline_edges(pieces: list[FlatPiece]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -102,9 +121,11 @@ def _refined_params(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, owners: 
     length = np.linalg.norm(b - a, axis=1)
     # samples no farther apart than the reach: two edges within reach have samples within twice it
     count = np.maximum(np.ceil(length / reach).astype(np.int64) + 1, 2)
+    if only is not None and around is None:  # (only the pairs' pieces' edges can be kept, either side)
+        count[~np.isin(owners, only).any(axis=1)] = 0
     edge = np.repeat(np.arange(len(lo)), count)
     first = np.concatenate([[0], np.cumsum(count)[:-1]])
-    t = (np.arange(len(edge)) - np.repeat(first, count)) / np.repeat(count - 1, count)
+    t = (np.arange(len(edge)) - np.repeat(first, count)) / np.repeat(np.maximum(count - 1, 1), count)
     samples = a[edge] + t[:, None] * (b - a)[edge]
     pairs = cKDTree(samples).query_pairs(2.0 * reach, output_type="ndarray")
     e, f = edge[pairs[:, 0]], edge[pairs[:, 1]]

@@ -21,6 +21,9 @@ __all__ = ["GrownPiece", "grow_pieces", "crease_edges", "guide_field"]
 
 _SLIVER_ROUNDS = 64  # rounds of facets given away from the ends of spikes and slivers (one facet a round each)
 NEEDLE_DEGREES = 15.0  # a facet's tip this sharp at the end of a piece goes to a neighbour
+FAN_APARTS = 20.0  # ... and on a facet longer than this many spike reaches (1.1 tolerances) is grown with its fan first
+FAN_DEGREES = 1.0  # ... where the needles beside each other lie in one plane to within this (a CAD face's fan)
+_FAN_COS = float(np.cos(np.radians(FAN_DEGREES)))
 TOUCH_SHARE = 1e-6  # of a new facet's two new edges: nearer than this to the rest of its piece, it touches it
 
 
@@ -197,14 +200,34 @@ def grow_pieces(vertices: np.ndarray, faces: np.ndarray, neighbours: np.ndarray,
     open_nb = np.where(blocked, -1, neighbours)
     low = guide.min(axis=1)
     order = guide.mean(axis=1)
+    fan = _long_needles(vertices, faces, edge_len, apart) if apart > 0 else None
+    normals = _unit_normals(vertices, faces) if fan is not None else None
     for seed in np.argsort(order, kind="stable"):
         if owner[seed] >= 0:
             continue
         pieces.append(_grow(int(seed), len(pieces), vertices, faces, open_nb, edge_len, order, low, owner, cell,
-                            float(low[seed]) + band, apart, neighbours))
+                            float(low[seed]) + band, apart, neighbours, fan, normals))
     if apart > 0:
         _hand_over_slivers(pieces, owner, vertices, faces, open_nb, neighbours, apart)
     return pieces
+
+
+def _long_needles(vertices: np.ndarray, faces: np.ndarray, edge_len: np.ndarray, apart: float) -> np.ndarray | None:
+    """(t,) bool: facets with a tip sharper than NEEDLE_DEGREES and an edge longer than FAN_APARTS
+    spike reaches, or None where there is none. A CAD export lays a long planar face as a fan of such
+    needles from one corner (in one plane, to within FAN_DEGREES: across a low-poly figure's curves
+    such fans made Sweet Home 3D's bulldog fail) (br38x4: 57 needles up to 1056 mm long, 0.4 mm high); a piece that
+    takes one takes the needles beside it across their long sides first, beyond its band: grown as
+    the others, each needle went by its short side to the piece beyond it, a spike along the next
+    needle's piece, and two outlines ran a hair apart for hundreds of millimetres."""
+    needles = _needle_corners(vertices, faces).any(axis=1) & (edge_len.max(axis=1) > FAN_APARTS * apart)
+    return needles if needles.any() else None
+
+
+def _unit_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    p = vertices[faces]
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
 def _hand_over_slivers(pieces: list[GrownPiece], owner: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
@@ -344,7 +367,8 @@ def _drop_spike(piece: GrownPiece, g: int, r: int) -> None:
 
 def _grow(seed: int, label: int, vertices: np.ndarray, faces: np.ndarray, open_nb: np.ndarray,
           edge_len: np.ndarray, order: np.ndarray, low: np.ndarray, owner: np.ndarray, cell: float,
-          reach: float, apart: float = 0.0, neighbours: np.ndarray | None = None) -> GrownPiece:
+          reach: float, apart: float = 0.0, neighbours: np.ndarray | None = None,
+          fan: np.ndarray | None = None, normals: np.ndarray | None = None) -> GrownPiece:
     a, b, c = (int(x) for x in faces[seed])
     lab, lbc, lca = edge_len[seed]
     pa = np.zeros(2)
@@ -365,7 +389,13 @@ def _grow(seed: int, label: int, vertices: np.ndarray, faces: np.ndarray, open_n
         nonlocal counter
         for k in range(3):
             g = int(open_nb[face, k])
-            if g >= 0 and owner[g] < 0 and low[g] <= reach:
+            if g < 0 or owner[g] >= 0:
+                continue
+            if (fan is not None and normals is not None and fan[face] and fan[g]
+                    and float(normals[face] @ normals[g]) > _FAN_COS):  # a needle beside one in its plane: first
+                counter += 1
+                heapq.heappush(heap, (-np.inf, face, k, counter))
+            elif low[g] <= reach:
                 counter += 1
                 heapq.heappush(heap, (float(order[g]), face, k, counter))
 
