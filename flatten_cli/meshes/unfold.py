@@ -215,16 +215,17 @@ def grow_pieces(vertices: np.ndarray, faces: np.ndarray, neighbours: np.ndarray,
 def _long_needles(vertices: np.ndarray, faces: np.ndarray, edge_len: np.ndarray, apart: float) -> np.ndarray | None:
     """(t,) bool: facets with a tip sharper than NEEDLE_DEGREES and an edge longer than FAN_APARTS
     spike reaches, or None where there is none. A CAD export lays a long planar face as a fan of such
-    needles from one corner (in one plane, to within FAN_DEGREES: across a low-poly figure's curves
-    such fans made Sweet Home 3D's bulldog fail) (br38x4: 57 needles up to 1056 mm long, 0.4 mm high); a piece that
-    takes one takes the needles beside it across their long sides first, beyond its band: grown as
-    the others, each needle went by its short side to the piece beyond it, a spike along the next
-    needle's piece, and two outlines ran a hair apart for hundreds of millimetres."""
+    needles from one corner (br38x4: 57 needles up to 1056 mm long, 0.4 mm high). A piece that takes
+    one takes the needles beside it across their long sides first, beyond its band, where the two lie
+    in one plane to within FAN_DEGREES (across a low-poly figure's curves such fans made Sweet Home
+    3D's bulldog fail). Grown as the others, each needle went by its short side to the piece beyond
+    it, a spike along the next needle's piece, and two outlines ran a hair apart for hundreds of mm."""
     needles = _needle_corners(vertices, faces).any(axis=1) & (edge_len.max(axis=1) > FAN_APARTS * apart)
     return needles if needles.any() else None
 
 
 def _unit_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(t, 3) each facet's unit normal (zero for a facet of no area)."""
     p = vertices[faces]
     n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
