@@ -63,7 +63,7 @@ class FacetDivision:
         guide = guide_field(v, f, self.component)
         spread = guide.max(axis=1) - guide.min(axis=1)
         return grow_pieces(v, f, self.neighbours, self.blocked, guide,
-                           BAND_EDGES * float(np.quantile(spread, 0.9)), self.spike_reach)
+                           BAND_EDGES * float(np.quantile(spread, 0.9)), self.spike_reach, fans=self.cut_mask is None)
 
 
 def divide_into_facets(vertices: np.ndarray, faces: np.ndarray, options: Options, path: str = "",

@@ -180,7 +180,7 @@ class _Cells:
 
 
 def grow_pieces(vertices: np.ndarray, faces: np.ndarray, neighbours: np.ndarray, blocked: np.ndarray,
-                guide: np.ndarray, band: float = np.inf, apart: float = 0.0) -> list[GrownPiece]:
+                guide: np.ndarray, band: float = np.inf, apart: float = 0.0, fans: bool = True) -> list[GrownPiece]:
     """Every facet in exactly one piece.
 
     vertices (n, 3), faces (t, 3) oriented outward, neighbours (t, 3) the facet across edge k
@@ -191,6 +191,8 @@ def grow_pieces(vertices: np.ndarray, faces: np.ndarray, neighbours: np.ndarray,
     its middle within ``apart`` of the other (a sliver taken by its short edge: a spike between two
     other pieces, its sides along both of theirs) does not join that way while a facet beside one
     of those edges is not yet in a piece (the piece that takes it takes the sliver along its side).
+    fans: a piece that takes a long needle takes the needles beside it first (_long_needles); not
+    where style lines cut the facets, whose strips along a line are the designer's seams.
     """
     t = len(faces)
     owner = np.full(t, -1, dtype=np.int64)
@@ -200,7 +202,7 @@ def grow_pieces(vertices: np.ndarray, faces: np.ndarray, neighbours: np.ndarray,
     open_nb = np.where(blocked, -1, neighbours)
     low = guide.min(axis=1)
     order = guide.mean(axis=1)
-    fan = _long_needles(vertices, faces, edge_len, apart) if apart > 0 else None
+    fan = _long_needles(vertices, faces, edge_len, apart) if apart > 0 and fans else None
     normals = _unit_normals(vertices, faces) if fan is not None else None
     for seed in np.argsort(order, kind="stable"):
         if owner[seed] >= 0:
