@@ -60,32 +60,32 @@ def _near_intervals(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, 
     is convex in t (distance to a convex set along a line): each level set is one interval around
     the nearest point, its ends found by bisection, only for the pairs that come within reach."""
     best = _nearest_param(a, b, c, d)
+    least = _point_segment(a + best[:, None] * (b - a), c, d)
 
-    def gap(t: np.ndarray, k: np.ndarray) -> np.ndarray:
-        return _point_segment(a[k] + t[:, None] * (b[k] - a[k]), c[k], d[k])
+    def edge_of(k: np.ndarray, outside: float, level: float) -> np.ndarray:
+        """The end, towards t = outside, of the stretch of pairs k within level (from their nearest points)."""
+        a_k, ab_k, c_k, d_k = a[k], b[k] - a[k], c[k], d[k]  # gathered once for the bisection
 
-    least = gap(best, np.arange(len(a)))
+        def gap(t: np.ndarray) -> np.ndarray:
+            return _point_segment(a_k + t[:, None] * ab_k, c_k, d_k)
 
-    def edge_of(inside: np.ndarray, outside: np.ndarray, level: float, k: np.ndarray) -> np.ndarray:
-        fixed = gap(outside, k) <= level  # the whole side is within
+        inside, far = best[k], np.full(len(k), outside)
+        fixed = gap(far) <= level  # the whole side is within
         for _ in range(_SEARCH_STEPS):
-            middle = 0.5 * (inside + outside)
-            within = gap(middle, k) <= level
-            inside, outside = np.where(within, middle, inside), np.where(within, outside, middle)
-        return np.where(fixed, outside, inside)
+            middle = 0.5 * (inside + far)
+            within = gap(middle) <= level
+            inside, far = np.where(within, middle, inside), np.where(within, far, middle)
+        return np.where(fixed, far, inside)
 
     spans = np.stack([np.column_stack([best, best - 1]), np.column_stack([best + 1, best])], axis=1)  # empty
     within = np.flatnonzero(least <= reach)
     if len(within):
-        at = best[within]
-        zeros, ones = np.zeros(len(within)), np.ones(len(within))
-        t0, t1 = edge_of(at, zeros, reach, within), edge_of(at, ones, reach, within)
-        s0, s1 = at.copy(), at.copy()
+        s0, s1 = best[within].copy(), best[within].copy()
         touching = np.flatnonzero(least[within] <= touch)
         if len(touching):
-            k = within[touching]
-            s0[touching] = edge_of(at[touching], zeros[touching], touch, k)
-            s1[touching] = edge_of(at[touching], ones[touching], touch, k)
+            s0[touching] = edge_of(within[touching], 0.0, touch)
+            s1[touching] = edge_of(within[touching], 1.0, touch)
+        t0, t1 = edge_of(within, 0.0, reach), edge_of(within, 1.0, reach)
         spans[within] = np.stack([np.column_stack([t0, s0]), np.column_stack([s1, t1])], axis=1)
     near = np.zeros(len(a), dtype=bool)
     near[within] = True
