@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from .distance import points_to_segments
 from .errors import InputError
 from .options import UNIT_MM, CheckSettings, Units
 
@@ -456,12 +457,6 @@ def outline_rings(points: np.ndarray, loop_of: np.ndarray) -> np.ndarray:
 # ----------------------------------------------------------------------------- seams
 
 
-def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(n,) distance from each point p (n, 3) to the segment a-b (n, 3)."""
-    ab = b - a
-    t = np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
-    return np.linalg.norm(p - (a + np.clip(t, 0.0, 1.0)[:, None] * ab), axis=1)
-
 
 def seam_lengths(points: np.ndarray, boundary: Boundary, reach: float) -> tuple[np.ndarray, np.ndarray]:
     """The length of each piece's boundary that runs along another piece's boundary in 3D.
@@ -515,7 +510,7 @@ def _edges_on_pieces(points: np.ndarray, boundary: Boundary, reaches: Sequence[f
     other = edge_of[np.concatenate([np.asarray(p, dtype=np.int64) for p in pairs if len(p)])]
     keep = boundary.piece[mine] != boundary.piece[other]
     mine, other = mine[keep], other[keep]
-    distance = _segment_distance(middle[mine], a[other], b[other])
+    distance = points_to_segments(middle[mine], a[other], b[other])
     n_pieces = int(boundary.piece.max()) + 1
     out = []
     for reach in reaches:
@@ -560,7 +555,7 @@ def seam_lengths_among_nearest(points: np.ndarray, boundary: Boundary, reach: fl
         k = min(nearest, len(own))
         _, found = cKDTree(middle[own]).query(middle[at[span]], k=k)
         found = own[np.asarray(found).reshape(len(span), k)]
-        distance = np.min([_segment_distance(middle[at[span]], a[found[:, j]], b[found[:, j]]) for j in range(k)],
+        distance = np.min([points_to_segments(middle[at[span]], a[found[:, j]], b[found[:, j]]) for j in range(k)],
                           axis=0)
         counted[span] = distance <= reach
     return _summed(boundary, length, at[counted], other[counted])

@@ -1,6 +1,6 @@
-"""Exact point-to-triangle distances: a vectorised closest point per pair, and the nearest of many
-triangles for many points: our compiled bounding-volume hierarchy (_nearest.c, built at install
-where a C compiler is found), else libigl's AABB tree.
+"""Exact point-to-triangle distances (and point-to-segment, facet normals): a vectorised closest
+point per pair, and the nearest of many triangles for many points: our compiled bounding-volume
+hierarchy (_nearest.c, built at install where a C compiler is found), else libigl's AABB tree.
 
 Both are exact (tests compare them with brute force). Ours stays first because it needs no 0.65 s
 `import igl` at start-up (a run of the 401 x 201 hemisphere takes about 1.2 s in all); libigl is
@@ -18,8 +18,22 @@ try:
 except ImportError:  # no C compiler at install: libigl's AABB tree
     _nearest = None  # type: ignore[assignment]
 
-__all__ = ["closest_points_on_triangles", "points_to_triangles", "TriangleSearch", "lattice_points", "lattice_weights",
-           "surface_samples", "farthest_on_triangles"]
+__all__ = ["points_to_segments", "facet_normals", "closest_points_on_triangles", "points_to_triangles",
+           "TriangleSearch", "lattice_points", "lattice_weights", "surface_samples", "farthest_on_triangles"]
+
+
+def points_to_segments(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n,) distance of each point p to its segment a-b, row by row (each (n, d), any dimension d)."""
+    ab = b - a
+    t = np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
+    return np.linalg.norm(p - (a + np.clip(t, 0.0, 1.0)[:, None] * ab), axis=1)
+
+
+def facet_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(t, 3) each facet's unit normal (zero for a facet of no area)."""
+    p = vertices[faces]
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
 def closest_points_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:

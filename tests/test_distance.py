@@ -1,4 +1,4 @@
-"""Exact point-to-triangle distances against brute force."""
+"""Exact point-to-triangle and point-to-segment distances against brute force and closed forms."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from flatten_cli.distance import closest_points_on_triangles, points_to_triangles
+from flatten_cli.distance import closest_points_on_triangles, facet_normals, points_to_segments, points_to_triangles
 
 
 def _brute_force(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
@@ -139,3 +139,18 @@ def test_farthest_point_of_a_triangle_found_between_its_lattice_points() -> None
     assert lattice < 5.0
     found = farthest_on_triangles(search, facet, f, spacing=0.2, order=3)
     assert found.shape == (1,) and 7.07 - 0.15 <= found[0] <= np.sqrt(50) + 1e-9
+
+
+def test_points_to_segments_beside_beyond_and_on_a_segment_of_no_length() -> None:
+    a = np.array([[0.0, 0, 0], [0, 0, 0], [1, 1, 1], [0, 0, 0]])
+    b = np.array([[2.0, 0, 0], [2, 0, 0], [1, 1, 1], [0, 0, 3]])
+    p = np.array([[1.0, 3, 4], [5, 4, 0], [1, 1, 2], [0, 0, 1.5]])
+    assert np.allclose(points_to_segments(p, a, b), [5.0, 5.0, 1.0, 0.0])
+    flat = points_to_segments(p[:, :2], a[:, :2], b[:, :2])  # the same in the plane
+    assert np.allclose(flat, [3.0, 5.0, 0.0, 0.0])
+
+
+def test_facet_normals_are_unit_and_zero_for_a_facet_of_no_area() -> None:
+    vertices = np.array([[0.0, 0, 0], [2, 0, 0], [0, 3, 0], [4, 0, 0]])
+    normals = facet_normals(vertices, np.array([[0, 1, 2], [0, 2, 1], [0, 1, 3]]))
+    assert np.allclose(normals, [[0, 0, 1], [0, 0, -1], [0, 0, 0]])

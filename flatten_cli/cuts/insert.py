@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..distance import facet_normals
+
 __all__ = ["CutMesh", "LaidCurve", "lay_curves", "lay_along", "edge_mask", "edge_set", "EdgeKeys", "SNAP", "CURVE_MARK"]
 
 CURVE_MARK = "curve:"  # marks named so hold the edges of each laid curve
@@ -294,12 +296,6 @@ def _project(mesh: _Editable, points: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return np.sqrt(np.maximum(sq, 0.0)), face.astype(np.int64), closest
 
 
-def _face_normals(mesh: _Editable, faces: np.ndarray) -> np.ndarray:
-    p = mesh.v[mesh.f[faces]]
-    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
-
-
 def _resample(points: np.ndarray, closed: bool, spacing: float) -> np.ndarray:
     """Points along the polyline (closed: back to the first, not repeated) at most spacing apart,
     keeping every given point."""
@@ -346,7 +342,7 @@ def lay_curves(vertices: np.ndarray, faces: np.ndarray, marks: dict[str, np.ndar
         if not curve.closed:
             on, ends, anchors = _run_on(mesh, on, cut, reach, snap, stops)
             _, face, on = _project(mesh, on)
-        normals = _face_normals(mesh, face)
+        normals = facet_normals(mesh.v, mesh.f[face])
         path = [anchors[0] if anchors[0] is not None else mesh.insert_on(int(face[0]), on[0], snap)]
         targets = list(range(1, len(on))) + ([0] if curve.closed else [])
         for k in targets:
@@ -409,7 +405,7 @@ def _walk_halving(mesh: _Editable, w: int, target: np.ndarray, normal: np.ndarra
         if depth <= 0:
             raise
     _, face, middle = _project(mesh, 0.5 * (mesh.point(w) + target)[None, :])
-    mid_normal = _face_normals(mesh, face)[0]
+    mid_normal = facet_normals(mesh.v, mesh.f[face])[0]
     first = _walk_halving(mesh, w, middle[0], mid_normal, snap, flat, cut, depth - 1)
     return first + _walk_halving(mesh, first[-1] if first else w, target, normal, snap, flat, cut, depth - 1, goal)
 

@@ -20,6 +20,7 @@ import dataclasses
 import numpy as np
 
 from ..check import NEAR_SEAM_SHARE as CHECKED_SEAM_SHARE  # a seam check's reach: as `flatten check` pairs outlines
+from ..distance import points_to_segments
 from ..model import FlatPiece
 
 __all__ = ["CHECKED_SEAM_SHARE", "NEAR_SHARE", "REFINED_SHARE", "refine_near_junctions", "split_outline_edges"]
@@ -28,13 +29,6 @@ NEAR_SHARE = 1.0  # of the tolerance: an edge this close to a piece it does not 
 REFINED_SHARE = 0.02  # of the tolerance: the longest edge there
 FOLD_SHARE = 0.01  # of the reach: a piece's outline coming back this close to itself folds there
 _SEARCH_STEPS = 40  # of the bisections along an edge (each halves the interval: to 1e-12 of the edge)
-
-
-def _point_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(m,) distance of each point (m, 3) to its segment a-b (m, 3 each)."""
-    ab = b - a
-    t = np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
-    return np.linalg.norm(p - (a + np.clip(t, 0.0, 1.0)[:, None] * ab), axis=1)
 
 
 def _nearest_param(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -60,14 +54,14 @@ def _near_intervals(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, 
     is convex in t (distance to a convex set along a line): each level set is one interval around
     the nearest point, its ends found by bisection, only for the pairs that come within reach."""
     best = _nearest_param(a, b, c, d)
-    least = _point_segment(a + best[:, None] * (b - a), c, d)
+    least = points_to_segments(a + best[:, None] * (b - a), c, d)
 
     def edge_of(k: np.ndarray, outside: float, level: float) -> np.ndarray:
         """The end, towards t = outside, of the stretch of pairs k within level (from their nearest points)."""
         a_k, ab_k, c_k, d_k = a[k], b[k] - a[k], c[k], d[k]  # gathered once for the bisection
 
         def gap(t: np.ndarray) -> np.ndarray:
-            return _point_segment(a_k + t[:, None] * ab_k, c_k, d_k)
+            return points_to_segments(a_k + t[:, None] * ab_k, c_k, d_k)
 
         inside, far = best[k], np.full(len(k), outside)
         fixed = gap(far) <= level  # the whole side is within
@@ -136,7 +130,7 @@ def _refined_params(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, owners: 
     # are that piece's, so no neighbour has a seam to match there; its edges stay as they are
     own = (e != f) & (owners[e] == owners[f]).all(axis=1)
     middle = 0.5 * (a + b)
-    folded = np.unique(e[own][_point_segment(middle[e[own]], a[f[own]], b[f[own]]) <= FOLD_SHARE * reach])
+    folded = np.unique(e[own][points_to_segments(middle[e[own]], a[f[own]], b[f[own]]) <= FOLD_SHARE * reach])
     keep = foreign & ~np.isin(e, folded) & ~slit[e]
     if around is not None:
         keep &= np.isin(owners[e], around).any(axis=1) | np.isin(owners[f], around).any(axis=1)

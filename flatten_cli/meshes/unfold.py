@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..distance import facet_normals
+
 __all__ = ["GrownPiece", "grow_pieces", "crease_edges", "guide_field"]
 
 _SLIVER_ROUNDS = 64  # rounds of facets given away from the ends of spikes and slivers (one facet a round each)
@@ -203,7 +205,7 @@ def grow_pieces(vertices: np.ndarray, faces: np.ndarray, neighbours: np.ndarray,
     low = guide.min(axis=1)
     order = guide.mean(axis=1)
     fan = _long_needles(vertices, faces, edge_len, apart) if apart > 0 and fans else None
-    normals = _unit_normals(vertices, faces) if fan is not None else None
+    normals = facet_normals(vertices, faces) if fan is not None else None
     for seed in np.argsort(order, kind="stable"):
         if owner[seed] >= 0:
             continue
@@ -224,13 +226,6 @@ def _long_needles(vertices: np.ndarray, faces: np.ndarray, edge_len: np.ndarray,
     it, a spike along the next needle's piece, and two outlines ran a hair apart for hundreds of mm."""
     needles = _needle_corners(vertices, faces).any(axis=1) & (edge_len.max(axis=1) > FAN_APARTS * apart)
     return needles if needles.any() else None
-
-
-def _unit_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """(t, 3) each facet's unit normal (zero for a facet of no area)."""
-    p = vertices[faces]
-    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
 def _hand_over_slivers(pieces: list[GrownPiece], owner: np.ndarray, vertices: np.ndarray, faces: np.ndarray,
