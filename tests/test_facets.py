@@ -834,3 +834,28 @@ def test_an_inner_corner_hugging_a_shared_rim_goes_onto_it() -> None:
     normals = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
     assert (normals[:, 2] > 0).all()  # every facet still faces up
     assert corners_onto_rim(v, f, 0.3) == (v, f) or corners_onto_rim(v, f, 0.3)[1] is f
+
+
+def test_a_facet_of_no_area_along_a_cad_parts_edge_leaves_no_flap(tmp_path: Path, monkeypatch) -> None:
+    """A CAD export's side face has a corner on the top face's edge, closed by a facet of no area
+    (three corners in a row along that edge). Left in the side's piece, it would fold back over
+    the piece's own outline (a flap the shared checker calls not simple); it is flipped with the top
+    face's facet even where nothing of the mesh can be simplified (here: no collapse is allowed)."""
+    import flatten_cli.meshes.simplify as simplify
+
+    monkeypatch.setattr(simplify, "_collapse", lambda v, f, *args, **kwargs: (v, f))
+    v, f = _box_mesh((0.0, 0.0, 0.0), (100.0, 60.0, 40.0))
+    v = np.vstack([v, [50.0, 0.0, 40.0 - 3e-6]])  # 8: on the top edge 1 -> 5 (a rounding off it)
+    f = np.vstack([f[f.tolist().index([0, 5, 1]) != np.arange(len(f))], [[0, 5, 8], [0, 8, 1], [5, 1, 8]]])
+    assert _heights(v, f).min() < 1e-5
+    kept = simplify_within(clean_mesh(v, f), 0.5)
+    assert len(kept.faces) == len(f) and _heights(kept.vertices, kept.faces).min() > 1.0
+    path = tmp_path / "box.ply"
+    import pyvista as pv
+
+    pv.PolyData(v, np.hstack([np.full((len(f), 1), 3), f]).ravel()).save(path)
+    result = flatten_file(path, tmp_path / "out", Options(tolerance=0.5, division=Division.facets))
+    _pieces_keep_their_shape(result.pattern, 0.5)
+    areas = sorted(p.stats.area_flat for p in result.pattern.pieces)
+    assert areas == pytest.approx([2400.0, 2400.0, 4000.0, 4000.0, 6000.0, 6000.0], abs=1e-3)
+    assert_check_passes(tmp_path / "out", path, 0.5, shared=True)

@@ -28,6 +28,7 @@ TIP_TOP = 0.75  # ... if it is at least this share of the farthest (the deviatio
 #   on a thin part made two sheets' facets cross, the mannequin-devil at 0.5 % failed the seam test)
 RIM_SLIVER_FRACTION = 0.1  # a facet along the rim lower than this share of the tolerance is dropped
 SLIVER_FRACTION = 0.25  # a facet lower than this share of the tolerance is flipped (the seam check's reach is 1/20)
+FLAT_SLIVER_FRACTION = 0.005  # where flipping those leaves the budget, only facets lower than this share are flipped
 SAMPLE_SPACING = 0.25  # the input is measured at points this share of the tolerance apart (and its vertices)
 BUDGET = 0.8  # share of the tolerance the facets may use; the rest covers what sampling misses
 _PRE_SIMPLIFY = (200_000, 40_000)  # a larger mesh is first simplified to these sizes, each measured once
@@ -644,13 +645,18 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
             after = _both_ways(search, points, peaked_v, peaked_f, tolerance)
             if max(after) <= max(to_surface, from_surface):  # else the facets stay as they were measured
                 v2, f2, (to_surface, from_surface) = peaked_v, peaked_f, after
-    if f2 is not f:  # slivers flipped with their neighbours: measured again
-        flipped = flip_slivers(v2, f2, SLIVER_FRACTION * tolerance)
-        if not np.array_equal(flipped, f2):
-            after = _both_ways(search, points, v2, flipped, tolerance)
-            # (facets kept over budget, within the tolerance, need not get worse to be flipped)
-            if max(after) <= max(budget, to_surface, from_surface):  # else they stay as they were measured
-                f2, (to_surface, from_surface) = flipped, after
+    # slivers flipped with their neighbours, the input's own too (a CAD export's facet of no area
+    # along a face's edge, left in a piece beside it, is a flap folded back on the outline): measured again
+    for height in (SLIVER_FRACTION, FLAT_SLIVER_FRACTION):  # (all slivers, else only the all but flat ones)
+        flipped = flip_slivers(v2, f2, height * tolerance)
+        if np.array_equal(flipped, f2):
+            break
+        after = _both_ways(search, points, v2, flipped, tolerance)
+        # (facets kept over budget, within the tolerance, need not get worse to be flipped)
+        if max(after) <= max(budget, to_surface, from_surface):  # else they stay as they were measured
+            f2, (to_surface, from_surface) = flipped, after
+            break
+    if f2 is not f:
         dropped = f2 if shared_rim else drop_rim_slivers(v2, f2, RIM_SLIVER_FRACTION * tolerance)
         if dropped is not f2:  # slivers along the rim dropped: measured again
             after = _both_ways(search, points, v2, dropped, tolerance)
