@@ -457,7 +457,6 @@ def outline_rings(points: np.ndarray, loop_of: np.ndarray) -> np.ndarray:
 # ----------------------------------------------------------------------------- seams
 
 
-
 def seam_lengths(points: np.ndarray, boundary: Boundary, reach: float) -> tuple[np.ndarray, np.ndarray]:
     """The length of each piece's boundary that runs along another piece's boundary in 3D.
 

@@ -161,3 +161,31 @@ def test_a_sliver_along_a_faces_rim_is_dropped() -> None:
     rim = np.array([[(0, -5.0003, 0), (10, -5.0003, 0)]], float)
     assert slivers(points, [strip, square], 0.05) == set()
     assert slivers(points, [strip, square], 0.05, rim=rim) == {0}
+
+
+def test_outlines_parting_at_a_shared_corner_measure_alike_once_cut_there() -> None:
+    """A lies flat, B stands up from A's corner at the origin, touching it there only. A's short edge
+    at that corner (0.15, under two seam reaches of 0.1) lies within reach of B's corner by its
+    midpoint, so a seam check counts it for B, and nothing of B for A. B's edge there, cut 0.15
+    from the corner, counts the same for A; nothing moves."""
+    from flatten_cli.meshes.flatten import _seam_excess, _seam_table
+    from flatten_cli.meshes.seams import cut_at_corners
+
+    points = np.array([(0, 0, 0), (0.15, 0, 0), (10, 0, 0), (10, 10, 0), (0, 10, 0),
+                       (0, -10, 0), (0, -10, 10), (0, 0, 10)], float)
+    a = FlatPiece("A", np.arange(5), points[:5, :2].copy(), np.array([[3, 4, 0], [3, 0, 1], [3, 1, 2]]),
+                  np.arange(5), np.zeros((0, 2), dtype=np.int64), STATS)
+    b = laid("B", [0, 5, 6, 7], points, np.array([[0, -1.0, 0], [0, 0, 1]]))
+    tolerance = 2.0  # a seam's reach: 0.1
+    before = _seam_table(points, [a, b], tolerance)
+    assert before.get((0, 1)) == pytest.approx(0.15) and before.get((1, 0), 0.0) == 0.0
+    assert _seam_excess(before)
+    table, (a2, b2) = cut_at_corners(points, [a, b], [(0, 1, 0.15)], reach=0.1)
+    after = _seam_table(table, [a2, b2], tolerance)
+    assert after[(0, 1)] == pytest.approx(0.15) and after[(1, 0)] == pytest.approx(0.15)
+    assert not _seam_excess(after)
+    np.testing.assert_array_equal(table[: len(points)], points)
+    assert a2 is a and len(b2.outline) == 5
+    new = table[b2.vertex_ids[b2.outline]][~np.isin(b2.vertex_ids[b2.outline], b.vertex_ids)]
+    assert np.linalg.norm(new, axis=1) == pytest.approx([0.15])  # on B's edge, 0.15 from the corner
+    _edge_lengths_kept(table, b2)

@@ -581,6 +581,7 @@ def _without_slivers(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: 
 EVEN_SEAM_ROUNDS = 3  # of cutting the pairs of pieces whose seams measure unevenly
 EVEN_SEAM_REACH = 3 * CHECKED_SEAM_SHARE  # of the tolerance: how far from the other piece edges are cut short
 EVEN_SEAM_FINER_PAIRS = 8  # pairs still uneven after the rounds are cut once more, finer, while no more than this
+EVEN_CORNER_ROUNDS = 2  # of cutting outlines short where they part at a corner, after those rounds
 
 
 def _seam_mismatch(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
@@ -633,7 +634,7 @@ def _even_seams(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
     more at a corner: cutting only one pair's edges there made the third face's seams uneven; on
     meshes' facets the same made two of 122 runs fail). table: the pieces' _seam_table, where the
     caller has it."""
-    from .seams import REFINED_SHARE, refine_near_junctions
+    from .seams import REFINED_SHARE, cut_at_corners, refine_near_junctions
 
     def score(table: dict[tuple[int, int], float]) -> tuple[int, float]:
         failing = _seam_excess(table)
@@ -661,6 +662,20 @@ def _even_seams(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
         stalled = score(cut_table) >= score(table)
         if not stalled:
             points_3d, pieces, table = cut_points, cut_pieces, cut_table
+    for _ in range(EVEN_CORNER_ROUNDS):  # what is left: where outlines part at a shared corner
+        if not score(table)[0]:
+            break
+        parted: list[tuple[int, int, float]] = []  # (the piece that measures more, the other, by how much)
+        for a, b in _seam_excess(table):
+            x, y = table.get((a, b), 0.0), table.get((b, a), 0.0)
+            parted.append((a, b, x - y) if x > y else (b, a, y - x))
+        cut_points, cut_pieces = cut_at_corners(points_3d, pieces, parted, _seam_reach(points_3d, tolerance))
+        if cut_pieces is pieces:
+            break
+        cut_table = _seam_table(cut_points, cut_pieces, tolerance)
+        if score(cut_table) >= score(table):
+            break
+        points_3d, pieces, table = cut_points, cut_pieces, cut_table
     return points_3d, pieces, table
 
 
@@ -676,6 +691,11 @@ def _as_written(points_3d: np.ndarray, pieces: list[FlatPiece]) -> Any:
                    np.repeat(np.arange(len(sizes)), [len(p.triangles) for p in pieces]))
 
 
+def _seam_reach(points_3d: np.ndarray, tolerance: float) -> float:
+    """How near an outline edge's midpoint must come to another piece's boundary to count as on it."""
+    return max(CHECKED_SEAM_SHARE * tolerance, 1e-5 * float(np.linalg.norm(np.ptp(points_3d, axis=0))))
+
+
 def _seam_table(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float, stripes: Any = None
                 ) -> dict[tuple[int, int], float]:
     """{(a, b): length of piece a's boundary edges whose midpoints lie within a twentieth of the
@@ -685,9 +705,8 @@ def _seam_table(points_3d: np.ndarray, pieces: list[FlatPiece], tolerance: float
     from ..check import boundary_of, outer_loops_only, seam_lengths_among_nearest
 
     stripes = _as_written(points_3d, pieces) if stripes is None else stripes
-    diagonal = float(np.linalg.norm(np.ptp(points_3d, axis=0)))
-    reach = max(CHECKED_SEAM_SHARE * tolerance, 1e-5 * diagonal)
-    pairs, length = seam_lengths_among_nearest(points_3d, outer_loops_only(stripes, boundary_of(stripes)), reach)
+    pairs, length = seam_lengths_among_nearest(points_3d, outer_loops_only(stripes, boundary_of(stripes)),
+                                               _seam_reach(points_3d, tolerance))
     return {(int(a), int(b)): float(x) for (a, b), x in zip(pairs, length, strict=True)}
 
 

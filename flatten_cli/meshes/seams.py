@@ -23,7 +23,8 @@ from ..check import NEAR_SEAM_SHARE as CHECKED_SEAM_SHARE  # a seam check's reac
 from ..distance import points_to_segments
 from ..model import FlatPiece
 
-__all__ = ["CHECKED_SEAM_SHARE", "NEAR_SHARE", "REFINED_SHARE", "refine_near_junctions", "split_outline_edges"]
+__all__ = ["CHECKED_SEAM_SHARE", "NEAR_SHARE", "REFINED_SHARE", "refine_near_junctions", "cut_at_corners",
+           "split_outline_edges"]
 
 NEAR_SHARE = 1.0  # of the tolerance: an edge this close to a piece it does not border is refined there
 REFINED_SHARE = 0.02  # of the tolerance: the longest edge there
@@ -250,9 +251,6 @@ def refine_near_junctions(points_3d: np.ndarray, pieces: list[FlatPiece], tolera
         return points_3d, pieces
     length = np.linalg.norm(points_3d[keys[:, 1]] - points_3d[keys[:, 0]], axis=1)
     params: dict[int, np.ndarray] = {}
-    point_ids: dict[int, np.ndarray] = {}
-    new_points = []
-    total = len(points_3d)
     for k, spans in found.items():
         parts = []
         for t0, t1 in spans:
@@ -267,14 +265,27 @@ def refine_near_junctions(points_3d: np.ndarray, pieces: list[FlatPiece], tolera
         t = t[(t > 0.0) & (t < 1.0)]
         if len(t) and (1.0 - t[-1]) * length[k] <= 1e-6 * tolerance:
             t = t[:-1]
-        if len(t) == 0:
-            continue
-        params[k], point_ids[k] = t, total + np.arange(len(t))
+        if len(t):
+            params[k] = t
+    return _cut_edges(points_3d, pieces, (piece, position, start), keys, edge, params)
+
+
+def _cut_edges(points_3d: np.ndarray, pieces: list[FlatPiece], outline_edges: tuple[np.ndarray, np.ndarray, np.ndarray],
+               keys: np.ndarray, edge: np.ndarray, params: dict[int, np.ndarray]) -> tuple[np.ndarray, list[FlatPiece]]:
+    """The points (new ones appended) and the pieces with the unique outline edges keys[k] (lo, hi)
+    cut at params[k] (ascending in (0, 1), from lo), in every piece whose outline runs along them.
+    outline_edges: _outline_edges' (piece, position, start) of each outline edge; edge: its key."""
+    if not params:
+        return points_3d, pieces
+    piece, position, start = outline_edges
+    point_ids: dict[int, np.ndarray] = {}
+    new_points = []
+    total = len(points_3d)
+    for k, t in params.items():
+        point_ids[k] = total + np.arange(len(t))
         total += len(t)
         a, b = points_3d[keys[k, 0]], points_3d[keys[k, 1]]
         new_points.append(a + t[:, None] * (b - a))
-    if not new_points:
-        return points_3d, pieces
     per_piece: dict[int, list[tuple[int, np.ndarray, np.ndarray]]] = {}
     for i in np.flatnonzero(np.isin(edge, np.fromiter(params, dtype=np.int64))).tolist():
         k = int(edge[i])
@@ -286,3 +297,50 @@ def refine_near_junctions(points_3d: np.ndarray, pieces: list[FlatPiece], tolera
     for k, splits in per_piece.items():
         refined[k] = split_outline_edges(pieces[k], splits)
     return np.vstack([points_3d, *new_points]), refined
+
+
+def _parting(rows: np.ndarray, corner: int, start: np.ndarray, end: np.ndarray, edge: np.ndarray,
+             shared: np.ndarray) -> np.ndarray:
+    """The unique edges (keys) among the outline edges rows that end at corner and are not shared."""
+    at = rows[(start[rows] == corner) | (end[rows] == corner)]
+    return np.unique(edge[at][~np.isin(edge[at], shared)])
+
+
+def cut_at_corners(points_3d: np.ndarray, pieces: list[FlatPiece], uneven: list[tuple[int, int, float]],
+                   reach: float) -> tuple[np.ndarray, list[FlatPiece]]:
+    """The points and pieces with b's outline cut short at the corners it shares with a, for each
+    (a, b, deficit) in uneven: piece a's boundary measures deficit more along b's than b's along a's.
+
+    Where two pieces' outlines part at a shared corner, an edge of a's at the corner shorter than
+    two reaches lies within reach of b's boundary by its midpoint, so a seam check counts it for b,
+    while b's long edge there counts nothing for a (a CAD part's bottom face meeting a cone's facets
+    at one corner: 0.08 for 0, twice). b's long edge at the corner is cut that far from it (at most
+    1.8 reaches: the short part's midpoint lies within reach of the corner, the rest's beyond), so
+    both sides count the same. Edges the two share are left alone.
+    """
+    if not uneven:
+        return points_3d, pieces
+    piece, position, start, end = _outline_edges(pieces)
+    keys, edge = np.unique(np.column_stack([np.minimum(start, end), np.maximum(start, end)]), axis=0,
+                           return_inverse=True)
+    edge = edge.ravel()
+    length = np.linalg.norm(points_3d[keys[:, 1]] - points_3d[keys[:, 0]], axis=1)
+    short = 2.0 * reach
+    wanted: dict[int, list[float]] = {}
+    for a, b, deficit in uneven:
+        in_a, in_b = np.flatnonzero(piece == a), np.flatnonzero(piece == b)
+        shared = np.intersect1d(edge[in_a], edge[in_b])
+        for corner in np.intersect1d(start[in_a], start[in_b]).tolist():
+            at_a = _parting(in_a, corner, start, end, edge, shared)
+            at_b = _parting(in_b, corner, start, end, edge, shared)
+            excess = length[at_a][length[at_a] <= short].sum() - length[at_b][length[at_b] <= short].sum()
+            for k in at_b[length[at_b] > short].tolist():
+                cut = min(excess, deficit, 0.9 * short)
+                if cut <= 1e-9 * length[k]:
+                    break
+                wanted.setdefault(k, []).append(cut / length[k] if keys[k, 0] == corner else 1.0 - cut / length[k])
+                excess, deficit = excess - cut, deficit - cut
+            if deficit <= 0:
+                break
+    params = {k: np.unique(t) for k, t in wanted.items()}
+    return _cut_edges(points_3d, pieces, (piece, position, start), keys, edge, params)
