@@ -342,5 +342,8 @@ def cut_at_corners(points_3d: np.ndarray, pieces: list[FlatPiece], uneven: list[
                 excess, deficit = excess - cut, deficit - cut
             if deficit <= 0:
                 break
-    params = {k: np.unique(t) for k, t in wanted.items()}
+    params: dict[int, np.ndarray] = {}
+    for k, cuts in wanted.items():  # cuts wanted by two pairs a hair apart are one
+        t = np.unique(cuts)
+        params[k] = t[np.concatenate([[True], np.diff(t) * length[k] > 1e-9 * reach])]
     return _cut_edges(points_3d, pieces, (piece, position, start), keys, edge, params)
