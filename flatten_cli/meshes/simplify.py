@@ -645,9 +645,11 @@ def _simplify(mesh: CleanMesh, tolerance: float, moved: float, open_mesh: bool, 
             after = _both_ways(search, points, peaked_v, peaked_f, tolerance)
             if max(after) <= max(to_surface, from_surface):  # else the facets stay as they were measured
                 v2, f2, (to_surface, from_surface) = peaked_v, peaked_f, after
-    # slivers flipped with their neighbours, the input's own too (a CAD export's facet of no area
-    # along a face's edge, left in a piece beside it, is a flap folded back on the outline): measured again
-    for height in (SLIVER_FRACTION, FLAT_SLIVER_FRACTION):  # (all slivers, else only the all but flat ones)
+    # slivers flipped with their neighbours: measured again. The input's own only where all but flat (a CAD
+    # export's facet of no area along a face's edge, left in a piece beside it, is a flap folded back on its
+    # outline; flipping a STEP part's thin facets along its fillets cut its faces up: SOD_323 at 1 % failed)
+    heights = (SLIVER_FRACTION, FLAT_SLIVER_FRACTION) if f2 is not f else (FLAT_SLIVER_FRACTION,)
+    for height in heights:  # (all slivers, else only the all but flat ones)
         flipped = flip_slivers(v2, f2, height * tolerance)
         if np.array_equal(flipped, f2):
             break
