@@ -87,9 +87,20 @@ def _near_intervals(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, 
     return near & ((spans[:, 0, 1] - spans[:, 0, 0] > 0) | (spans[:, 1, 1] - spans[:, 1, 0] > 0)), spans
 
 
-def _outline_edges(pieces: list[FlatPiece]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Every outline edge of every piece: (piece (e,), position in its outline (e,), the vertex
-    ids of its two ends (e,) each)."""
+@dataclasses.dataclass(frozen=True)
+class _OutlineEdges:
+    """Every outline edge of every piece: its piece (e,), position in that outline (e,), the vertex
+    ids of its two ends (e,) each, and its key (e,) into keys (u, 2), the unique edges (lo, hi)."""
+
+    piece: np.ndarray
+    position: np.ndarray
+    start: np.ndarray
+    end: np.ndarray
+    keys: np.ndarray
+    edge: np.ndarray
+
+
+def _outline_edges(pieces: list[FlatPiece]) -> _OutlineEdges:
     piece, position, start, end = [], [], [], []
     for k, p in enumerate(pieces):
         ids, outline = np.asarray(p.vertex_ids, dtype=np.int64), np.asarray(p.outline, dtype=np.int64)
@@ -97,7 +108,10 @@ def _outline_edges(pieces: list[FlatPiece]) -> tuple[np.ndarray, np.ndarray, np.
         position.append(np.arange(len(outline)))
         start.append(ids[outline])
         end.append(ids[np.roll(outline, -1)])
-    return tuple(np.concatenate(x) for x in (piece, position, start, end))  # type: ignore[return-value]
+    piece_, position_, start_, end_ = (np.concatenate(x) for x in (piece, position, start, end))
+    keys, edge = np.unique(np.column_stack([np.minimum(start_, end_), np.maximum(start_, end_)]), axis=0,
+                           return_inverse=True)
+    return _OutlineEdges(piece_, position_, start_, end_, keys, edge.ravel())
 
 
 def _refined_params(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, owners: np.ndarray, slit: np.ndarray,
@@ -232,10 +246,8 @@ def refine_near_junctions(points_3d: np.ndarray, pieces: list[FlatPiece], tolera
     if len(pieces) < 2 or not tolerance > 0:
         return points_3d, pieces
     reach, step = reach_share * tolerance, step_share * tolerance
-    piece, position, start, end = _outline_edges(pieces)
-    lo, hi = np.minimum(start, end), np.maximum(start, end)
-    keys, edge = np.unique(np.column_stack([lo, hi]), axis=0, return_inverse=True)
-    edge = edge.ravel()
+    edges = _outline_edges(pieces)
+    piece, keys, edge = edges.piece, edges.keys, edges.edge
     # up to two owners per edge (its pieces on either side), the smallest and the largest index
     smallest = np.full(len(keys), len(pieces), dtype=np.int64)
     largest = np.full(len(keys), -1, dtype=np.int64)
@@ -267,17 +279,16 @@ def refine_near_junctions(points_3d: np.ndarray, pieces: list[FlatPiece], tolera
             t = t[:-1]
         if len(t):
             params[k] = t
-    return _cut_edges(points_3d, pieces, (piece, position, start), keys, edge, params)
+    return _cut_edges(points_3d, pieces, edges, params)
 
 
-def _cut_edges(points_3d: np.ndarray, pieces: list[FlatPiece], outline_edges: tuple[np.ndarray, np.ndarray, np.ndarray],
-               keys: np.ndarray, edge: np.ndarray, params: dict[int, np.ndarray]) -> tuple[np.ndarray, list[FlatPiece]]:
-    """The points (new ones appended) and the pieces with the unique outline edges keys[k] (lo, hi)
-    cut at params[k] (ascending in (0, 1), from lo), in every piece whose outline runs along them.
-    outline_edges: _outline_edges' (piece, position, start) of each outline edge; edge: its key."""
+def _cut_edges(points_3d: np.ndarray, pieces: list[FlatPiece], edges: _OutlineEdges, params: dict[int, np.ndarray]
+               ) -> tuple[np.ndarray, list[FlatPiece]]:
+    """The points (new ones appended) and the pieces with the unique outline edges edges.keys[k]
+    (lo, hi) cut at params[k] (ascending in (0, 1), from lo), in every piece whose outline runs along them."""
     if not params:
         return points_3d, pieces
-    piece, position, start = outline_edges
+    piece, position, start, keys, edge = edges.piece, edges.position, edges.start, edges.keys, edges.edge
     point_ids: dict[int, np.ndarray] = {}
     new_points = []
     total = len(points_3d)
@@ -299,11 +310,10 @@ def _cut_edges(points_3d: np.ndarray, pieces: list[FlatPiece], outline_edges: tu
     return np.vstack([points_3d, *new_points]), refined
 
 
-def _parting(rows: np.ndarray, corner: int, start: np.ndarray, end: np.ndarray, edge: np.ndarray,
-             shared: np.ndarray) -> np.ndarray:
+def _parting(edges: _OutlineEdges, rows: np.ndarray, corner: int, shared: np.ndarray) -> np.ndarray:
     """The unique edges (keys) among the outline edges rows that end at corner and are not shared."""
-    at = rows[(start[rows] == corner) | (end[rows] == corner)]
-    return np.unique(edge[at][~np.isin(edge[at], shared)])
+    at = rows[(edges.start[rows] == corner) | (edges.end[rows] == corner)]
+    return np.unique(edges.edge[at][~np.isin(edges.edge[at], shared)])
 
 
 def cut_at_corners(points_3d: np.ndarray, pieces: list[FlatPiece], uneven: list[tuple[int, int, float]],
@@ -320,19 +330,18 @@ def cut_at_corners(points_3d: np.ndarray, pieces: list[FlatPiece], uneven: list[
     """
     if not uneven:
         return points_3d, pieces
-    piece, position, start, end = _outline_edges(pieces)
-    keys, edge = np.unique(np.column_stack([np.minimum(start, end), np.maximum(start, end)]), axis=0,
-                           return_inverse=True)
-    edge = edge.ravel()
+    edges = _outline_edges(pieces)
+    keys, edge, start = edges.keys, edges.edge, edges.start
     length = np.linalg.norm(points_3d[keys[:, 1]] - points_3d[keys[:, 0]], axis=1)
+    by_piece = np.argsort(edges.piece, kind="stable")  # each piece's outline edges: one sort, not a scan a pair
+    rows_of = np.split(by_piece, np.cumsum(np.bincount(edges.piece, minlength=len(pieces)))[:-1])
     short = 2.0 * reach
     wanted: dict[int, list[float]] = {}
     for a, b, deficit in uneven:
-        in_a, in_b = np.flatnonzero(piece == a), np.flatnonzero(piece == b)
+        in_a, in_b = rows_of[a], rows_of[b]
         shared = np.intersect1d(edge[in_a], edge[in_b])
         for corner in np.intersect1d(start[in_a], start[in_b]).tolist():
-            at_a = _parting(in_a, corner, start, end, edge, shared)
-            at_b = _parting(in_b, corner, start, end, edge, shared)
+            at_a, at_b = _parting(edges, in_a, corner, shared), _parting(edges, in_b, corner, shared)
             excess = length[at_a][length[at_a] <= short].sum() - length[at_b][length[at_b] <= short].sum()
             for k in at_b[length[at_b] > short].tolist():
                 cut = min(excess, deficit, 0.9 * short)
@@ -346,4 +355,4 @@ def cut_at_corners(points_3d: np.ndarray, pieces: list[FlatPiece], uneven: list[
     for k, cuts in wanted.items():  # cuts wanted by two pairs a hair apart are one
         t = np.unique(cuts)
         params[k] = t[np.concatenate([[True], np.diff(t) * length[k] > 1e-9 * reach])]
-    return _cut_edges(points_3d, pieces, (piece, position, start), keys, edge, params)
+    return _cut_edges(points_3d, pieces, edges, params)
